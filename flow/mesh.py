@@ -1,0 +1,152 @@
+"""gmsh mesh of the periodic unit cell: a square of side ``spacing`` minus the pillar.
+
+The cell is ``[-S/2, S/2]^2`` with the pillar centred at the origin. Opposite sides carry
+periodic mesh constraints (``setPeriodic``), so their nodes coincide after translation; the size
+field refines toward the pillar and resolves the narrowest gap. Physical groups: ``fluid``,
+``pillar``, ``left``, ``right``, ``bottom``, ``top``.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lattice import Lattice
+
+log = logging.getLogger(__name__)
+_GMSH_LOCK = threading.Lock()  # gmsh keeps global state
+
+
+@dataclass(frozen=True)
+class MeshSizes:
+    """Mesh size control (units of ``a``) derived from one resolution parameter ``h``.
+
+    Near the pillar the size is ``h * wall_ratio``, reduced where needed so that at ``h = 0.1``
+    the narrowest gap holds ``gap_cells`` elements; it grows linearly with the distance from
+    the surface to ``h * max(1, S / 3)`` at distance ``max(grade, S / 3)`` (dilute cells are
+    large and smooth far from the pillar). All sizes scale with ``h``: a sequence of ``h`` is a
+    self-similar mesh family, as a convergence-order fit needs.
+    """
+
+    h: float
+    wall_ratio: float = 0.3
+    gap_cells: float = 10.0
+    grade: float = 0.5
+
+    def near(self, lattice: Lattice) -> float:
+        return self.h * min(self.wall_ratio, lattice.min_gap / (self.gap_cells * 0.1))
+
+    def far(self, lattice: Lattice) -> tuple[float, float]:
+        """Largest size and the distance from the pillar where it is reached."""
+        return self.h * max(1.0, lattice.spacing / 3), max(self.grade, lattice.spacing / 3)
+
+
+@dataclass(frozen=True)
+class CellMesh:
+    """Linear triangulation of the fluid part of the unit cell."""
+
+    #: Vertex coordinates, shape ``(2, n_vertices)``.
+    p: np.ndarray
+    #: Triangles, shape ``(3, n_triangles)``.
+    t: np.ndarray
+    lattice: Lattice
+    sizes: MeshSizes
+
+
+def build_cell_mesh(lattice: Lattice, sizes: MeshSizes) -> CellMesh:
+    """Mesh the fluid region of one cell with gmsh; errors say what was being meshed."""
+    if not (math.isfinite(sizes.h) and sizes.h > 0):
+        raise ValueError(f"h (mesh size) must be a finite number > 0, got {sizes.h!r}")
+    if sizes.h > lattice.spacing:
+        raise ValueError(f"h (mesh size) must not exceed the cell side {lattice.spacing:g} "
+                         f"(allowed: 0 < h <= spacing), got {sizes.h!r}")
+    import gmsh
+
+    what = f"unit cell spacing={lattice.spacing:g}, shape={lattice.shape.params()}, h={sizes.h:g}"
+    with _GMSH_LOCK:
+        gmsh.initialize(interruptible=False)
+        try:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add("cell")
+            _geometry(gmsh, lattice, sizes)
+            gmsh.model.mesh.generate(2)
+            p, t = _extract(gmsh)
+        except Exception as exc:  # gmsh raises bare Exception
+            raise RuntimeError(f"gmsh failed while meshing the {what}: {exc}") from exc
+        finally:
+            gmsh.finalize()
+    log.info("meshed %s: %d vertices, %d triangles", what, p.shape[1], t.shape[1])
+    return CellMesh(p, t, lattice, sizes)
+
+
+def _geometry(gmsh, lattice: Lattice, sizes: MeshSizes) -> None:
+    occ, S = gmsh.model.occ, lattice.spacing
+    rect = occ.addRectangle(-S / 2, -S / 2, 0.0, S, S)
+    loop = lattice.shape.gmsh_curve_loop(occ, 0.0, 0.0, sizes.near(lattice))
+    hole = occ.addPlaneSurface([loop])
+    fluid, _ = occ.cut([(2, rect)], [(2, hole)])
+    occ.synchronize()
+    surf = fluid[0][1]
+    sides = {"left": [], "right": [], "bottom": [], "top": []}
+    pillar = []
+    eps = 1e-5 * S  # OCC bounding boxes are padded by its tolerance
+    for dim, tag in gmsh.model.getBoundary([(2, surf)], oriented=False):
+        xmin, ymin, _, xmax, ymax, _ = gmsh.model.getBoundingBox(dim, tag)
+        if abs(xmin + S / 2) < eps and abs(xmax + S / 2) < eps:
+            sides["left"].append(tag)
+        elif abs(xmin - S / 2) < eps and abs(xmax - S / 2) < eps:
+            sides["right"].append(tag)
+        elif abs(ymin + S / 2) < eps and abs(ymax + S / 2) < eps:
+            sides["bottom"].append(tag)
+        elif abs(ymin - S / 2) < eps and abs(ymax - S / 2) < eps:
+            sides["top"].append(tag)
+        else:
+            pillar.append(tag)
+    if any(len(v) != 1 for v in sides.values()) or not pillar:
+        raise RuntimeError(f"unexpected cell topology: sides={sides}, pillar={pillar}")
+    gmsh.model.mesh.setPeriodic(1, sides["right"], sides["left"],
+                                [1, 0, 0, S, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])
+    gmsh.model.mesh.setPeriodic(1, sides["top"], sides["bottom"],
+                                [1, 0, 0, 0, 0, 1, 0, S, 0, 0, 1, 0, 0, 0, 0, 1])
+    gmsh.model.addPhysicalGroup(2, [surf], name="fluid")
+    gmsh.model.addPhysicalGroup(1, pillar, name="pillar")
+    for name, tags in sides.items():
+        gmsh.model.addPhysicalGroup(1, tags, name=name)
+    _size_field(gmsh, pillar, lattice, sizes)
+
+
+def _size_field(gmsh, pillar: list[int], lattice: Lattice, sizes: MeshSizes) -> None:
+    f = gmsh.model.mesh.field
+    dist = f.add("Distance")
+    f.setNumbers(dist, "CurvesList", pillar)
+    f.setNumber(dist, "Sampling", 400)
+    thr = f.add("Threshold")
+    f.setNumber(thr, "InField", dist)
+    f.setNumber(thr, "SizeMin", sizes.near(lattice))
+    size_max, dist_max = sizes.far(lattice)
+    f.setNumber(thr, "SizeMax", size_max)
+    f.setNumber(thr, "DistMin", 0.0)
+    f.setNumber(thr, "DistMax", dist_max)
+    f.setAsBackgroundMesh(thr)
+    for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints", "MeshSizeFromCurvature"):
+        gmsh.option.setNumber(f"Mesh.{opt}", 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay: well-shaped triangles
+
+
+def _extract(gmsh) -> tuple[np.ndarray, np.ndarray]:
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    order = np.argsort(tags)
+    tags, xyz = tags[order], coords.reshape(-1, 3)[order]
+    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    index[tags] = np.arange(len(tags))
+    types, _, nodes = gmsh.model.mesh.getElements(2)
+    if list(types) != [2]:
+        raise RuntimeError(f"expected only 3-node triangles, got gmsh element types {list(types)}")
+    tri = index[np.asarray(nodes[0], dtype=np.int64)].reshape(-1, 3).T
+    used = np.unique(tri)
+    remap = np.full(len(tags), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return np.ascontiguousarray(xyz[used, :2].T), np.ascontiguousarray(remap[tri])

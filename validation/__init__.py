@@ -1,0 +1,6 @@
+"""Validations: each compares the suite with an independent reference and reports checks."""
+from .check import Check, compare
+from .registry import Figure, Outcome, Validation, register, registry, run_validation
+
+__all__ = ["Check", "compare", "Figure", "Outcome", "Validation", "register", "registry",
+           "run_validation"]

@@ -1,0 +1,40 @@
+"""The ``postarray`` command line: one module per command group, each adding its parsers.
+
+A command module exposes ``add_parser(subparsers)`` and sets ``func`` on its parsers; a new
+command group only has to be listed in :data:`COMMAND_MODULES`.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+#: Command modules, each with ``add_parser(subparsers)``.
+COMMAND_MODULES = [
+    "validation.cli.flow",
+    "validation.cli.validate",
+    "validation.cli.report",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="postarray",
+        description="Semiflexible polymers in Stokes flow through periodic pillar arrays.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"postarray: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,30 @@
+"""``postarray report``: run every validation and benchmark, write ``report/``."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="run all validations and benchmarks; write an HTML report")
+    p.add_argument("--out", default="report", help="output folder (default: report/)")
+    speed = p.add_mutually_exclusive_group()
+    speed.add_argument("--quick", dest="quick", action="store_true", default=True,
+                       help="quick defaults (the default)")
+    speed.add_argument("--full", dest="quick", action="store_false",
+                       help="full-resolution validations")
+    p.add_argument("--only", action="append", default=None, metavar="NAME",
+                   help="run only this validation (repeatable)")
+    p.add_argument("--no-benchmarks", dest="benchmarks", action="store_false")
+    p.set_defaults(func=_report)
+
+
+def _report(args: argparse.Namespace) -> int:
+    from validation.report import build_report
+
+    out = Path(args.out)
+    sections = build_report(out, quick=args.quick, only=args.only, benchmarks=args.benchmarks)
+    failed = [s.name for s in sections if not s.passed]
+    print(f"report written to {out / 'index.html'} ({len(sections) - len(failed)} sections "
+          f"passed, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''})")
+    return 1 if failed else 0

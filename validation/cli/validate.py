@@ -1,0 +1,34 @@
+"""``postarray validate NAME``: run one validation module and write its checks."""
+from __future__ import annotations
+
+import argparse
+
+from .common import write_json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from validation.registry import registry
+
+    p = sub.add_parser("validate", help="run a validation module (exit 1 if any check fails)")
+    vsub = p.add_subparsers(dest="validation", required=True, metavar="NAME")
+    for name, val in sorted(registry().items()):
+        v = vsub.add_parser(name, help=val.title, description=val.description)
+        v.add_argument("--quick", action="store_true", help="fewer/cheaper cases")
+        v.add_argument("--json", default=None, metavar="OUT", help="write the checks here")
+        v.set_defaults(func=_validate)
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from validation.registry import run_validation
+
+    out = run_validation(args.validation, quick=args.quick)
+    write_json(out.to_json(), args.json)
+    width = max(len(c.name) for c in out.checks) if out.checks else 10
+    for c in out.checks:
+        mark = "PASS" if c.passed else "FAIL"
+        print(f"{mark}  {c.name:<{width}}  value={c.value:.10g}  ref={c.reference:.10g}  "
+              f"err={c.rel_error:.2e}  tol={c.tolerance:.1e}  ({c.wall_s:.2f}s)")
+    n_fail = sum(not c.passed for c in out.checks)
+    print(f"{args.validation}: {len(out.checks) - n_fail} passed, {n_fail} failed "
+          f"in {out.wall_s:.1f}s")
+    return 1 if n_fail else 0

@@ -1,0 +1,163 @@
+"""The validation report: every registered validation, then the benchmarks, as HTML + JSON.
+
+``report/index.html`` has one section per validation (its description, table of checks with
+pass/fail and wall times, and figures) followed by one per benchmark; ``report/summary.json``
+holds the same checks in the schema of :mod:`validation.check`. A validation that raises is
+reported as an error and the report goes on.
+"""
+from __future__ import annotations
+
+import html
+import json
+import logging
+import subprocess
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .check import _jsonable
+from .registry import Figure, Outcome, registry, run_validation
+
+log = logging.getLogger(__name__)
+ROOT = Path(__file__).resolve().parent.parent
+#: Benchmark scripts run by the report (``python SCRIPT --out DIR [--quick]``), each writing
+#: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
+#: "caption"}]}``.
+BENCHMARKS = ["benchmarks/fem_work_precision.py"]
+
+
+@dataclass
+class Section:
+    name: str
+    title: str
+    description: str
+    checks: list[dict[str, Any]] = field(default_factory=list)
+    figures: list[Figure] = field(default_factory=list)
+    table: list[dict[str, Any]] = field(default_factory=list)
+    wall_s: float = 0.0
+    error: str | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.error is None and all(c["passed"] for c in self.checks)
+
+
+def run_section(name: str, quick: bool, outdir: Path) -> Section:
+    val = registry()[name]
+    sec = Section(name, val.title, val.description)
+    t0 = time.perf_counter()
+    try:
+        out: Outcome = run_validation(name, quick)
+        sec.checks = [c.to_json() for c in out.checks]
+        if val.plot is not None:
+            sec.figures = val.plot(out, outdir)
+    except Exception:  # a broken validation is reported, not fatal to the report
+        sec.error = traceback.format_exc()
+        log.error("validation %s raised:\n%s", name, sec.error)
+    sec.wall_s = time.perf_counter() - t0
+    return sec
+
+
+def run_benchmark(script: str, quick: bool, outdir: Path) -> Section:
+    bdir = outdir / Path(script).stem
+    bdir.mkdir(parents=True, exist_ok=True)
+    sec = Section(Path(script).stem, Path(script).stem, "")
+    t0 = time.perf_counter()
+    cmd = [sys.executable, str(ROOT / script), "--out", str(bdir)] + (["--quick"] if quick else [])
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    sec.wall_s = time.perf_counter() - t0
+    if proc.returncode != 0:
+        sec.error = f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stderr[-4000:]}"
+        return sec
+    res = json.loads((bdir / "result.json").read_text())
+    sec.title, sec.description = res["title"], res.get("description", "")
+    sec.table = res.get("table", [])
+    sec.figures = [Figure(bdir / f["path"], f["caption"]) for f in res.get("figures", [])]
+    return sec
+
+
+def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
+                 benchmarks: bool = True, progress=print) -> list[Section]:
+    """Run validations (and benchmarks) and write ``index.html`` and ``summary.json``."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    names = only or list(registry())
+    sections = []
+    for i, name in enumerate(names, 1):
+        progress(f"[{i}/{len(names)}] validation {name} ...")
+        sections.append(run_section(name, quick, outdir))
+        progress(f"    {'passed' if sections[-1].passed else 'FAILED'} in {sections[-1].wall_s:.1f}s")
+    for script in BENCHMARKS if benchmarks else []:
+        progress(f"benchmark {script} ...")
+        sections.append(run_benchmark(script, quick, outdir))
+    wall = time.perf_counter() - t0
+    summary = {
+        "passed": all(s.passed for s in sections),
+        "quick": quick,
+        "wall_s": wall,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "sections": [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
+                      "error": s.error, "checks": s.checks, "table": s.table,
+                      "figures": [str(f.path.relative_to(outdir)) for f in s.figures]}
+                     for s in sections],
+    }
+    (outdir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    (outdir / "index.html").write_text(_html(sections, outdir, wall, quick))
+    return sections
+
+
+_CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
+table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:3px 6px}
+.pass{color:#070}.fail{color:#b00;font-weight:bold}img{max-width:100%}
+figure{display:inline-block;max-width:48%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}"""
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={_fmt(x)}" for k, x in v.items() if k != "mode")
+    return html.escape(str(v))
+
+
+def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> str:
+    ok = all(s.passed for s in sections)
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
+             f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>",
+             f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, "
+             f"<span class='{'pass' if ok else 'fail'}'>{'all passed' if ok else 'FAILURES'}</span>"
+             f"</p><ul>"]
+    parts += [f"<li><a href='#{s.name}'>{html.escape(s.title)}</a> "
+              f"<span class='{'pass' if s.passed else 'fail'}'>{'pass' if s.passed else 'FAIL'}"
+              f"</span></li>" for s in sections]
+    parts.append("</ul>")
+    for s in sections:
+        parts.append(f"<h2 id='{s.name}'>{html.escape(s.title)}</h2><p>{html.escape(s.description)}"
+                     f"</p><p>wall time {s.wall_s:.1f} s</p>")
+        if s.error:
+            parts.append(f"<pre class='fail'>{html.escape(s.error)}</pre>")
+        if s.checks:
+            cols = ["name", "quantity", "value", "reference", "reference_source", "rel_error",
+                    "tolerance", "passed", "wall_s", "params"]
+            parts.append("<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
+            for c in s.checks:
+                cls = "pass" if c["passed"] else "fail"
+                parts.append("<tr>" + "".join(
+                    f"<td class='{cls}'>{'pass' if c['passed'] else 'FAIL'}</td>" if k == "passed"
+                    else f"<td>{_fmt(c[k])}</td>" for k in cols) + "</tr>")
+            parts.append("</table>")
+        if s.table:
+            cols = list(s.table[0])
+            parts.append("<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
+            parts += ["<tr>" + "".join(f"<td>{_fmt(r.get(k))}</td>" for k in cols) + "</tr>"
+                      for r in s.table]
+            parts.append("</table>")
+        for f in s.figures:
+            rel = f.path.relative_to(outdir)
+            parts.append(f"<figure><img src='{rel}'><figcaption>{html.escape(f.caption)}"
+                         f"</figcaption></figure>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
