@@ -32,7 +32,7 @@ from .mesh import CellMesh, MeshSizes, build_cell_mesh
 log = logging.getLogger(__name__)
 
 #: Default mesh size (units of ``a``): drag within 1e-5 of the references for c in [0.05, 0.6].
-DEFAULT_H = 0.1
+DEFAULT_H = 0.08
 
 
 @BilinearForm
@@ -55,7 +55,7 @@ class FEMField:
     p: np.ndarray
     #: Cell-averaged (superficial) velocity vector.
     mean_velocity: np.ndarray
-    #: ``|| div u ||_L2 / (U S)`` over the fluid (dimensionless divergence error).
+    #: ``|| div u ||_L2 / || grad u ||_L2`` over the fluid (dimensionless divergence error).
     divergence_error: float
 
 
@@ -87,6 +87,12 @@ class FEMSolution:
     def divergence_error(self) -> float:
         return max(f.divergence_error for f in self.fields)
 
+    def drag_at(self, theta: float) -> float:
+        """``F . e / (mu U . e)`` for a pressure gradient along ``e = (cos theta, sin theta)``."""
+        e = np.array([np.cos(theta), np.sin(theta)])
+        mean = sum(ei * f.mean_velocity for ei, f in zip(e, self.fields[:2]))
+        return self.lattice.spacing**2 / float(mean @ e)
+
     def forcing_for(self, theta: float) -> np.ndarray:
         """Coefficients of the unit solves whose mean velocity is ``(cos theta, sin theta)``."""
         M = np.column_stack([f.mean_velocity for f in self.fields])  # mean velocity per solve
@@ -102,7 +108,7 @@ class FEMSolution:
         S = self.lattice.spacing
         wrapped = (pts + S / 2) % S - S / 2
         g, _ = self.lattice.shape.signed_distance(wrapped)
-        if np.any(g < 0):
+        if np.any(g < -1e-12):  # round-off on the surface is in the fluid
             raise ValueError(f"{int(np.sum(g < 0))} point(s) lie inside the pillar")
         coef = self.forcing_for(theta)
         u = np.zeros_like(wrapped)
@@ -153,8 +159,14 @@ def probe_matrix(basis: Basis, pts: np.ndarray, candidates: int = 8) -> sp.csr_m
     return sp.coo_matrix((phis, (rows, cols)), shape=(comp * pts.shape[0], basis.N)).tocsr()
 
 
-def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None) -> FEMSolution:
-    """Solve the x-driven (and, for shapes without 4-fold symmetry, y-driven) cell problem."""
+def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None,
+          use_symmetry: bool = True) -> FEMSolution:
+    """Solve the x-driven and y-driven cell problems.
+
+    For a 4-fold symmetric pillar the y-driven solve is the x-driven one rotated, unless
+    ``use_symmetry=False`` (then both are solved, which is what the Theta-independence check
+    needs: the mesh itself is not exactly symmetric).
+    """
     t0 = time.perf_counter()
     sizes = sizes or MeshSizes(h)
     cell = build_cell_mesh(lattice, sizes)
@@ -162,11 +174,10 @@ def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None
     bu = Basis(mesh, ElementVector(ElementTriP2()), intorder=5)
     bp = bu.with_element(ElementTriP1())
     system = _System.assemble(bu, bp, lattice)
-    directions = [np.array([1.0, 0.0])]
-    if not lattice.shape.fourfold:
-        directions.append(np.array([0.0, 1.0]))
+    rotate = lattice.shape.fourfold and use_symmetry
+    directions = [np.array([1.0, 0.0])] + ([] if rotate else [np.array([0.0, 1.0])])
     fields = [system.solve(d) for d in directions]
-    if lattice.shape.fourfold:
+    if rotate:
         fields.append(_rotated(fields[0]))
     wall = time.perf_counter() - t0
     sol = FEMSolution(lattice, bu, bp, fields, system.n_free, wall, sizes.h)
@@ -287,8 +298,8 @@ class _System:
         mean = np.array([asm(Functional(lambda w: w["u"][k]), self.bu, u=uh) for k in (0, 1)])
         mean /= self.spacing**2
         div2 = asm(Functional(lambda w: div(w["u"]) ** 2), self.bu, u=uh)
-        U = float(np.linalg.norm(mean))
-        return FEMField(e, u, p, mean, float(np.sqrt(div2)) / (U * self.spacing))
+        grad2 = asm(Functional(lambda w: ddot(grad(w["u"]), grad(w["u"]))), self.bu, u=uh)
+        return FEMField(e, u, p, mean, float(np.sqrt(div2 / grad2)))
 
 
 def _p2_shape(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -324,3 +335,30 @@ def _inverse_p2(nodes: np.ndarray, x: np.ndarray, iters: int = 12) -> tuple[np.n
     scale = np.hypot(*(v[:, 1] - v[:, 0]))
     outside = np.maximum.reduce([-X[0], -X[1], X[0] + X[1] - 1, np.zeros(X.shape[1])])
     return X, np.where(res <= 1e-10 * scale, outside, np.inf)
+
+
+def export(sol: FEMSolution, path: str) -> None:
+    """Write the unit solves as a quadratic-triangle VTU/XDMF file (meshio) for ParaView.
+
+    Point data, normalised by the superficial speed (3 components, as ParaView expects):
+    ``velocity_x_driven`` and, where it was solved rather than rotated, ``velocity_y_driven``;
+    ``pressure_x_driven`` likewise normalised.
+    """
+    import meshio
+
+    bu, mesh = sol.basis_u, sol.basis_u.mesh
+    nodes = mesh.doflocs.T  # vertices, then edge nodes
+    cells = mesh.dofs.element_dofs.T  # vertices then edges 01, 12, 02 = VTK triangle6 order
+    data = {}
+    for name, f in zip(("x_driven", "y_driven"), sol.fields):
+        if f.u is None:
+            continue
+        scale = 1.0 / float(np.linalg.norm(f.mean_velocity))
+        u = np.zeros((nodes.shape[0], 3))
+        u[:, :2] = np.concatenate([f.u[bu.nodal_dofs].T, f.u[bu.facet_dofs].T]) * scale
+        data[f"velocity_{name}"] = u
+        pv = f.p[sol.basis_p.nodal_dofs[0]] * scale
+        edges = mesh.facets
+        data[f"pressure_{name}"] = np.concatenate([pv, 0.5 * (pv[edges[0]] + pv[edges[1]])])
+    meshio.write(path, meshio.Mesh(np.column_stack([nodes, np.zeros(len(nodes))]),
+                                   [("triangle6", cells)], point_data=data))

@@ -1,6 +1,6 @@
 """Validations: each compares the suite with an independent reference and reports checks."""
 from .check import Check, compare
-from .registry import Figure, Outcome, Validation, register, registry, run_validation
+from .registry import Figure, Outcome, Validation, register, run_validation, validations
 
-__all__ = ["Check", "compare", "Figure", "Outcome", "Validation", "register", "registry",
+__all__ = ["Check", "compare", "Figure", "Outcome", "Validation", "register", "validations",
            "run_validation"]

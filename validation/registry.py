@@ -72,7 +72,7 @@ def register(name: str, title: str, description: str = "",
     return deco
 
 
-def registry() -> dict[str, Validation]:
+def validations() -> dict[str, Validation]:
     """All validations, importing the validation modules on first use."""
     for mod in VALIDATION_MODULES:
         importlib.import_module(mod)
@@ -81,7 +81,7 @@ def registry() -> dict[str, Validation]:
 
 def run_validation(name: str, quick: bool) -> Outcome:
     """Run one validation and time it."""
-    table = registry()
+    table = validations()
     if name not in table:
         raise KeyError(f"unknown validation {name!r}; known: {', '.join(sorted(table))}")
     t0 = time.perf_counter()

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .check import _jsonable
-from .registry import Figure, Outcome, registry, run_validation
+from .registry import Figure, Outcome, run_validation, validations
 
 log = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,7 +46,7 @@ class Section:
 
 
 def run_section(name: str, quick: bool, outdir: Path) -> Section:
-    val = registry()[name]
+    val = validations()[name]
     sec = Section(name, val.title, val.description)
     t0 = time.perf_counter()
     try:
@@ -84,7 +84,7 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     """Run validations (and benchmarks) and write ``index.html`` and ``summary.json``."""
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    names = only or list(registry())
+    names = only or list(validations())
     sections = []
     for i, name in enumerate(names, 1):
         progress(f"[{i}/{len(names)}] validation {name} ...")

@@ -7,11 +7,11 @@ from .common import write_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from validation.registry import registry
+    from validation.registry import validations
 
     p = sub.add_parser("validate", help="run a validation module (exit 1 if any check fails)")
     vsub = p.add_subparsers(dest="validation", required=True, metavar="NAME")
-    for name, val in sorted(registry().items()):
+    for name, val in sorted(validations().items()):
         v = vsub.add_parser(name, help=val.title, description=val.description)
         v.add_argument("--quick", action="store_true", help="fewer/cheaper cases")
         v.add_argument("--json", default=None, metavar="OUT", help="write the checks here")

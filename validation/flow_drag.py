@@ -1,0 +1,146 @@
+"""Validation ``flow-drag``: the FEM cell solve against the drag of square cylinder arrays.
+
+References (``shared/references.md`` section 1):
+
+- high-precision integral-equation drag ``F/(mu U)`` at ``c = 0.05 ... 0.6`` (tolerance 1e-5
+  at the default mesh size);
+- Sangani & Acrivos (1982) Table 1 is plotted, not checked: at ``c = 0.6`` their 1763 differs
+  from the high-precision 1763.573 by more than print rounding (their series converges slowly
+  in dense arrays), so it cannot serve as a tight target;
+- the observed order of convergence in ``h`` of the drag error: for the flux functional of
+  isoparametric Taylor-Hood P2/P1 the duality argument gives ``O(h^4)`` (velocity ``O(h^3)``
+  in L2); asserted within 25 %;
+- Theta-independence: for a square array the drag does not depend on the direction of the
+  pressure gradient; with the x- and y-driven problems solved separately on the same
+  (not exactly symmetric) mesh, ``D(Theta)`` must agree with ``D(0)`` within 1e-5;
+- the dilute limit, Hasimoto (1959) + Sangani-Acrivos terms, at ``c = 0.01``: the published
+  constant 0.738 carries 3 decimals, so the tolerance is its rounding (5e-4) over the
+  denominator; the constant implied by the FEM drag is reported too.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flow import Lattice, fem
+
+from . import references as ref
+from .check import compare
+from .registry import Figure, Outcome, register
+
+DRAG_TOL = 1e-5
+ORDER_EXPECTED, ORDER_TOL = 4.0, 0.25
+THETA_TOL = 1e-5
+DILUTE_C = 0.01
+
+
+def _drag_checks(data: dict) -> list:
+    checks = []
+    for c, d_ref in ref.DRAG_HIGH_PRECISION.items():
+        t0 = time.perf_counter()
+        sol = fem.solve(Lattice.from_area_fraction(c), fem.DEFAULT_H)
+        wall = time.perf_counter() - t0
+        data.setdefault("fem", []).append({"c": c, "drag": sol.drag, "dofs": sol.dofs,
+                                           "wall_s": wall, "div": sol.divergence_error})
+        checks.append(compare(f"flow_drag.fem.c{c:g}", "dimensionless drag F/(mu U)", sol.drag,
+                              d_ref, ref.DRAG_HIGH_PRECISION_SOURCE, DRAG_TOL, wall, c=c,
+                              h=fem.DEFAULT_H, dofs=sol.dofs,
+                              divergence_error=sol.divergence_error))
+    return checks
+
+
+def _order_check(quick: bool, data: dict):
+    c = 0.4
+    hs = [0.2, 0.14, 0.1, 0.07] + ([] if quick else [0.05, 0.035])
+    t0 = time.perf_counter()
+    errs, dofs = [], []
+    for h in hs:
+        sol = fem.solve(Lattice.from_area_fraction(c), h)
+        errs.append(abs(sol.drag / ref.DRAG_HIGH_PRECISION[c] - 1))
+        dofs.append(sol.dofs)
+    order = float(np.polyfit(np.log(hs), np.log(errs), 1)[0])
+    data["convergence"] = {"c": c, "h": hs, "rel_error": errs, "dofs": dofs, "order": order}
+    return compare("flow_drag.fem.order_h", "observed order of the drag error in h", order,
+                   ORDER_EXPECTED, "Taylor-Hood P2/P1 flux functional, duality: O(h^4)",
+                   ORDER_TOL, time.perf_counter() - t0, c=c, h=hs)
+
+
+def _theta_checks(data: dict) -> list:
+    c = 0.4
+    t0 = time.perf_counter()
+    sol = fem.solve(Lattice.from_area_fraction(c), fem.DEFAULT_H, use_symmetry=False)
+    wall = time.perf_counter() - t0
+    thetas = [np.pi / 8, np.pi / 6, np.pi / 4]
+    data["theta"] = {"c": c, "theta": thetas, "drag": [sol.drag_at(t) for t in thetas],
+                     "drag0": sol.drag_at(0.0)}
+    return [compare(f"flow_drag.theta.{k}", "drag at Theta / drag at 0", sol.drag_at(t),
+                    sol.drag_at(0.0), "square-array symmetry (isotropic permeability)",
+                    THETA_TOL, wall, c=c, theta=t) for k, t in zip(("pi_8", "pi_6", "pi_4"), thetas)]
+
+
+def _dilute_checks(data: dict) -> list:
+    t0 = time.perf_counter()
+    sol = fem.solve(Lattice.from_area_fraction(DILUTE_C), fem.DEFAULT_H)
+    wall = time.perf_counter() - t0
+    d_h = ref.hasimoto_drag(DILUTE_C)
+    denom = 4 * np.pi / d_h
+    const = ref.hasimoto_constant_from_drag(DILUTE_C, sol.drag)
+    data["dilute"] = {"c": DILUTE_C, "drag": sol.drag, "hasimoto": d_h, "constant": const}
+    return [
+        compare("flow_drag.dilute.hasimoto", "dimensionless drag F/(mu U)", sol.drag, d_h,
+                "Hasimoto 1959 + Sangani & Acrivos 1982 terms", 5e-4 / denom, wall, c=DILUTE_C),
+        compare("flow_drag.dilute.constant", "Hasimoto constant implied by the FEM drag", const,
+                ref.HASIMOTO_CONSTANT, "Hasimoto 1959 (published to 3 decimals)", 5e-4, wall,
+                mode="abs", c=DILUTE_C),
+    ]
+
+
+def plot(out: Outcome, outdir: Path) -> list[Figure]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = out.data
+    fig, ax = plt.subplots(figsize=(5, 4))
+    cs = np.geomspace(0.004, 0.7, 200)
+    ax.loglog(cs, [ref.hasimoto_drag(c) for c in cs], "k:", label="Hasimoto + S&A terms")
+    ax.loglog(list(ref.DRAG_HIGH_PRECISION), list(ref.DRAG_HIGH_PRECISION.values()), "ks",
+              mfc="none", ms=9, label="high precision")
+    ax.loglog(list(ref.DRAG_SANGANI_ACRIVOS), list(ref.DRAG_SANGANI_ACRIVOS.values()), "b^",
+              mfc="none", ms=7, label="Sangani & Acrivos")
+    fem_pts = d["fem"] + [{"c": d["dilute"]["c"], "drag": d["dilute"]["drag"]}]
+    ax.loglog([p["c"] for p in fem_pts], [p["drag"] for p in fem_pts], "r.", ms=8,
+              label=f"FEM, h = {fem.DEFAULT_H}")
+    ax.set(xlabel="area fraction c", ylabel="drag F / (mu U)")
+    ax.legend()
+    fig.tight_layout()
+    p1 = outdir / "flow_drag_vs_c.png"
+    fig.savefig(p1, dpi=120)
+    plt.close(fig)
+    cv = d["convergence"]
+    fig, ax = plt.subplots(figsize=(5, 4))
+    h = np.array(cv["h"])
+    ax.loglog(h, cv["rel_error"], "o-", label=f"FEM, c = {cv['c']}: order {cv['order']:.2f}")
+    ax.loglog(h, cv["rel_error"][0] * (h / h[0]) ** 4, "k--", label="slope 4")
+    ax.axhline(DRAG_TOL, color="gray", lw=0.8, label="tolerance 1e-5")
+    ax.set(xlabel="mesh size h / a", ylabel="relative drag error")
+    ax.legend()
+    fig.tight_layout()
+    p2 = outdir / "flow_drag_convergence.png"
+    fig.savefig(p2, dpi=120)
+    plt.close(fig)
+    return [Figure(p1, "Drag of the square array versus area fraction: FEM against the "
+                       "references."),
+            Figure(p2, "Relative drag error versus mesh size (self-similar meshes).")]
+
+
+@register("flow-drag", "Stokes drag of the square array (FEM)", __doc__.split("\n\n")[0],
+          plot=plot)
+def run(quick: bool) -> Outcome:
+    data: dict = {}
+    checks = _drag_checks(data) + [_order_check(quick, data)]
+    checks += _theta_checks(data) + _dilute_checks(data)
+    return Outcome(checks, data)
