@@ -102,3 +102,11 @@ def test_export_roundtrip(dense, tmp_path):
     u = m.point_data["velocity_x_driven"]
     assert u.shape == (m.points.shape[0], 3)
     assert np.allclose(u[:, :2], dense.velocity(m.points[:, :2], 0.0), atol=1e-5)
+
+
+def test_partial_pivoting_fallback_agrees(monkeypatch):
+    lat = Lattice(1.3)
+    fast = fem.solve(lat, 0.15).drag
+    real = fem._factorise
+    monkeypatch.setattr(fem, "_factorise", lambda K, symmetric: real(K, symmetric=False))
+    assert fem.solve(lat, 0.15).drag == pytest.approx(fast, rel=1e-11)
