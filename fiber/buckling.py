@@ -126,15 +126,22 @@ class ExtensionStability:
         parity, rank = mode_parity(mode)
         return float(self.spectrum(eta, parity)[0][rank - 1].real)
 
-    def shape(self, eta: float, mode: int = 1, s: np.ndarray | None = None):
-        """Eigenfunction ``h(s)`` of bending mode ``mode`` on ``s`` (default 201 points), max |h| = 1."""
+    def mode_coefficients(self, eta: float, mode: int = 1) -> np.ndarray:
+        """Legendre coefficients, in ``x = 2 s``, of the eigenfunction of bending mode ``mode``."""
         parity, rank = mode_parity(mode)
-        s = np.linspace(-0.5, 0.5, 201) if s is None else np.asarray(s, dtype=float)
-        vec = self.spectrum(eta, parity)[1][:, rank - 1].real
         coef = np.zeros(2 * self.n_modes)
-        coef[parity::2] = vec
-        h = legendre.legval(2 * s, coef)
-        return s, h / h[np.argmax(np.abs(h))]
+        coef[parity::2] = self.spectrum(eta, parity)[1][:, rank - 1].real
+        return coef
+
+    def shape(self, eta: float, mode: int = 1, s: np.ndarray | None = None,
+              derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``(s, d^m h / ds^m)`` of bending mode ``mode`` (default 201 points); max h = +1."""
+        s = np.linspace(-0.5, 0.5, 201) if s is None else np.asarray(s, dtype=float)
+        coef = self.mode_coefficients(eta, mode)
+        grid = legendre.legval(np.linspace(-1, 1, 401), coef)
+        scale = grid[np.argmax(np.abs(grid))]
+        deriv = legendre.legder(coef, derivative) * 2.0**derivative if derivative else coef
+        return s, legendre.legval(2 * s, deriv) / scale
 
     def threshold(self, mode: int = 1, eta_lo: float = 10.0, eta_hi: float = 3e4,
                   xtol: float = 1e-12) -> float:
