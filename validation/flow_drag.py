@@ -15,7 +15,8 @@ References (``shared/references.md`` section 1):
   (not exactly symmetric) mesh, ``D(Theta)`` must agree with ``D(0)`` within 1e-5;
 - the dilute limit, Hasimoto (1959) + Sangani-Acrivos terms, at ``c = 0.01``: the published
   constant 0.738 carries 3 decimals, so the tolerance is its rounding (5e-4) over the
-  denominator; the constant implied by the FEM drag is reported too.
+  denominator; the constant implied by the FEM drag is reported too;
+- the near-touching limit at ``c = 0.75`` against lubrication theory (stated accuracy 0.1 %).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ DRAG_TOL = 1e-5
 ORDER_EXPECTED, ORDER_TOL = 4.0, 0.25
 THETA_TOL = 1e-5
 DILUTE_C = 0.01
+LUBRICATION_C, LUBRICATION_TOL = 0.75, 1e-3
 
 
 def _drag_checks(data: dict) -> list:
@@ -97,6 +99,16 @@ def _dilute_checks(data: dict) -> list:
     ]
 
 
+def _lubrication_check(data: dict):
+    t0 = time.perf_counter()
+    sol = fem.solve(Lattice.from_area_fraction(LUBRICATION_C), fem.DEFAULT_H)
+    wall = time.perf_counter() - t0
+    data["lubrication"] = {"c": LUBRICATION_C, "drag": sol.drag}
+    return compare("flow_drag.lubrication.c0.75", "dimensionless drag F/(mu U)", sol.drag,
+                   ref.lubrication_drag(LUBRICATION_C), "lubrication limit, references.md s1",
+                   LUBRICATION_TOL, wall, c=LUBRICATION_C, dofs=sol.dofs)
+
+
 def plot(out: Outcome, outdir: Path) -> list[Figure]:
     import matplotlib
 
@@ -104,18 +116,29 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     import matplotlib.pyplot as plt
 
     d = out.data
-    fig, ax = plt.subplots(figsize=(5, 4))
-    cs = np.geomspace(0.004, 0.7, 200)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    cs = np.geomspace(0.004, 0.3, 100)
     ax.loglog(cs, [ref.hasimoto_drag(c) for c in cs], "k:", label="Hasimoto + S&A terms")
+    cl = np.linspace(0.55, 0.77, 50)
+    ax.loglog(cl, [ref.lubrication_drag(c) for c in cl], "k--", label="lubrication")
     ax.loglog(list(ref.DRAG_HIGH_PRECISION), list(ref.DRAG_HIGH_PRECISION.values()), "ks",
               mfc="none", ms=9, label="high precision")
-    ax.loglog(list(ref.DRAG_SANGANI_ACRIVOS), list(ref.DRAG_SANGANI_ACRIVOS.values()), "b^",
+    ax.loglog(list(ref.DRAG_SANGANI_ACRIVOS) + [0.75],
+              list(ref.DRAG_SANGANI_ACRIVOS.values()) + [ref.DRAG_SANGANI_ACRIVOS_075], "b^",
               mfc="none", ms=7, label="Sangani & Acrivos")
-    fem_pts = d["fem"] + [{"c": d["dilute"]["c"], "drag": d["dilute"]["drag"]}]
+    fem_pts = d["fem"] + [d["dilute"], d["lubrication"]]
     ax.loglog([p["c"] for p in fem_pts], [p["drag"] for p in fem_pts], "r.", ms=8,
               label=f"FEM, h = {fem.DEFAULT_H}")
     ax.set(xlabel="area fraction c", ylabel="drag F / (mu U)")
-    ax.legend()
+    ax.legend(fontsize=8)
+    errs = [abs(p["drag"] / ref.DRAG_HIGH_PRECISION[p["c"]] - 1) for p in d["fem"]]
+    ax2.semilogy([p["c"] for p in d["fem"]], errs, "ro-", label="FEM vs high precision")
+    ax2.semilogy([p["c"] for p in d["fem"]],
+                 [abs(ref.DRAG_SANGANI_ACRIVOS[p["c"]] / ref.DRAG_HIGH_PRECISION[p["c"]] - 1)
+                  for p in d["fem"]], "b^--", mfc="none", label="Sangani & Acrivos vs high prec.")
+    ax2.axhline(DRAG_TOL, color="gray", lw=0.8, label="tolerance")
+    ax2.set(xlabel="area fraction c", ylabel="relative difference")
+    ax2.legend(fontsize=8)
     fig.tight_layout()
     p1 = outdir / "flow_drag_vs_c.png"
     fig.savefig(p1, dpi=120)
@@ -142,5 +165,5 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = _drag_checks(data) + [_order_check(quick, data)]
-    checks += _theta_checks(data) + _dilute_checks(data)
+    checks += _theta_checks(data) + _dilute_checks(data) + [_lubrication_check(data)]
     return Outcome(checks, data)

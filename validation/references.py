@@ -33,3 +33,16 @@ def hasimoto_drag(c: float, constant: float = HASIMOTO_CONSTANT) -> float:
 def hasimoto_constant_from_drag(c: float, drag: float) -> float:
     """The constant that makes :func:`hasimoto_drag` reproduce ``drag`` at ``c``."""
     return -0.5 * math.log(c) + c - 0.887 * c**2 + 2.039 * c**3 - 4 * math.pi / drag
+
+
+def lubrication_drag(c: float) -> float:
+    """Near-touching drag ``9 pi / (2 sqrt 2) delta^(-5/2)``, ``delta = 1 - sqrt(c / (pi/4))``.
+
+    Within 0.1 % of exact for ``c >= 0.7`` (references.md s1).
+    """
+    delta = 1 - math.sqrt(c / (math.pi / 4))
+    return 9 * math.pi / (2 * math.sqrt(2)) * delta**-2.5
+
+
+#: Sangani & Acrivos's value at c = 0.75, about 1 % low (unconverged series): plotted only.
+DRAG_SANGANI_ACRIVOS_075 = 126300.0
