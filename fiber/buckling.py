@@ -69,16 +69,18 @@ def mode_parity(mode: int) -> tuple[int, int]:
 class ExtensionStability:
     """Legendre-Galerkin solver of the linearised problem at slenderness ``c``.
 
-    ``n_modes``: Legendre polynomials per parity (``2 n_modes`` in all).
+    ``n_modes``: Legendre polynomials per parity (``2 n_modes`` in all). Convergence is
+    exponential (about 1.7 decades per mode at ``eta = 500``); 10-16 give modes 1-3 to 1e-12.
+    Beyond ~20 the bending block (entries ~ ``N^8``) costs digits to round-off.
     """
 
     c: float = DEFAULT_C
-    n_modes: int = 24
+    n_modes: int = 14
 
     def __post_init__(self):
         coefficients(self.c)
-        if not (isinstance(self.n_modes, (int, np.integer)) and 4 <= self.n_modes <= 80):
-            raise ValueError(f"n_modes must be an integer in [4, 80], got {self.n_modes!r}")
+        if not (isinstance(self.n_modes, (int, np.integer)) and 3 <= self.n_modes <= 80):
+            raise ValueError(f"n_modes must be an integer in [3, 80], got {self.n_modes!r}")
 
     @cached_property
     def _matrices(self) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -44,7 +44,7 @@ def _decay_per_mode(errors, ns):
 @pytest.mark.parametrize("mode", [1, 2])
 def test_spectral_convergence_in_number_of_modes(c, mode):
     eta = 500.0
-    ref = ExtensionStability(c, 30).growth_rate(eta, mode)
+    ref = ExtensionStability(c, 16).growth_rate(eta, mode)
     ns = np.arange(4, 8)
     err = [abs(ExtensionStability(c, int(n)).growth_rate(eta, mode) - ref) / abs(ref) for n in ns]
     assert err[-1] < 1e-8

@@ -17,6 +17,7 @@ from .check import Check
 #: Modules imported to populate the registry (each calls :func:`register` at import).
 VALIDATION_MODULES = [
     "validation.flow_drag",
+    "validation.buckling",
 ]
 
 
