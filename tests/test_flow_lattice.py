@@ -96,3 +96,14 @@ def test_mesh_is_periodic(shape):
         assert np.max(np.abs(lo - hi)) < 1e-12
     g, _ = shape.signed_distance(m.p.T)
     assert g.min() > -1e-9  # no vertex inside the pillar
+
+
+def test_gmsh_failure_says_what_was_meshed(monkeypatch):
+    import gmsh
+
+    def boom(dim):
+        raise Exception("synthetic meshing failure")
+
+    monkeypatch.setattr(gmsh.model.mesh, "generate", boom)
+    with pytest.raises(RuntimeError, match=r"meshing the unit cell spacing=1\.3.*synthetic"):
+        build_cell_mesh(Lattice(1.3), MeshSizes(0.2))
