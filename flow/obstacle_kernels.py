@@ -1,0 +1,298 @@
+"""Signed distance and outward normal of one obstacle, as pure numba kernels.
+
+Every kernel has the signature ``fn(params float64[:], x, y) -> (g, nx, ny)``: ``g`` is the
+signed distance from ``(x, y)`` to the shape's boundary (positive in the fluid, negative inside
+the pillar) and ``(nx, ny)`` the unit gradient of ``g`` (the outward normal at the nearest
+boundary point). Each has a plain NumPy reference ``*_reference`` of the same signature that
+also accepts arrays ``x``, ``y`` (used by the vectorised ``Shape.signed_distance``); a test
+asserts they agree. ``params`` layouts:
+
+- circle: ``[r]``                          ``g = |x| - r``
+- ellipse: ``[semi_x, semi_y]``            nearest point by Eberly's root of
+  ``G(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1`` (D. Eberly, *Distance from a point to an
+  ellipse*, Geometric Tools 2013), solved by safeguarded Newton to machine precision
+- rounded square: ``[half_side, corner_radius]``  ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
+  with ``q = (|x|, |y|) - (half_side - r)`` (exact for a convex rounded box)
+- polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}]`` (counter-clockwise) exact distance to the
+  nearest side; inside a side the sign is the side of its line, at a vertex it is + for a
+  convex and - for a reflex vertex (the reference uses the even-odd crossing rule instead)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def circle_gap(params, x, y):
+    rho = math.hypot(x, y)
+    if rho > 0.0:
+        return rho - params[0], x / rho, y / rho
+    return -params[0], 1.0, 0.0
+
+
+def circle_gap_reference(params, x, y):
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    rho = np.hypot(x, y)
+    safe = np.where(rho > 0, rho, 1.0)
+    return rho - params[0], np.where(rho > 0, x / safe, 1.0), np.where(rho > 0, y / safe, 0.0)
+
+
+@njit(cache=True)
+def _ellipse_root(r0, z0, z1, g):
+    """Root ``s`` of ``G(s)``, which is convex and decreasing on ``s > -1``.
+
+    Newton from the left bracket end never overshoots (convexity); a bisection step per
+    iteration bounds the cost where Newton creeps (points near an axis).
+    """
+    n0 = r0 * z0
+    lo = z1 - 1.0
+    hi = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
+    for _ in range(200):
+        a, b = n0 / (lo + r0), z1 / (lo + 1.0)
+        f = a * a + b * b - 1.0
+        if f <= 0.0:
+            return lo
+        df = -2.0 * (a * a / (lo + r0) + b * b / (lo + 1.0))
+        newton = lo - f / df
+        mid = 0.5 * (lo + hi)
+        a, b = n0 / (mid + r0), z1 / (mid + 1.0)
+        if a * a + b * b - 1.0 > 0.0:
+            nxt = max(newton, mid)
+        else:
+            hi = mid
+            nxt = newton
+        if nxt <= lo:  # converged to rounding
+            return lo
+        if nxt >= hi:  # root within rounding of hi
+            return hi
+        lo = nxt
+    return lo
+
+
+@njit(cache=True)
+def _ellipse_quadrant(e0, e1, y0, y1):
+    """Nearest boundary point ``(x0, x1)`` for ``e0 >= e1 > 0`` and ``y0, y1 >= 0``."""
+    if y1 > 0.0:
+        if y0 > 0.0:
+            z0, z1 = y0 / e0, y1 / e1
+            g = z0 * z0 + z1 * z1 - 1.0
+            if g == 0.0:
+                return y0, y1
+            r0 = (e0 / e1) ** 2
+            s = _ellipse_root(r0, z0, z1, g)
+            return r0 * y0 / (s + r0), y1 / (s + 1.0)
+        return 0.0, e1
+    numer, denom = e0 * y0, e0 * e0 - e1 * e1
+    if numer < denom:  # inside, off-axis nearest point (beyond the evolute's cusp)
+        xde = numer / denom
+        return e0 * xde, e1 * math.sqrt(max(0.0, 1.0 - xde * xde))
+    return e0, 0.0
+
+
+@njit(cache=True)
+def ellipse_gap(params, x, y):
+    sx, sy = params[0], params[1]
+    swap = sy > sx
+    e0, e1 = (sy, sx) if swap else (sx, sy)
+    y0, y1 = (abs(y), abs(x)) if swap else (abs(x), abs(y))
+    x0, x1 = _ellipse_quadrant(e0, e1, y0, y1)
+    d = math.hypot(x0 - y0, x1 - y1)
+    inside = (y0 / e0) ** 2 + (y1 / e1) ** 2 < 1.0
+    m0, m1 = x0 / (e0 * e0), x1 / (e1 * e1)  # gradient of the implicit function
+    norm = math.hypot(m0, m1)
+    m0, m1 = m0 / norm, m1 / norm
+    if swap:
+        m0, m1 = m1, m0
+    nx = math.copysign(m0, x)
+    ny = math.copysign(m1, y)
+    return (-d if inside else d), nx, ny
+
+
+def ellipse_gap_reference(params, x, y):
+    """NumPy reference: the same root by plain bisection, vectorised over points."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    sx, sy = float(params[0]), float(params[1])
+    swap = sy > sx
+    e0, e1 = (sy, sx) if swap else (sx, sy)
+    y0, y1 = (np.abs(y), np.abs(x)) if swap else (np.abs(x), np.abs(y))
+    z0, z1 = y0 / e0, y1 / e1
+    g = z0**2 + z1**2 - 1.0
+    r0 = (e0 / e1) ** 2
+    lo = z1 - 1.0
+    hi = np.where(g < 0, 0.0, np.hypot(r0 * z0, z1) - 1.0)
+    for _ in range(120):
+        mid = 0.5 * (lo + hi)
+        pos = (r0 * z0 / (mid + r0)) ** 2 + (z1 / (mid + 1.0)) ** 2 - 1.0 > 0
+        lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
+    s = 0.5 * (lo + hi)
+    x0, x1 = r0 * y0 / (s + r0), y1 / (s + 1.0)
+    axis = y1 == 0.0
+    xde = np.clip(e0 * y0 / (e0**2 - e1**2) if e0 > e1 else np.ones_like(y0), 0.0, 1.0)
+    x0 = np.where(axis, np.where(xde < 1, e0 * xde, e0), x0)
+    x1 = np.where(axis, e1 * np.sqrt(1 - xde**2), x1)
+    x0, x1 = np.where((y0 == 0) & (y1 > 0), 0.0, x0), np.where((y0 == 0) & (y1 > 0), e1, x1)
+    d = np.hypot(x0 - y0, x1 - y1)
+    m0, m1 = x0 / e0**2, x1 / e1**2
+    norm = np.hypot(m0, m1)
+    m0, m1 = (m1 / norm, m0 / norm) if swap else (m0 / norm, m1 / norm)
+    return np.where(g < 0, -d, d), np.copysign(m0, x), np.copysign(m1, y)
+
+
+@njit(cache=True)
+def rounded_square_gap(params, x, y):
+    h, r = params[0], params[1]
+    c = h - r
+    qx, qy = abs(x) - c, abs(y) - c
+    if qx > 0.0 and qy > 0.0:
+        rho = math.hypot(qx, qy)
+        if rho > 0.0:
+            return rho - r, math.copysign(qx / rho, x), math.copysign(qy / rho, y)
+        return -r, math.copysign(math.sqrt(0.5), x), math.copysign(math.sqrt(0.5), y)
+    if qx >= qy:
+        return qx - r, math.copysign(1.0, x), 0.0
+    return qy - r, 0.0, math.copysign(1.0, y)
+
+
+def rounded_square_gap_reference(params, x, y):
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    h, r = float(params[0]), float(params[1])
+    q = np.stack([np.abs(x), np.abs(y)]) - (h - r)
+    outer = np.maximum(q, 0.0)
+    rho = np.hypot(outer[0], outer[1])
+    g = rho + np.minimum(q.max(axis=0), 0.0) - r
+    corner = (q[0] > 0) & (q[1] > 0)
+    safe = np.where(rho > 0, rho, 1.0)
+    nx = np.where(corner, np.where(rho > 0, q[0] / safe, math.sqrt(0.5)), 1.0 * (q[0] >= q[1]))
+    ny = np.where(corner, np.where(rho > 0, q[1] / safe, math.sqrt(0.5)), 1.0 * (q[0] < q[1]))
+    return g, np.copysign(nx, x), np.copysign(ny, y)
+
+
+@njit(cache=True)
+def _polygon_vertex(params, n, k):
+    """Vertex ``k`` (cyclic) of the polygon in ``params``."""
+    k = k % n
+    return params[1 + 2 * k], params[2 + 2 * k]
+
+
+@njit(cache=True)
+def polygon_gap(params, x, y):
+    n = int(params[0])
+    best, edge, at = np.inf, 0, 0.5
+    for i in range(n):
+        ax, ay = _polygon_vertex(params, n, i)
+        bx, by = _polygon_vertex(params, n, i + 1)
+        ex, ey = bx - ax, by - ay
+        t = min(1.0, max(0.0, ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)))
+        dx, dy = x - (ax + t * ex), y - (ay + t * ey)
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best, edge, at = d2, i, t
+    ax, ay = _polygon_vertex(params, n, edge)
+    bx, by = _polygon_vertex(params, n, edge + 1)
+    le = math.hypot(bx - ax, by - ay)
+    ox, oy = (by - ay) / le, -(bx - ax) / le  # outward normal of a counter-clockwise side
+    if 0.0 < at < 1.0:  # nearest point inside a side: signed distance to its line
+        return (x - ax) * ox + (y - ay) * oy, ox, oy
+    k = edge if at == 0.0 else edge + 1  # nearest point is vertex k
+    vx, vy = _polygon_vertex(params, n, k)
+    px, py = _polygon_vertex(params, n, k - 1)
+    qx, qy = _polygon_vertex(params, n, k + 1)
+    convex = (vx - px) * (qy - vy) - (vy - py) * (qx - vx) > 0.0
+    sign = 1.0 if convex else -1.0  # the region nearest a vertex is outside iff it is convex
+    d = math.sqrt(best)
+    if d > 0.0:
+        return sign * d, sign * (x - vx) / d, sign * (y - vy) / d
+    mx, my = (qy - vy) / math.hypot(qx - vx, qy - vy) + (vy - py) / math.hypot(vx - px, vy - py), \
+        -(qx - vx) / math.hypot(qx - vx, qy - vy) - (vx - px) / math.hypot(vx - px, vy - py)
+    mm = math.hypot(mx, my)
+    return 0.0, mx / mm, my / mm
+
+
+def polygon_gap_reference(params, x, y):
+    """NumPy reference: the same nearest feature, sign by the even-odd crossing rule."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    n = int(params[0])
+    a = np.asarray(params[1:1 + 2 * n], dtype=float).reshape(n, 2)
+    e = np.roll(a, -1, axis=0) - a
+    p = np.stack([x, y], axis=-1)[..., None, :]  # (..., 1, 2)
+    t = np.clip(np.sum((p - a) * e, axis=-1) / np.sum(e * e, axis=-1), 0.0, 1.0)
+    r = p - (a + t[..., None] * e)  # (..., n, 2)
+    d2 = np.sum(r * r, axis=-1)
+    k = np.argmin(d2, axis=-1)
+    rk = np.take_along_axis(r, k[..., None, None], axis=-2)[..., 0, :]
+    tk = np.take_along_axis(t, k[..., None], axis=-1)[..., 0]
+    d = np.sqrt(np.take_along_axis(d2, k[..., None], axis=-1)[..., 0])
+    crosses = (a[:, 1] > p[..., 1]) != (a[:, 1] + e[:, 1] > p[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[:, 0] + (p[..., 1] - a[:, 1]) * e[:, 0] / e[:, 1]
+    inside = np.sum(crosses & (p[..., 0] < xc), axis=-1) % 2 == 1
+    sign = np.where(inside, -1.0, 1.0)
+    ek = e[k]
+    le = np.hypot(ek[..., 0], ek[..., 1])
+    side = (tk > 0) & (tk < 1)
+    safe = np.where(d > 0, d, 1.0)
+    nx = np.where(side, ek[..., 1] / le, sign * rk[..., 0] / safe)
+    ny = np.where(side, -ek[..., 0] / le, sign * rk[..., 1] / safe)
+    return sign * d, nx, ny
+
+
+@njit(cache=True)
+def gaps(fn, params, pts, g, normal):
+    """Signed distance and normal of every row of ``pts`` ``(n, 2)`` into ``g``, ``normal``."""
+    for i in range(pts.shape[0]):
+        g[i], normal[i, 0], normal[i, 1] = fn(params, pts[i, 0], pts[i, 1])
+
+
+@njit(cache=True)
+def lattice_gap(fn, params, spacing, reach, x, y):
+    """Gap to the nearest pillar of the square lattice ``spacing`` (pillars at ``(i, j) spacing``).
+
+    The home pillar is that of cell ``(round(x / S), round(y / S))``; ``reach = 1`` also checks
+    the 8 neighbouring cells, ``reach = 0`` only the home pillar. ``reach = 0`` is exact for
+    shapes mirror symmetric about both axes that lie inside their cell: the neighbour at
+    ``(S, 0)`` is the mirror image of the home pillar in the line ``x = S/2``, and a point with
+    ``x <= S/2`` is nearer to every mirrored point than to its image; the diagonal neighbour is
+    the image of an edge neighbour in ``y = S/2``. ``reach = 1`` is exact for any shape inside
+    its cell that contains its centre: the home gap is at most ``|x - c| <= S / sqrt(2)``, and
+    pillars two cells away are at least ``S`` away. An infinite ``spacing`` is one pillar.
+    """
+    if not math.isfinite(spacing):
+        return fn(params, x, y)
+    i, j = math.floor(x / spacing + 0.5), math.floor(y / spacing + 0.5)
+    lx, ly = x - i * spacing, y - j * spacing
+    g, nx, ny = fn(params, lx, ly)
+    if reach > 0:
+        for di in range(-1, 2):
+            for dj in range(-1, 2):
+                if di != 0 or dj != 0:
+                    gg, mx, my = fn(params, lx - di * spacing, ly - dj * spacing)
+                    if gg < g:
+                        g, nx, ny = gg, mx, my
+    return g, nx, ny
+
+
+def lattice_gap_reference(fn, params, spacing, reach, x, y):
+    """NumPy reference of :func:`lattice_gap`: ``fn`` is a vectorised ``*_reference`` kernel."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    if not math.isfinite(spacing):
+        return fn(params, x, y)
+    lx = x - np.floor(x / spacing + 0.5) * spacing
+    ly = y - np.floor(y / spacing + 0.5) * spacing
+    g, nx, ny = fn(params, lx, ly)
+    offsets = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if (di, dj) != (0, 0)]
+    for di, dj in offsets if reach > 0 else []:
+        gg, mx, my = fn(params, lx - di * spacing, ly - dj * spacing)
+        better = gg < g
+        g, nx, ny = np.where(better, gg, g), np.where(better, mx, nx), np.where(better, my, ny)
+    return g, nx, ny
+
+
+@njit(cache=True)
+def lattice_gaps(fn, params, spacing, reach, pts, g, normal):
+    """:func:`lattice_gap` of every row of ``pts`` ``(n, 2)`` into ``g`` ``(n,)``, ``normal``."""
+    for i in range(pts.shape[0]):
+        g[i], normal[i, 0], normal[i, 1] = lattice_gap(fn, params, spacing, reach,
+                                                       pts[i, 0], pts[i, 1])
