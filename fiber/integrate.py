@@ -1,0 +1,132 @@
+"""Advance ensembles of filaments: the Python face of :mod:`fiber.kernels`.
+
+:class:`Stepper` holds one scene's constants and advances states ``q (M, N + 1)`` in place;
+:func:`integrate` runs from node positions and returns saved frames; :func:`simulate` runs a
+:class:`~fiber.scene.Scene`.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flow.field import NoFlow, VelocityField
+
+from . import kernels
+from .geometry import bent_state, positions, state_from_positions
+from .scene import Filament, Scene
+
+log = logging.getLogger(__name__)
+
+#: Relative size of the random-finite-difference displacement (radians).
+RFD_DELTA = 1e-4
+
+
+class NonFiniteError(RuntimeError):
+    """A filament's state went non-finite; ``member``, ``step`` and ``time`` say where."""
+
+    def __init__(self, member: int, step: int, time: float):
+        super().__init__(f"filament state became non-finite: member {member}, step {step}, "
+                         f"time {time:.6g} tau (the last finite state was kept)")
+        self.member, self.step, self.time = member, step, time
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Saved frames: ``time (T,)`` in ``tau``, ``x (M, T, N, 2)`` and ``q (M, T, N + 1)``."""
+
+    time: np.ndarray
+    x: np.ndarray
+    q: np.ndarray
+
+
+class Stepper:
+    """Constants of one run and the kernel call: ``advance(q, members, step0, n_steps)``."""
+
+    def __init__(self, filament: Filament, dt: float, flow: VelocityField | None = None,
+                 mu_bar: float = 1.0, seed: int = 0, implicitness: float = 0.5,
+                 ito_drift: bool = True):
+        flow = NoFlow() if flow is None else flow
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        if not 0.5 <= implicitness <= 1.0:
+            raise ValueError(f"implicitness must be in [0.5, 1], got {implicitness!r}")
+        self.filament, self.dt, self.seed = filament, float(dt), int(seed)
+        has_flow = not flow.is_zero and mu_bar != 0
+        noise = filament.kT > 0
+        self.fn, self.data = flow.kernel()
+        self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
+                             implicitness, mu_bar, RFD_DELTA])
+        self.flags = np.array([has_flow, noise, noise and ito_drift], dtype=np.int64)
+
+    def advance(self, q: np.ndarray, members: np.ndarray, step0: int, n_steps: int) -> None:
+        """Advance ``q (M, N + 1)`` by ``n_steps`` from global step ``step0``, in place.
+
+        Raises :class:`NonFiniteError` (after advancing every other filament) if one blows up.
+        """
+        status = np.empty(len(q), dtype=np.int64)
+        kernels.advance(q, np.asarray(members, dtype=np.int64), self.seed, int(step0),
+                        int(n_steps), self.par, self.flags, self.fn, self.data, status)
+        bad = np.flatnonzero(status >= 0)
+        if bad.size:
+            m = int(bad[0])
+            step = int(step0 + status[m])
+            raise NonFiniteError(int(members[m]), step, step * self.dt)
+
+
+def integrate(x0: np.ndarray, flow: VelocityField | None, filament: Filament, dt: float,
+              n_steps: int, save_every: int | None = None, *, mu_bar: float = 1.0,
+              seed: int = 0, members: np.ndarray | None = None, implicitness: float = 0.5,
+              ito_drift: bool = True) -> Trajectory:
+    """Advance filaments from positions ``x0 (M, N, 2)`` (units of ``a``) for ``n_steps``.
+
+    Solves ``x_t = mu_bar u(x) + ell^4 Mhat (-x_ssss + (sigma x_s)_s) + noise``
+    (``physics.md`` section 3) with the scheme of :mod:`fiber.kernels`; noise is on when
+    ``filament.lp_over_L`` is finite. ``filament.nodes`` and ``L_over_a`` must match ``x0``.
+    Frames are saved every ``save_every`` steps (default: first and last only), frame 0 being
+    ``x0``. ``members`` (default ``0..M-1``) names each filament's random stream.
+    """
+    q, ds = state_from_positions(x0)
+    if q.shape[1] - 1 != filament.nodes or not math.isclose(ds, filament.ds, rel_tol=1e-8):
+        raise ValueError(f"x0 has {q.shape[1] - 1} nodes with ds = {ds:.6g}; filament needs "
+                         f"{filament.nodes} with ds = {filament.ds:.6g}")
+    members = np.arange(len(q)) if members is None else np.asarray(members, dtype=np.int64)
+    stepper = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
+    return run_states(stepper, q, members, n_steps, save_every or n_steps)
+
+
+def run_states(stepper: Stepper, q: np.ndarray, members: np.ndarray, n_steps: int,
+               save_every: int) -> Trajectory:
+    """Advance states ``q`` and collect a frame every ``save_every`` steps (and the last)."""
+    q = np.array(q, dtype=float)
+    marks = list(range(0, n_steps, save_every)) + [n_steps]
+    frames, times = [q.copy()], [0.0]
+    for a, b in zip(marks[:-1], marks[1:]):
+        stepper.advance(q, members, a, b - a)
+        frames.append(q.copy())
+        times.append(b * stepper.dt)
+    qs = np.stack(frames, axis=1)
+    return Trajectory(np.array(times), positions(qs, stepper.filament.ds), qs)
+
+
+def initial_states(scene: Scene) -> np.ndarray:
+    """Initial states ``(size, N + 1)`` of a scene (all members start from the same shape)."""
+    f = scene.filament
+    q = bent_state(f.nodes, f.L_over_a, f.angle, f.mode, f.amplitude, f.center)
+    return np.repeat(q[None], scene.ensemble.size, axis=0)
+
+
+def stepper_for(scene: Scene) -> Stepper:
+    """The :class:`Stepper` of a scene."""
+    i, fl = scene.integrator, scene.flow
+    return Stepper(scene.filament, i.dt, fl.field() if fl.active else None, fl.mu_bar, i.seed,
+                   i.implicitness, i.ito_drift)
+
+
+def simulate(scene: Scene) -> Trajectory:
+    """Run a scene in memory (no file): frames every ``integrator.save_every`` steps."""
+    i = scene.integrator
+    members = np.arange(scene.ensemble.size)
+    return run_states(stepper_for(scene), initial_states(scene), members, i.n_steps, i.save_every)

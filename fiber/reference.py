@@ -1,0 +1,95 @@
+"""Plain NumPy reference of :func:`fiber.kernels.advance` (same signature, dense algebra).
+
+Built directly in the generalised coordinates ``q``: ``J = dx/dq``, ``K`` block-diagonal nodal
+resistance, ``R = J^T K J``, ``A`` the angle Laplacian, and each step solves densely::
+
+    (R + alpha dt A) dq/dt = J^T F,  F = -D^T A theta + K u + sqrt(2 kT/dt) K^{1/2} W + K J d,
+
+with the Ito drift ``d = (kT/delta) (R(q+)^{-1} - R(q-)^{-1}) (0, 0, W~)``. It shares no linear
+algebra with the kernels (no saddle point, no banded or tridiagonal solver), so agreement checks
+the node-variable formulation too. Slow: for tests only.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .rng import normals_reference
+
+
+def _mhat_pow(c, t, p):
+    a, b = (1.0 + 2.0 / c) ** p, 2.0 ** p
+    return a * (np.eye(2) - np.outer(t, t)) + b * np.outer(t, t)
+
+
+def _frames(theta):
+    seg = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    node = np.vstack([seg[:1], seg[:-1] + seg[1:], seg[-1:]])
+    return seg, node / np.linalg.norm(node, axis=1, keepdims=True)
+
+
+def _matrices(theta, ell, ds, c):
+    """``J (2N, N+1)``, ``K``, ``K^{1/2}`` (2N, 2N), ``D (N-1, 2N)``, ``A`` (angles)."""
+    ns = len(theta)
+    n = ns + 1
+    seg, node = _frames(theta)
+    nrm = np.stack([-seg[:, 1], seg[:, 0]], axis=1)
+    J = np.zeros((2 * n, n + 1))
+    J[0::2, 0] = 1.0
+    J[1::2, 1] = 1.0
+    for j in range(ns):
+        J[2 * (j + 1):, 2 + j] = np.tile(ds * nrm[j], n - j - 1)
+    w = np.full(n, ds)
+    w[[0, -1]] = ds / 2
+    K = np.zeros((2 * n, 2 * n))
+    Kh = np.zeros_like(K)
+    for i in range(n):
+        K[2 * i:2 * i + 2, 2 * i:2 * i + 2] = w[i] / ell**4 * _mhat_pow(c, node[i], -1.0)
+        Kh[2 * i:2 * i + 2, 2 * i:2 * i + 2] = np.sqrt(w[i] / ell**4) * _mhat_pow(c, node[i], -0.5)
+    D = np.zeros((ns, 2 * n))
+    for j in range(ns):
+        D[j, 2 * j:2 * j + 2] = -nrm[j] / ds
+        D[j, 2 * j + 2:2 * j + 4] = nrm[j] / ds
+    A = (np.diag(np.r_[1.0, 2.0 * np.ones(ns - 2), 1.0])
+         - np.eye(ns, k=1) - np.eye(ns, k=-1)) / ds
+    return J, K, Kh, D, A
+
+
+def _step(q, z, par, flags, fn, data):
+    ell, ds, c, kT, dt, alpha, mu_bar, delta = par
+    ns = len(q) - 2
+    n = ns + 1
+    theta = q[2:]
+    J, K, Kh, D, A = _matrices(theta, ell, ds, c)
+    seg = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    x = q[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
+    u = np.zeros(2 * n)
+    if flags[0]:
+        u = mu_bar * np.array([fn(data, xi, yi) for xi, yi in x]).ravel()
+    F = -D.T @ (A @ theta) + K @ u
+    if flags[1]:
+        F += np.sqrt(2 * kT / dt) * Kh @ z[:2 * n]
+    if flags[1] and flags[2]:
+        g = np.r_[0.0, 0.0, z[2 * n:]]
+        vel = []
+        for sign in (0.5, -0.5):
+            Jp, Kp = _matrices(theta + sign * delta * z[2 * n:], ell, ds, c)[:2]
+            vel.append(np.linalg.solve(Jp.T @ Kp @ Jp, g))
+        F += K @ J @ (kT * (vel[0] - vel[1]) / delta)
+    Afull = np.zeros((n + 1, n + 1))
+    Afull[2:, 2:] = A
+    qdot = np.linalg.solve(J.T @ K @ J + alpha * dt * Afull, J.T @ F)
+    return q + dt * qdot
+
+
+def advance_reference(q, members, seed, step0, n_steps, par, flags, fn, data, status):
+    """Reference of :func:`fiber.kernels.advance` (same arguments, same in-place contract)."""
+    nn = 3 * (q.shape[1] - 1) - 1
+    for m in range(len(q)):
+        status[m] = -1
+        for k in range(n_steps):
+            z = normals_reference(seed, int(members[m]), step0 + k, nn) if flags[1] else None
+            new = _step(q[m], z, par, flags, fn, data)
+            if not np.all(np.isfinite(new)):
+                status[m] = k
+                break
+            q[m] = new

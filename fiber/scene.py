@@ -1,0 +1,220 @@
+"""A scene: what to simulate, as a frozen dataclass tree that round-trips to TOML.
+
+Sections ``[filament]``, ``[flow]``, ``[integrator]``, ``[ensemble]`` (one field of :class:`Scene`
+each, so a new section such as ``[obstacles]`` is one more field). Units are those of
+``physics.md`` section 3: lengths in pillar diameters ``a``, time in ``tau = 8 pi mu L^4/(B c)``.
+Unknown keys and out-of-range values raise ``ValueError`` naming the key.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from flow.field import Extension, NoFlow, Shear, Uniform, VelocityField
+
+FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
+
+
+def _check(ok: bool, key: str, rule: str, value: Any) -> None:
+    if not ok:
+        raise ValueError(f"{key} must be {rule}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Filament:
+    """``[filament]``: the filament and its initial shape."""
+
+    #: Length over pillar diameter ``ell = L/a``.
+    L_over_a: float = 1.0
+    #: Persistence length over length; ``inf`` = no thermal noise.
+    lp_over_L: float = math.inf
+    #: Slenderness ``c = -ln(alpha^2 e)``; default ``alpha = 0.01``.
+    c: float = 8.2103
+    #: Number of nodes ``N``.
+    nodes: int = 32
+    #: Initial orientation (radians from x).
+    angle: float = 0.0
+    #: Initial free-free bending mode (0: straight).
+    mode: int = 0
+    #: End deflection of that mode over ``L``.
+    amplitude: float = 0.0
+    #: Initial centre of mass, units of ``a``.
+    center: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "lp_over_L", float(self.lp_over_L))
+        object.__setattr__(self, "center", tuple(float(v) for v in self.center))
+        _check(0 < self.L_over_a < math.inf, "filament.L_over_a", "> 0 and finite", self.L_over_a)
+        _check(self.lp_over_L > 0, "filament.lp_over_L", "> 0 (inf allowed)", self.lp_over_L)
+        _check(0 < self.c < math.inf, "filament.c", "> 0 and finite", self.c)
+        _check(isinstance(self.nodes, int) and self.nodes >= 8, "filament.nodes",
+               "an integer >= 8", self.nodes)
+        _check(isinstance(self.mode, int) and 0 <= self.mode <= 8, "filament.mode",
+               "an integer in [0, 8]", self.mode)
+        _check(abs(self.amplitude) <= 0.2, "filament.amplitude", "in [-0.2, 0.2] (small)",
+               self.amplitude)
+        _check(len(self.center) == 2, "filament.center", "a pair [x, y]", self.center)
+
+    @property
+    def ds(self) -> float:
+        """Segment length in units of ``a``."""
+        return self.L_over_a / (self.nodes - 1)
+
+    @property
+    def kT(self) -> float:
+        """Thermal energy in units of ``B/a``: ``(L/l_p) / ell``."""
+        return 0.0 if math.isinf(self.lp_over_L) else 1.0 / (self.lp_over_L * self.L_over_a)
+
+
+@dataclass(frozen=True)
+class Flow:
+    """``[flow]``: the imposed flow, ``x_t = mu_bar u(x) + ...``."""
+
+    kind: str = "none"
+    #: Elastoviscous number ``tau u_inf / a`` (uniform, lattice) or rate times ``tau``.
+    mu_bar: float = 0.0
+    #: Mean-flow direction (radians), uniform and lattice flows.
+    theta: float = 0.0
+    #: Lattice spacing ``lambda/a`` (lattice flow).
+    spacing: float = 1.2
+
+    def __post_init__(self):
+        _check(self.kind in FLOW_KINDS, "flow.kind", f"one of {FLOW_KINDS}", self.kind)
+        _check(0 <= self.mu_bar < math.inf, "flow.mu_bar", ">= 0 and finite", self.mu_bar)
+        _check(math.isfinite(self.theta), "flow.theta", "finite", self.theta)
+        _check(self.spacing > 1.0, "flow.spacing", "> 1 (pillars may not overlap)", self.spacing)
+
+    @property
+    def active(self) -> bool:
+        return self.kind != "none" and self.mu_bar > 0
+
+    def field(self) -> VelocityField:
+        """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations)."""
+        if self.kind == "lattice":
+            return _lattice_field(self)
+        return {"none": NoFlow(), "uniform": Uniform(1.0, self.theta), "shear": Shear(1.0),
+                "extension": Extension(1.0)}[self.kind]
+
+
+def _lattice_field(flow: Flow) -> VelocityField:
+    import importlib.util
+
+    if importlib.util.find_spec("flow.table") is None:
+        raise ValueError("flow.kind = 'lattice' is not available yet (flow/table.py missing)")
+    from flow import table  # noqa: F401  (wired once the table exists)
+
+    raise ValueError("flow.kind = 'lattice': flow/table.py has no VelocityField wired here yet")
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """``[integrator]``: time stepping (times in units of ``tau``)."""
+
+    dt: float = 1e-5
+    t_end: float = 1e-2
+    #: Steps between saved frames.
+    save_every: int = 100
+    seed: int = 0
+    #: Weight of the new step in the bending force (1/2: Crank-Nicolson, 1: backward Euler).
+    implicitness: float = 0.5
+    #: Include the random-finite-difference Ito drift (turn off only to measure its effect).
+    ito_drift: bool = True
+
+    def __post_init__(self):
+        _check(0 < self.dt < math.inf, "integrator.dt", "> 0", self.dt)
+        _check(self.dt <= self.t_end < math.inf, "integrator.t_end", ">= dt and finite",
+               self.t_end)
+        _check(isinstance(self.save_every, int) and self.save_every >= 1,
+               "integrator.save_every", "an integer >= 1", self.save_every)
+        _check(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "integrator.seed",
+               "an integer in [0, 2^63)", self.seed)
+        _check(0.5 <= self.implicitness <= 1.0, "integrator.implicitness", "in [0.5, 1]",
+               self.implicitness)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+
+@dataclass(frozen=True)
+class Ensemble:
+    """``[ensemble]``: independent members (one random stream each)."""
+
+    size: int = 1
+
+    def __post_init__(self):
+        _check(isinstance(self.size, int) and self.size >= 1, "ensemble.size",
+               "an integer >= 1", self.size)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete scene; each field is one TOML section."""
+
+    filament: Filament = field(default_factory=Filament)
+    flow: Flow = field(default_factory=Flow)
+    integrator: Integrator = field(default_factory=Integrator)
+    ensemble: Ensemble = field(default_factory=Ensemble)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Scene":
+        sections = {f.name: f for f in fields(cls)}
+        unknown = set(d) - set(sections)
+        if unknown:
+            raise ValueError(f"unknown section(s) {sorted(unknown)}; allowed {sorted(sections)}")
+        return cls(**{name: _section(f.default_factory, name, d.get(name, {}))
+                      for name, f in sections.items()})
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Scene":
+        with open(path, "rb") as fh:
+            return cls.from_dict(tomllib.load(fh))
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {f.name: {g.name: getattr(getattr(self, f.name), g.name)
+                         for g in fields(getattr(self, f.name))} for f in fields(self)}
+
+    def to_toml(self) -> str:
+        return "\n".join(f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n"
+                                                  for k, v in sec.items())
+                         for name, sec in self.to_dict().items())
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_toml())
+
+
+def _section(cls, name: str, values: dict[str, Any]):
+    allowed = {f.name: f for f in fields(cls)}
+    if not isinstance(values, dict):
+        raise ValueError(f"[{name}] must be a table")
+    for key in values:
+        if key not in allowed:
+            raise ValueError(f"unknown key {name}.{key}; allowed {sorted(allowed)}")
+    kw = {}
+    for key, v in values.items():
+        default = getattr(cls(), key)
+        if isinstance(v, str) and v.lower() in ("inf", "+inf") and isinstance(default, float):
+            v = math.inf
+        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if isinstance(default, tuple) and isinstance(v, list):
+            v = tuple(v)
+        if type(v) is not type(default):
+            raise ValueError(f"{name}.{key} must be of type {type(default).__name__}, got {v!r}")
+        kw[key] = v
+    return cls(**kw)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float):
+        return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return str(v)
