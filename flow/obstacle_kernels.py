@@ -123,12 +123,13 @@ def ellipse_gap_reference(params, x, y):
     r0 = (e0 / e1) ** 2
     lo = z1 - 1.0
     hi = np.where(g < 0, 0.0, np.hypot(r0 * z0, z1) - 1.0)
-    for _ in range(120):
-        mid = 0.5 * (lo + hi)
-        pos = (r0 * z0 / (mid + r0)) ** 2 + (z1 / (mid + 1.0)) ** 2 - 1.0 > 0
-        lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
-    s = 0.5 * (lo + hi)
-    x0, x1 = r0 * y0 / (s + r0), y1 / (s + 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # on the axes: replaced below
+        for _ in range(120):
+            mid = 0.5 * (lo + hi)
+            pos = (r0 * z0 / (mid + r0)) ** 2 + (z1 / (mid + 1.0)) ** 2 - 1.0 > 0
+            lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
+        s = 0.5 * (lo + hi)
+        x0, x1 = r0 * y0 / (s + r0), y1 / (s + 1.0)
     axis = y1 == 0.0
     xde = np.clip(e0 * y0 / (e0**2 - e1**2) if e0 > e1 else np.ones_like(y0), 0.0, 1.0)
     x0 = np.where(axis, np.where(xde < 1, e0 * xde, e0), x0)
