@@ -1,0 +1,248 @@
+"""Tabulated cell flow: build from the BEM solve, store, cache, and look up from numba.
+
+A :class:`FlowTable` holds the unit solves (mean pressure gradient along x, and along y unless
+the pillar is 4-fold symmetric, when the y solve is the x solve rotated by 90 degrees) sampled
+on one quadrant of the cell (the pillar has both mirror symmetries, so ``u_x`` of the x solve is
+even in x and y and ``u_y`` odd in both; the y solve the other way round):
+
+- a Cartesian grid of ``n`` intervals per quadrant side (``h = S / (2 n)``),
+- a boundary-fitted band ``x = (R(theta) + rho) e(theta)``, ``m = 2 n`` angle intervals per
+  quadrant, ``rho`` in ``[0, 7 h]`` with spacing ``h/2``; the lookup uses it for ``rho < 5 h``.
+
+:class:`LatticeFlow` combines the unit solves so that the superficial velocity is
+``(cos Theta, sin Theta)`` and implements :class:`flow.field.VelocityField`.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import table_kernels as TK
+from .field import VelocityField
+from .lattice import Lattice
+
+log = logging.getLogger(__name__)
+
+#: Default grid intervals per quadrant side.
+DEFAULT_GRID = 256
+#: Default interpolation (see :data:`flow.table_kernels.INTERPOLANTS`).
+DEFAULT_INTERPOLATION = "bicubic-band"
+#: Band geometry in units of the Cartesian spacing ``h``: lookup threshold, extent, spacing.
+BAND_W, BAND_EXTENT, BAND_DR = 5.0, 7.0, 0.5
+#: Samples of the star-shaped radius ``R(theta)`` over a full turn.
+N_RADIUS = 4096
+
+
+def star_radius(shape, theta: np.ndarray) -> np.ndarray:
+    """``R(theta)``: distance from the centre to the boundary along the ray at ``theta``.
+
+    Newton on the boundary parameter, started from the nearest of dense samples; raises if the
+    shape is not star-shaped about its centre (the ray meets the curve twice).
+    """
+    t = np.linspace(0.0, 2 * np.pi, 8192, endpoint=False)
+    b = shape.boundary(t)
+    phi = np.unwrap(np.arctan2(b[1], b[0]))
+    if np.any(np.diff(phi) <= 0) or not math.isclose(phi[-1] - phi[0] + (phi[1] - phi[0]),
+                                                      2 * np.pi, rel_tol=1e-6):
+        raise ValueError("the flow table needs a pillar that is star-shaped about its centre")
+    phi0 = np.arctan2(b[1, 0], b[0, 0])
+    target = phi0 + (np.asarray(theta) - phi0) % (2 * np.pi)
+    tt = np.interp(target, np.append(phi, phi[0] + 2 * np.pi), np.append(t, 2 * np.pi))
+    for _ in range(30):  # solve x(t) sin(theta) - y(t) cos(theta) = 0
+        x, d = shape.boundary(tt), shape.boundary(tt, 1)
+        f = x[0] * np.sin(target) - x[1] * np.cos(target)
+        df = d[0] * np.sin(target) - d[1] * np.cos(target)
+        step = f / df
+        tt -= step
+        if np.max(np.abs(step)) < 1e-15:
+            break
+    x = shape.boundary(tt)
+    return np.hypot(x[0], x[1])
+
+
+@dataclass
+class FlowTable:
+    """Sampled unit solves on one quadrant plus metadata (see the module docstring)."""
+
+    lattice: Lattice
+    #: Grid intervals per quadrant side.
+    n: int
+    #: ``(k, n+1, n+1, 2)`` Cartesian samples of the ``k`` stored unit solves (0 inside the pillar).
+    cart: np.ndarray
+    #: ``(k, 2n+1, nrho+1, 2)`` band samples (row ``rho = 0`` is the wall).
+    band: np.ndarray
+    #: Superficial velocity of each unit solve (columns), ``(2, 2)``.
+    mean_velocity: np.ndarray
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def h(self) -> float:
+        return self.lattice.spacing / (2 * self.n)
+
+    @property
+    def nrho(self) -> int:
+        return int(round(BAND_EXTENT / BAND_DR))
+
+    @property
+    def interpolation(self) -> str:
+        return self.metadata.get("interpolation", DEFAULT_INTERPOLATION)
+
+    @property
+    def drag(self) -> float:
+        return float(self.metadata["drag"])
+
+
+def quadrant_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cartesian quadrant nodes ``(n+1, n+1, 2)`` and band nodes ``(2n+1, nrho+1, 2)``."""
+    h = lattice.spacing / (2 * n)
+    q = np.arange(n + 1) * h
+    cart = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+    th = np.linspace(0.0, np.pi / 2, 2 * n + 1)
+    rho = np.arange(int(round(BAND_EXTENT / BAND_DR)) + 1) * BAND_DR * h
+    R = star_radius(lattice.shape, th)
+    r = R[:, None] + rho[None, :]
+    band = np.stack([r * np.cos(th)[:, None], r * np.sin(th)[:, None]], axis=-1)
+    return cart, band
+
+
+def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_INTERPOLATION,
+          bem_settings=None) -> FlowTable:
+    """Solve the cell by BEM and tabulate the unit solves (quadrant; mirror-symmetric pillars)."""
+    from . import bem
+    from .bem_solution import signed_distance
+
+    _check_table_args(lattice, n, interpolation)
+    t0 = time.perf_counter()
+    sol = bem.solve(lattice, bem_settings)
+    cart_x, band_x = quadrant_nodes(lattice, n)
+    g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
+    fluid = g > 0
+    stored = sol.fields if not lattice.shape.fourfold else sol.fields[:1]
+    cart = np.zeros((len(stored),) + cart_x.shape)
+    band = np.zeros((len(stored),) + band_x.shape)
+    for k, f in enumerate(stored):
+        c = np.zeros((fluid.size, 2))
+        c[fluid] = sol.unit_velocity(f, cart_x.reshape(-1, 2)[fluid])
+        cart[k] = c.reshape(cart_x.shape)
+        band[k, :, 1:] = sol.unit_velocity(f, band_x[:, 1:].reshape(-1, 2)).reshape(
+            band_x[:, 1:].shape)
+    mean = np.column_stack([f.mean_velocity for f in sol.unit_fields()])
+    wall = time.perf_counter() - t0
+    meta = _metadata(lattice, n, interpolation, sol, wall)
+    log.info("table spacing=%g n=%d built in %.1fs", lattice.spacing, n, wall)
+    return FlowTable(lattice, n, cart, band, mean, meta)
+
+
+def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
+    if not lattice.shape.mirror_symmetric:
+        raise ValueError("the flow table needs a pillar with both mirror symmetries "
+                         f"(shape {lattice.shape.kind!r} has not)")
+    if not (isinstance(n, (int, np.integer)) and 8 <= n <= 4096):
+        raise ValueError(f"grid n (intervals per quadrant side) must be an integer in [8, 4096], got {n!r}")
+    if interpolation not in TK.INTERPOLANTS:
+        raise ValueError(f"interpolation must be one of {sorted(TK.INTERPOLANTS)}, got {interpolation!r}")
+    h = lattice.spacing / (2 * n)
+    if BAND_EXTENT * h >= lattice.min_gap:
+        raise ValueError(f"grid n={n} is too coarse for the gap {lattice.min_gap:g}: the wall band "
+                         f"({BAND_EXTENT:g} h) must be narrower than the gap; use n > "
+                         f"{math.ceil(BAND_EXTENT * lattice.spacing / (2 * lattice.min_gap))}")
+
+
+def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) -> dict:
+    from dataclasses import asdict
+    from datetime import datetime, timezone
+
+    from .table_store import FORMAT, code_version
+
+    return {
+        "format": FORMAT, "code_version": code_version(), "spacing": lattice.spacing,
+        "shape": lattice.shape.params(), "method": "bem", "bem": asdict(sol.settings),
+        "resolution": n, "band": {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR},
+        "interpolation": interpolation, "drag": sol.drag,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "build_s": wall,
+    }
+
+
+def _unfold_cart(q: np.ndarray, odd: int) -> np.ndarray:
+    """Quadrant ``(n+1, n+1, 2)`` -> padded full cell ``(2n+3, 2n+3, 2)``; component ``odd``
+    changes sign under each mirror."""
+    n = q.shape[0] - 1
+    ix = (np.arange(2 * n + 3) - 1) % (2 * n) - n
+    a, sgn = np.abs(ix), np.where(ix < 0, -1.0, 1.0)
+    full = q[a][:, a].copy()
+    full[..., odd] *= sgn[:, None] * sgn[None, :]
+    return full
+
+
+def _unfold_band(q: np.ndarray, odd: int) -> np.ndarray:
+    """Quadrant band ``(m+1, nr+1, 2)`` -> padded full turn ``(4m+3, nr+1, 2)``."""
+    m = q.shape[0] - 1
+    j = (np.arange(4 * m + 3) - 1) % (4 * m)
+    quad = j // m
+    idx = np.select([quad == 0, quad == 1, quad == 2], [j, 2 * m - j, j - 2 * m], 4 * m - j)
+    sx = np.where((quad == 1) | (quad == 2), -1.0, 1.0)
+    sy = np.where(quad >= 2, -1.0, 1.0)
+    full = q[idx].copy()
+    full[..., odd] *= (sx * sy)[:, None]
+    return full
+
+
+def _rotate(cart: np.ndarray, band: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """y solve of a 4-fold pillar from the padded x solve: ``u_y(x) = R u_x(R^T x)``."""
+    P, Q = np.meshgrid(np.arange(2 * n + 3), np.arange(2 * n + 3), indexing="ij")
+    ix, iy = (P - 1) % (2 * n), (Q - 1) % (2 * n)
+    src = cart[iy + 1, (2 * n - ix) % (2 * n) + 1]
+    rc = np.stack([-src[..., 1], src[..., 0]], axis=-1)
+    m4 = band.shape[0] - 3
+    j = (np.arange(m4 + 3) - 1) % m4
+    sb = band[(j - m4 // 4) % m4 + 1]
+    rb = np.stack([-sb[..., 1], sb[..., 0]], axis=-1)
+    return rc, rb
+
+
+def full_fields(table: FlowTable) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Padded full-cell (Cartesian, band) arrays of the x and y unit solves."""
+    out = [(_unfold_cart(table.cart[k], 1 - k), _unfold_band(table.band[k], 1 - k))
+           for k in range(table.cart.shape[0])]
+    if len(out) == 1:
+        out.append(_rotate(*out[0], table.n))
+    return out
+
+
+def pack(table: FlowTable, theta: float) -> np.ndarray:
+    """Flat ``float64`` data of the flow with superficial velocity ``(cos, sin) theta``."""
+    coef = np.linalg.solve(table.mean_velocity, [math.cos(theta), math.sin(theta)])
+    (c0, b0), (c1, b1) = full_fields(table)
+    cart, band = coef[0] * c0 + coef[1] * c1, coef[0] * b0 + coef[1] * b1
+    rad = star_radius(table.lattice.shape, np.arange(N_RADIUS) * 2 * np.pi / N_RADIUS)
+    rad = rad[(np.arange(N_RADIUS + 3) - 1) % N_RADIUS]
+    h = table.h
+    parts = [cart[..., 0].ravel(), cart[..., 1].ravel(), band[..., 0].ravel(),
+             band[..., 1].ravel(), rad]
+    offsets = np.cumsum([TK.HEADER] + [p.size for p in parts])[:-1]
+    head = np.zeros(TK.HEADER)
+    head[:TK.H_CUX] = [table.lattice.spacing, table.n, h, 2 * table.n, np.pi / (4 * table.n),
+                       table.nrho, BAND_DR * h, BAND_W * h, N_RADIUS, 2 * np.pi / N_RADIUS]
+    head[TK.H_CUX:TK.H_RAD + 1] = offsets
+    return np.concatenate([head] + parts)
+
+
+class LatticeFlow(VelocityField):
+    """Tabulated lattice flow at mean-flow angle ``theta`` (radians), normalised by ``u_inf``."""
+
+    def __init__(self, table: FlowTable, theta: float = 0.0, interpolation: str | None = None):
+        interpolation = interpolation or table.interpolation
+        if interpolation not in TK.INTERPOLANTS:
+            raise ValueError(f"interpolation must be one of {sorted(TK.INTERPOLANTS)}, "
+                             f"got {interpolation!r}")
+        if not math.isfinite(theta):
+            raise ValueError(f"theta must be a finite angle in radians, got {theta!r}")
+        self.table, self.theta, self.interpolation = table, float(theta), interpolation
+        self._data = pack(table, self.theta)
+
+    def kernel(self):
+        return TK.INTERPOLANTS[self.interpolation][0], self._data

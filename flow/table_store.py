@@ -1,0 +1,126 @@
+"""Table files (``.npz``, no pickles) with metadata and a content hash, and the table cache.
+
+A file holds the arrays ``cart``, ``band``, ``mean_velocity`` and ``metadata`` (JSON text); the
+metadata's ``content_sha256`` is the SHA-256 of the arrays' bytes and of the rest of the
+metadata. Loading recomputes it and rejects a file that is corrupt, truncated, of another
+format, or (through the cache) built for another geometry. The cache directory is
+``$POSTARRAY_CACHE`` or ``.postarray-cache/`` at the repository root, keyed by geometry and grid.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import zipfile
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .lattice import Lattice
+from .shapes import make_shape
+
+log = logging.getLogger(__name__)
+
+#: Version of the file layout; bump when the arrays or their meaning change.
+FORMAT = 1
+_ARRAYS = ("cart", "band", "mean_velocity")
+
+
+class TableFileError(ValueError):
+    """A table file that is corrupt or does not match what was asked for."""
+
+
+def code_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("postarray")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown"
+
+
+def content_hash(arrays: dict[str, np.ndarray], metadata: dict) -> str:
+    h = hashlib.sha256()
+    for name in _ARRAYS:
+        a = np.ascontiguousarray(arrays[name], dtype=np.float64)
+        h.update(name.encode() + str(a.shape).encode() + a.tobytes())
+    meta = {k: v for k, v in metadata.items() if k != "content_sha256"}
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def save(table, path: str | Path) -> Path:
+    """Write ``table`` to ``path`` (``.npz``) with its content hash; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {"cart": table.cart, "band": table.band, "mean_velocity": table.mean_velocity}
+    meta = dict(table.metadata)
+    meta["content_sha256"] = content_hash(arrays, meta)
+    table.metadata = meta
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, metadata=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+    os.replace(tmp, path)
+    return path
+
+
+def load(path: str | Path, expect: Lattice | None = None):
+    """Read and verify a table file; ``expect`` checks that it is for that geometry."""
+    from .table import FlowTable
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: np.array(z[k]) for k in _ARRAYS}
+            meta = json.loads(str(z["metadata"]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as exc:
+        raise TableFileError(f"{path}: not a readable flow table ({type(exc).__name__}: {exc})") from exc
+    if meta.get("format") != FORMAT:
+        raise TableFileError(f"{path}: table format {meta.get('format')!r}, expected {FORMAT}")
+    if meta.get("content_sha256") != content_hash(arrays, meta):
+        raise TableFileError(f"{path}: content hash mismatch (file corrupt or edited)")
+    shape_params = dict(meta["shape"])
+    lattice = Lattice(float(meta["spacing"]), make_shape(shape_params.pop("shape"), **shape_params))
+    if expect is not None and lattice.params() != expect.params():
+        raise TableFileError(f"{path}: built for {lattice.params()}, asked for {expect.params()}")
+    n = int(meta["resolution"])
+    if arrays["cart"].shape[1:] != (n + 1, n + 1, 2):
+        raise TableFileError(f"{path}: grid shape {arrays['cart'].shape} does not match resolution {n}")
+    return FlowTable(lattice, n, arrays["cart"], arrays["band"], arrays["mean_velocity"], meta)
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("POSTARRAY_CACHE")
+    root = Path(env) if env else Path(__file__).resolve().parent.parent / ".postarray-cache"
+    return root / "tables"
+
+
+def cache_key(lattice: Lattice, n: int, bem_settings) -> str:
+    from .bem import BEMSettings
+
+    spec = {"format": FORMAT, "lattice": lattice.params(), "n": n,
+            "bem": asdict(bem_settings or BEMSettings())}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def cached_table(lattice: Lattice, n: int | None = None, interpolation: str | None = None,
+                 bem_settings=None, rebuild: bool = False):
+    """The table for this geometry and grid: from the cache, or built and stored there.
+
+    ``interpolation`` is recorded as the default of a newly built table only; lookups choose
+    theirs in :class:`flow.table.LatticeFlow`.
+    """
+    from .table import DEFAULT_GRID, DEFAULT_INTERPOLATION, build
+
+    n = DEFAULT_GRID if n is None else n
+    path = cache_dir() / f"flow-table-{cache_key(lattice, n, bem_settings)}.npz"
+    if path.exists() and not rebuild:
+        table = load(path, expect=lattice)
+        log.info("flow table from cache %s", path)
+    else:
+        table = build(lattice, n, interpolation or DEFAULT_INTERPOLATION, bem_settings)
+        save(table, path)
+        log.info("flow table built and cached at %s", path)
+    return table
