@@ -6,7 +6,7 @@ import argparse
 from .common import write_json
 
 #: Flow solvers by ``--method``; each is ``solve(lattice, h=None, ...) -> summary dict``.
-METHODS = ("fem",)
+METHODS = ("fem", "bem")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,6 +16,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spacing", type=float, required=True, help="lambda/a (> pillar width)")
     p.add_argument("--method", choices=METHODS, default="fem")
     p.add_argument("--h", type=float, default=None, help="FEM mesh size in units of a")
+    p.add_argument("--n-boundary", type=int, default=None,
+                   help="BEM boundary nodes on the pillar (even, >= 16; default 256)")
     p.add_argument("--shape", default="circle", help="obstacle shape (default circle)")
     p.add_argument("--shape-param", action="append", default=[], metavar="KEY=VALUE",
                    help="shape parameter, e.g. semi_x=0.6 (repeatable)")
@@ -23,6 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the velocity and pressure fields for ParaView")
     p.add_argument("--json", default=None, metavar="OUT", help="also write the summary here")
     p.set_defaults(func=_solve)
+    from . import flow_probe
+
+    flow_probe.add_parsers(fsub)
 
 
 def parse_shape(kind: str, pairs: list[str]):
@@ -42,6 +47,7 @@ def _solve(args: argparse.Namespace) -> int:
     from flow.solve import solve_summary
 
     lattice = Lattice(args.spacing, parse_shape(args.shape, args.shape_param))
-    summary = solve_summary(lattice, args.method, h=args.h, export=args.export)
+    summary = solve_summary(lattice, args.method, h=args.h, export=args.export,
+                            n_boundary=args.n_boundary)
     print(write_json(summary, args.json))
     return 0
