@@ -1,0 +1,210 @@
+"""Pillars as obstacles: the ``[obstacles]`` scene section, its lattice and step-size control.
+
+:class:`ObstacleParams` is the problem description (what a scene says); :class:`ObstacleLattice`
+binds it to the numba kernels of :mod:`fiber.contact_kernels` for one filament length;
+:class:`AdaptiveStep` is the reject-and-retry ``dt`` controller of physics.md section 4 (a step
+that leaves any node at ``g <= 0`` is rejected and retried with a smaller ``dt``; ``dt`` grows
+back after accepted steps; rejections are counted).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable
+
+import numpy as np
+
+from flow import obstacle_kernels as ok
+from flow.lattice import Lattice
+from flow.shapes import SHAPES, Shape, make_shape
+
+from . import contact_kernels as ck
+
+log = logging.getLogger(__name__)
+
+
+def _freeze(value: Any) -> Any:
+    """Nested lists (polygon vertices from TOML) as nested tuples, so parameters hash."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _finite(name: str, value: Any, lo: float, hi: float, *, allow_inf: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    ok = ok and (value == math.inf and allow_inf or math.isfinite(value) and lo < value < hi)
+    if not ok:
+        raise ValueError(f"{name} must be a number in ({lo:g}, {hi:g}), got {value!r}")
+
+
+@dataclass(frozen=True)
+class ObstacleParams:
+    """The ``[obstacles]`` section: pillar shape, lattice spacing and contact rule.
+
+    Lengths in units of the pillar diameter ``a``, except ``eps_c_over_L`` (units of the
+    filament length ``L``). ``spacing = inf`` is a single isolated pillar at the origin (contact
+    stress tests in uniform flow; a lattice flow needs a finite spacing).
+    """
+
+    #: Shape key in :data:`flow.shapes.SHAPES` (circle, ellipse, rounded_square, polygon).
+    shape: str = "circle"
+    #: The shape's parameters (circle: ``diameter`` = 1); in TOML they sit beside ``shape``.
+    shape_params: tuple[tuple[str, Any], ...] = ()
+    #: Centre-to-centre spacing ``lambda / a`` (paper: 1.2); ``inf`` for one pillar.
+    spacing: float = 1.2
+    #: Contact cut-off ``eps_c / L`` (paper: 0.005).
+    eps_c_over_L: float = 0.005
+    #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
+    m: float = 4.0
+    _shape: Shape = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        items = self.shape_params.items() if isinstance(self.shape_params, dict) else self.shape_params
+        shape = make_shape(self.shape, **dict(items))
+        canonical = {k: v for k, v in shape.params().items() if k != "shape"}  # defaults filled in
+        object.__setattr__(self, "shape_params", tuple(sorted((k, _freeze(v))
+                                                              for k, v in canonical.items())))
+        object.__setattr__(self, "_shape", shape)
+        _finite("spacing", self.spacing, 0.0, math.inf, allow_inf=True)
+        if math.isfinite(self.spacing):
+            Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
+        _finite("eps_c_over_L", self.eps_c_over_L, 0.0, 1.0)
+        _finite("m", self.m, 0.0, math.inf)
+
+    @property
+    def obstacle(self) -> Shape:
+        """The pillar cross-section."""
+        return self._shape
+
+    def lattice(self) -> Lattice:
+        """The flow solvers' lattice (finite spacing only)."""
+        if not math.isfinite(self.spacing):
+            raise ValueError("spacing must be finite for a lattice flow (inf is one pillar)")
+        return Lattice(self.spacing, self._shape)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat TOML table: ``shape``, the shape's parameters, ``spacing``, ``eps_c_over_L``, ``m``."""
+        shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
+        return {"shape": self.shape, **shape, "spacing": self.spacing,
+                "eps_c_over_L": self.eps_c_over_L, "m": self.m}
+
+    @classmethod
+    def from_dict(cls, table: dict[str, Any]) -> "ObstacleParams":
+        """Inverse of :meth:`to_dict`; unknown keys are named with the allowed ones."""
+        own = {f.name for f in fields(cls) if f.init and f.name != "shape_params"}
+        kind = table.get("shape", cls.shape)
+        if kind not in SHAPES:
+            raise ValueError(f"obstacles.shape must be one of {sorted(SHAPES)}, got {kind!r}")
+        allowed = {f.name for f in fields(SHAPES[kind])}  # type: ignore[arg-type]
+        unknown = set(table) - own - allowed
+        if unknown:
+            raise ValueError(f"unknown key(s) {sorted(unknown)} in [obstacles] with shape "
+                             f"{kind!r}; allowed: {sorted(own | allowed)}")
+        shape_params = {k: v for k, v in table.items() if k in allowed}
+        return cls(shape_params=shape_params, **{k: v for k, v in table.items() if k in own})
+
+
+@dataclass(frozen=True)
+class ObstacleLattice:
+    """The obstacle lattice of a scene bound to its kernels, for a filament of length ``ell``.
+
+    ``kernel_args`` ``(fn, params, spacing, reach)`` is what njit integrators pass to
+    :func:`fiber.contact_kernels.contact_velocity` and :func:`~fiber.contact_kernels.penetrates`.
+    """
+
+    params: ObstacleParams
+    #: Filament length ``L / a`` (sets ``eps_c`` in units of ``a``).
+    ell: float
+
+    def __post_init__(self) -> None:
+        _finite("ell (L/a)", self.ell, 0.0, math.inf)
+
+    @property
+    def eps_c(self) -> float:
+        """Cut-off in units of ``a``: ``eps_c_over_L * L / a``."""
+        return self.params.eps_c_over_L * self.ell
+
+    @property
+    def kernel_args(self) -> tuple[Callable, np.ndarray, float, int]:
+        fn, data = self.params.obstacle.distance_kernel()
+        reach = 0 if self.params.obstacle.mirror_symmetric else 1  # see lattice_gap
+        return fn, data, float(self.params.spacing), reach
+
+    def gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gap and outward normal of the nearest pillar for nodes ``x`` ``(n, 2)``."""
+        x = np.ascontiguousarray(x, dtype=float).reshape(-1, 2)
+        g, normal = np.empty(x.shape[0]), np.empty_like(x)
+        ok.lattice_gaps(*self.kernel_args, x, g, normal)
+        return g, normal
+
+    def contact(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The contact rule applied to the explicit velocity ``F`` of nodes ``x`` ``(n, 2)``."""
+        x = np.ascontiguousarray(x, dtype=float).reshape(-1, 2)
+        F = np.ascontiguousarray(F, dtype=float).reshape(-1, 2)
+        out, g, normal = np.empty_like(F), np.empty(x.shape[0]), np.empty_like(x)
+        ck.contact_velocity(*self.kernel_args, x, F, self.eps_c, float(self.params.m), out, g,
+                            normal)
+        return out
+
+    def min_gap(self, x: np.ndarray) -> np.ndarray:
+        """Smallest gap per member of ``x`` ``(M, N, 2)``."""
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty(x.shape[0])
+        ck.member_min_gap(*self.kernel_args, x, out)
+        return out
+
+    def penetrates(self, x: np.ndarray) -> np.ndarray:
+        """``True`` for each member of ``x`` ``(M, N, 2)`` with a node at ``g <= 0``."""
+        return self.min_gap(x) <= 0.0
+
+
+class AdaptiveStep:
+    """Reject-and-retry step size per ensemble member.
+
+    Propose a step of ``dt`` (array ``(members,)``), then call :meth:`update` with the members
+    whose step penetrated: those are rejected and retried at ``shrink * dt``; accepted members
+    advance their clock and grow ``dt`` by ``grow`` up to ``dt_max``. ``dt`` below ``dt_min``
+    raises (a step no smaller ``dt`` can fix).
+    """
+
+    def __init__(self, dt_max: float, members: int = 1, shrink: float = 0.5, grow: float = 1.25,
+                 dt_min: float | None = None) -> None:
+        _finite("dt_max", dt_max, 0.0, math.inf)
+        _finite("shrink", shrink, 0.0, 1.0)
+        _finite("grow", grow, 0.0, math.inf)
+        if grow < 1.0:
+            raise ValueError(f"grow must be a number in [1, inf), got {grow!r}")
+        if isinstance(members, bool) or not isinstance(members, int) or members < 1:
+            raise ValueError(f"members must be an integer >= 1, got {members!r}")
+        dt_min = 1e-10 * dt_max if dt_min is None else dt_min
+        _finite("dt_min", dt_min, 0.0, dt_max)
+        self.dt_max, self.shrink, self.grow, self.dt_min = dt_max, shrink, grow, dt_min
+        self.dt = np.full(members, float(dt_max))
+        self.time = np.zeros(members)
+        self.accepted = np.zeros(members, dtype=np.int64)
+        self.rejected = np.zeros(members, dtype=np.int64)
+
+    def update(self, rejected: np.ndarray) -> np.ndarray:
+        """Record the outcome of the step just taken with ``self.dt``; return the accepted mask."""
+        rej = np.asarray(rejected, dtype=bool).reshape(self.dt.shape)
+        acc = ~rej
+        self.time[acc] += self.dt[acc]
+        self.accepted += acc
+        self.rejected += rej
+        self.dt = np.where(rej, self.dt * self.shrink, np.minimum(self.dt * self.grow, self.dt_max))
+        if np.any(self.dt < self.dt_min):
+            raise RuntimeError(f"step size fell below dt_min = {self.dt_min:g} after "
+                               f"{int(self.rejected.sum())} rejections")
+        return acc
+
+    @property
+    def rejection_rate(self) -> float:
+        """Rejected over attempted steps, all members together."""
+        total = int(self.accepted.sum() + self.rejected.sum())
+        return float(self.rejected.sum()) / total if total else 0.0
+
+    @property
+    def mean_dt(self) -> np.ndarray:
+        """Mean accepted step per member (simulated time over accepted steps)."""
+        return self.time / np.maximum(self.accepted, 1)
