@@ -18,6 +18,7 @@ from .check import Check
 VALIDATION_MODULES = [
     "validation.flow_drag",
     "validation.buckling",
+    "validation.flow_crosscheck",
 ]
 
 
