@@ -57,10 +57,15 @@ class ObstacleParams:
     eps_c_over_L: float = 0.005
     #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
     m: float = 4.0
+    #: Optional extra rejection: a trial state whose contact correction exceeds
+    #: ``push_limit * eps_c / dt`` is rejected (:func:`~fiber.contact_kernels.member_max_push`;
+    #: ``2 / m`` is the explicit stability bound). 0 = off, the paper's reference rule.
+    push_limit: float = 0.0
     _shape: Shape = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        items = self.shape_params.items() if isinstance(self.shape_params, dict) else self.shape_params
+        items = self.shape_params
+        items = items.items() if isinstance(items, dict) else items
         shape = make_shape(self.shape, **dict(items))
         canonical = {k: v for k, v in shape.params().items() if k != "shape"}  # defaults filled in
         object.__setattr__(self, "shape_params", tuple(sorted((k, _freeze(v))
@@ -71,6 +76,8 @@ class ObstacleParams:
             Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
         _finite("eps_c_over_L", self.eps_c_over_L, 0.0, 1.0)
         _finite("m", self.m, 0.0, math.inf)
+        if self.push_limit != 0:
+            _finite("push_limit", self.push_limit, 0.0, math.inf)
 
     @property
     def obstacle(self) -> Shape:
@@ -84,10 +91,10 @@ class ObstacleParams:
         return Lattice(self.spacing, self._shape)
 
     def to_dict(self) -> dict[str, Any]:
-        """Flat TOML table: ``shape``, the shape's parameters, ``spacing``, ``eps_c_over_L``, ``m``."""
+        """Flat TOML table: ``shape``, its parameters and the other fields."""
         shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
         return {"shape": self.shape, **shape, "spacing": self.spacing,
-                "eps_c_over_L": self.eps_c_over_L, "m": self.m}
+                "eps_c_over_L": self.eps_c_over_L, "m": self.m, "push_limit": self.push_limit}
 
     @classmethod
     def from_dict(cls, table: dict[str, Any]) -> "ObstacleParams":

@@ -50,12 +50,13 @@ class Shape(ABC):
     #: Invariant under rotation by 90 degrees (the y-driven flow is the x-driven one rotated).
     fourfold: ClassVar[bool] = False
     #: Boundary without corners (tangent continuous). Solvers that need a smooth boundary
-    #: (spectrally accurate boundary-integral quadrature) refuse shapes with ``smooth = False``.
+    #: (boundary integrals with the trapezoid rule) refuse shapes with ``smooth = False``; a C1
+    #: shape whose curvature jumps (rounded square) is accepted but converges algebraically.
     smooth: ClassVar[bool] = True
 
     @abstractmethod
     def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        """``(fn, params)``: numba ``fn(params, x, y) -> (g, nx, ny)`` (:mod:`.obstacle_kernels`)."""
+        """``(fn, params)``: numba ``fn(params, x, y) -> (g, nx, ny)``."""
 
     def params(self) -> dict[str, Any]:
         """Parameters that define the shape (for metadata, scenes, cache keys)."""
@@ -203,7 +204,7 @@ class RoundedSquare(Shape):
         _positive("corner_radius", self.corner_radius)
         if not self.corner_radius < self.half_side:
             raise ValueError(f"corner_radius must lie in (0, half_side = {self.half_side:g}) "
-                             f"(use a circle for a fully rounded square), got {self.corner_radius!r}")
+                             f"(a circle is the fully rounded limit), got {self.corner_radius!r}")
 
     @property
     def perimeter(self) -> float:
@@ -228,7 +229,8 @@ class RoundedSquare(Shape):
             k = np.where(side, 0.0, speed**2 / r)
             local = np.stack([-k * cs, -k * sn])
         else:
-            raise ValueError(f"derivative must be 0, 1 or 2 for a rounded square, got {derivative!r}")
+            raise ValueError(f"derivative must be 0, 1 or 2 for a rounded square, "
+                             f"got {derivative!r}")
         return _rotate_quarters(local, q)
 
     def half_extent(self) -> tuple[float, float]:
@@ -297,7 +299,8 @@ class Polygon(Shape):
         try:
             v = np.asarray(self.vertices, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"vertices must be a list of (x, y) pairs, got {self.vertices!r}") from exc
+            raise ValueError(f"vertices must be a list of (x, y) pairs, "
+                             f"got {self.vertices!r}") from exc
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
             raise ValueError(f"vertices must be >= 3 finite (x, y) pairs, got {self.vertices!r}")
         object.__setattr__(self, "vertices", tuple((float(x), float(y)) for x, y in v))

@@ -11,7 +11,8 @@ from flow.shapes import Circle, Polygon
 
 def test_defaults_are_the_papers():
     p = ObstacleParams()
-    assert (p.shape, p.spacing, p.eps_c_over_L, p.m) == ("circle", 1.2, 0.005, 4.0)
+    assert (p.shape, p.spacing, p.eps_c_over_L, p.m, p.push_limit) == ("circle", 1.2, 0.005, 4.0,
+                                                                        0.0)
     assert p.obstacle == Circle(1.0)
     assert ObstacleLattice(p, 1.7).eps_c == pytest.approx(0.0085)
 
@@ -23,13 +24,14 @@ vertices = [[0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5]]
 spacing = inf
 eps_c_over_L = 0.01
 m = 6
+push_limit = 0.5
 """
 
 
 def test_toml_round_trip():
     p = ObstacleParams.from_dict(tomllib.loads(TOML)["obstacles"])
     assert isinstance(p.obstacle, Polygon) and p.obstacle.area() == 1.0
-    assert p.spacing == math.inf and p.m == 6 and p.eps_c_over_L == 0.01
+    assert p.spacing == math.inf and p.m == 6 and p.eps_c_over_L == 0.01 and p.push_limit == 0.5
     assert ObstacleParams.from_dict(p.to_dict()) == p
     for table in ({"shape": "ellipse", "semi_x": 0.3, "spacing": 2.0},
                   {"shape": "rounded_square", "corner_radius": 0.2}, {}):
@@ -50,6 +52,7 @@ def test_toml_round_trip():
     ({"diameter": -1.0}, "diameter"),
     ({"semi_x": 0.3}, "unknown key.*semi_x.*allowed"),
     ({"spacng": 1.5}, "unknown key.*spacng"),
+    ({"push_limit": -0.5}, "push_limit"),
 ])
 def test_bad_input_names_the_key(table, key):
     with pytest.raises(ValueError, match=key):

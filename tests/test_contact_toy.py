@@ -41,7 +41,11 @@ def _run(velocity, x0, steps=None, T=None, dt_max=1e-3, contact=True, push_limit
 
     v = corrected(x)[1]
     gaps, angle = [], np.zeros(M)
-    while (steps is not None and ctl.accepted.min() < steps) or (T is not None and ctl.time.min() < T):
+    def running():
+        return (steps is not None and ctl.accepted.min() < steps) or (
+            T is not None and ctl.time.min() < T)
+
+    while running():
         trial = x + ctl.dt[:, None] * v
         ck.penetrates(*args, trial[:, None, :], pen)
         v_trial, fine = v.copy(), ~pen  # the rule needs g > 0: evaluate non-penetrating ones
