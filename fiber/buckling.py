@@ -40,6 +40,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 from numpy.polynomial import legendre
+from scipy.integrate import cumulative_simpson
 from scipy.optimize import brentq
 
 log = logging.getLogger(__name__)
@@ -188,3 +189,25 @@ def frozen_threshold(grad_u: np.ndarray, solver: ExtensionStability, mode: int =
 
 #: Velocity gradient of simple shear ``u = (gamma y, 0)`` with ``gamma = 1``.
 SHEAR = np.array([[0.0, 1.0], [0.0, 0.0]])
+
+
+def shear_quasi_static_gain(solver: ExtensionStability, eta: float, angle: float,
+                            mode: int = 1, points: int = 400) -> tuple[float, float]:
+    """Largest log-amplification of bending mode ``mode`` over one flip in shear, quasi-statically.
+
+    A rigid rod at angle ``theta`` in ``u = (gamma y, 0)`` turns as ``theta_t = -gamma sin^2
+    theta``, so ``u = -cot theta`` falls at rate ``gamma`` and, in the compressional quadrant
+    (``u > 0``), the rod feels the planar strain ``gamma u / (1 + u^2)``. Freezing the shape
+    adiabatically, ``d ln A / d(gamma t) = sigma(eta u/(1+u^2)) u/(1+u^2)``; integrated (Simpson)
+    from ``u0 = -cot(angle)`` towards 0 (the last interval left out: ``sigma`` diverges
+    like ``1/u`` there) its running maximum is the gain. Returns ``(gain,
+    orientation at the maximum)``.
+    """
+    if not 0.5 * math.pi < angle < math.pi:
+        raise ValueError(f"angle must be in the compressional quadrant (pi/2, pi), got {angle!r}")
+    u = np.linspace(-1 / math.tan(angle), 0.0, points + 1)[:-1]
+    strain = u / (1 + u**2)
+    rate = np.array([solver.growth_rate(eta * e, mode) * e for e in strain])
+    gain = cumulative_simpson(rate, x=-u, initial=0.0)
+    i = int(np.argmax(gain))
+    return float(gain[i]), float(math.pi - math.atan2(1.0, u[i]))

@@ -15,6 +15,9 @@ References (``shared/references.md`` section 5):
   ``gamma/2`` (eigenvalue of the symmetric gradient), so ``eta_c = 2 eta_c,ext``:
   306.4 at leading order (Becker & Shelley 2001), and ``2 x`` the BVP value at finite ``c``.
 
+Direct simulation with the suite's integrator (:mod:`validation.buckling_simulation`): growth
+rates and threshold in extension at two ``c``, one flip in shear below and above threshold.
+
 ``eta = 8 pi mu rate L^4 / (B c) = rate tau`` with the suite's ``tau = 8 pi mu L^4/(B c)``;
 growth rates are plotted in units of the strain rate (shear: of ``gamma``).
 """
@@ -26,9 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fiber.buckling import DEFAULT_C, SHEAR, ExtensionStability, frozen_threshold
+from fiber.buckling import (DEFAULT_C, SHEAR, ExtensionStability, compressional_strain,
+                            frozen_threshold)
 from fiber.buckling_bvp import bvp_threshold
 
+from . import buckling_simulation as sim
 from .check import compare
 from .registry import Figure, Outcome, register
 
@@ -107,6 +112,10 @@ def _curves(data: dict) -> None:
             "eta": eta.tolist(),
             "rate": {m: [solver.growth_rate(e, m) for e in eta] for m in (1, 2, 3)}}
     solver = ExtensionStability(DEFAULT_C)
+    rate, _ = compressional_strain(SHEAR)
+    data["curves"]["shear_c_default"] = {
+        "eta": (eta / rate).tolist(),
+        "rate": {m: [rate * r for r in data["curves"]["c_default"]["rate"][m]] for m in (1, 2, 3)}}
     data["shapes"] = {m: solver.shape(solver.threshold(m), m)[1].tolist() for m in (1, 2, 3)}
 
 
@@ -122,5 +131,8 @@ def run(quick: bool) -> Outcome:
     data: dict = {"c_default": DEFAULT_C}
     checks = _linear_extension_checks(data) + [_convergence_check(data)]
     checks += _linear_shear_checks()
+    checks += sim.extension_checks(DEFAULT_C, "c_default", quick, data)
+    checks += sim.extension_checks(sim.SECOND_C, "c_second", quick, data)
+    checks += sim.shear_checks(quick, data)
     _curves(data)
     return Outcome(checks, data)

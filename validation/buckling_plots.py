@@ -77,7 +77,101 @@ def _convergence(data: dict, outdir: Path) -> Figure:
                         "number of Legendre modes.")
 
 
+def _rates_shear(data: dict, outdir: Path) -> Figure:
+    plt = _pyplot()
+    sh = data["simulation"]["shear"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    cur = data["curves"]["shear_c_default"]
+    for m, color in zip((1, 2, 3), ("C0", "C1", "C2")):
+        ax1.semilogx(cur["eta"], cur["rate"][m], color=color, label=_MODE_NAMES[m])
+    ax1.axhline(0, color="gray", lw=0.7)
+    ax1.axvline(sh["eta_c"], color="gray", ls=":", lw=0.8)
+    ax1.set(xlabel="eta = 8 pi mu gamma L^4 / (B c)", ylabel="frozen growth rate / gamma",
+            ylim=(-3, 2), title="filament frozen on the compressional axis")
+    ax1.legend(fontsize=7)
+    qs = sh["qs_curve"]
+    ax2.plot(np.array(qs["eta"]) / sh["eta_c"], qs["log_amp_gain"], "k-",
+             label="quasi-static linear theory")
+    tab = sh["table"]
+    ax2.plot([r["factor"] for r in tab], [r["log_amp_gain"] for r in tab], "ro", mfc="none",
+             label="simulation")
+    ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="ln(max A / A0) over the flip",
+            title=f"start {np.degrees(sh['start']):.0f} deg, c = {data['c_default']:.4g}")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    path = outdir / "buckling_rate_shear.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Shear: (left) growth rate of a filament frozen on the compressional "
+                        "axis; (right) log-amplification of the mode-1 amplitude over one flip, "
+                        "simulation against the quasi-static linear theory.")
+
+
+def _flip_energy(data: dict, outdir: Path) -> Figure:
+    plt = _pyplot()
+    sh = data["simulation"]["shear"]
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    qs = sh["qs_curve"]
+    ax.loglog(np.array(qs["eta"]) / sh["eta_c"], np.exp(2 * np.array(qs["log_amp_gain"])), "k-",
+              label="quasi-static linear, exp(2 G)")
+    tab = sh["table"]
+    ax.loglog([r["factor"] for r in tab], [r["energy_gain"] for r in tab], "ro", mfc="none",
+              label="simulation")
+    ax.axhline(1.0, color="gray", ls="--", lw=0.8, label="rigid rod (no growth)")
+    ax.set(xlabel="eta / eta_c (shear)", ylabel="max bending energy per flip / initial")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = outdir / "buckling_flip_energy.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Maximum bending energy over one flip in shear (deterministic, initial "
+                        "mode-1 end deflection 1e-6 L) versus eta; it leaves the rigid-rod value "
+                        "where the quasi-static linear gain turns positive (above eta_c: the "
+                        "amplitude first decays while the compression is weak).")
+
+
+def _chord_frame(xk: np.ndarray):
+    """Centred positions, unit chord normal and the deflection along it."""
+    xk = xk - xk.mean(axis=0)
+    chord = (xk[-1] - xk[0]) / np.linalg.norm(xk[-1] - xk[0])
+    normal = np.array([-chord[1], chord[0]])
+    return xk, normal, xk @ normal
+
+
+def _snapshots(data: dict, outdir: Path) -> Figure:
+    plt = _pyplot()
+    snap = data["simulation"]["shear"]["snapshots"]
+    x = np.array(snap["x"])
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12, 3.8))
+    s = np.linspace(0, 1, x.shape[1])
+    for k in np.linspace(0, snap["i_max"], 5).astype(int):
+        xk, normal, dev = _chord_frame(x[k])
+        peak = max(np.abs(dev).max(), 1e-300)
+        shown = xk + np.outer(dev * (0.15 / peak - 1), normal)
+        label = f"gamma t = {snap['strain'][k]:.2f}, max dev {peak:.1e} L"
+        ax1.plot(shown[:, 0], shown[:, 1], label=label)
+        ax2.plot(s, dev / peak)
+    ax1.set(aspect="equal", title="shear, 5 eta_c (deflection shown as 0.15 L)",
+            xlabel="x / L", ylabel="y / L")
+    ax1.legend(fontsize=6, loc="lower left")
+    ax2.set(xlabel="s / L", ylabel="deflection from chord / max", title="C shape")
+    hist = data["simulation"]["extension_history"]["c_default"]
+    ax3.semilogy(hist["strain"], np.abs(hist["amplitude"]), "b-")
+    ax3.set(xlabel="rate t", ylabel="|mode-1 amplitude|",
+            title=f"extension, eta = {hist['eta']:.0f} (3 eta_c)")
+    fig.tight_layout()
+    path = outdir / "buckling_snapshots.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Left, middle: shapes during a shear flip at 5 eta_c from the start to "
+                        "maximum bending energy (deflection from the chord rescaled): a C while "
+                        "the filament turns through the compressional quadrant. Right: "
+                        "exponential growth of the mode-1 amplitude in extension.")
+
+
 def plot_all(data: dict, outdir: Path) -> list[Figure]:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    return [_rates_extension(data, outdir), _shapes(data, outdir), _convergence(data, outdir)]
+    return [_rates_extension(data, outdir), _rates_shear(data, outdir),
+            _flip_energy(data, outdir), _snapshots(data, outdir), _shapes(data, outdir),
+            _convergence(data, outdir)]

@@ -1,0 +1,85 @@
+"""Buckling with the suite's integrator: the driver's measures and short runs against theory."""
+import math
+
+import numpy as np
+import pytest
+
+from fiber import bent_state
+from fiber.buckling import DEFAULT_C, SHEAR, ExtensionStability, frozen_threshold
+from fiber.buckling import shear_quasi_static_gain
+from fiber.buckling_sim import (SimSettings, bending_energy, extension_growth_rate, flow_scene,
+                                mode1_amplitude, shear_flip)
+
+COARSE = SimSettings(nodes=32, dt_strain=1e-3, t_strain=2.5)
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return ExtensionStability(DEFAULT_C)
+
+
+def test_bending_energy_of_a_circular_arc():
+    """Angles kappa s_j: E = sum (kappa ds)^2 / (2 ds) = kappa^2 (L - ds) / 2 exactly."""
+    ns, kappa = 40, 0.3
+    q = np.concatenate([[0.0, 0.0], kappa * (np.arange(ns) + 0.5) / ns])
+    assert bending_energy(q[None])[0] == pytest.approx(kappa**2 * (1 - 1 / ns) / 2, rel=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1.0, math.pi / 2])
+def test_mode1_amplitude_ignores_rigid_motion_and_is_linear(angle):
+    q = np.stack([bent_state(33, 1.0, angle, 1, a, (0.3, -2.0)) for a in (1e-6, 2e-6, 0.0)])
+    amp = mode1_amplitude(q)
+    assert amp[1] == pytest.approx(2 * amp[0], rel=1e-9)
+    assert abs(amp[2]) < 1e-14
+    # bent_state puts theta = angle + amplitude W'/2, and the projection is on W' (mean-free)
+    assert amp[0] == pytest.approx(0.5e-6, rel=1e-6)
+
+
+@pytest.mark.parametrize("factor", [0.6, 2.0])
+def test_extension_growth_rate_matches_linear_theory(solver, factor):
+    eta = factor * solver.threshold(1)
+    run = extension_growth_rate(DEFAULT_C, eta, COARSE)
+    assert run.rate == pytest.approx(solver.growth_rate(eta), rel=0.03)
+
+
+def test_shear_flip_below_threshold_does_not_grow_and_turns_like_a_rod(solver):
+    eta = 0.5 * frozen_threshold(SHEAR, solver)
+    run = shear_flip(DEFAULT_C, eta, 0.95 * math.pi, 0.25 * math.pi, COARSE)
+    assert run.energy.max() <= run.energy[0] * (1 + 1e-12)
+    assert run.orientation[-1] == pytest.approx(0.25 * math.pi, abs=1e-3)
+
+
+def test_shear_flip_above_threshold_follows_quasi_static_gain(solver):
+    eta = 5 * frozen_threshold(SHEAR, solver)
+    run = shear_flip(DEFAULT_C, eta, 0.95 * math.pi, 0.25 * math.pi, COARSE)
+    gain = math.log(np.abs(run.amplitude).max() / abs(run.amplitude[0]))
+    expected, _ = shear_quasi_static_gain(solver, eta, 0.95 * math.pi, points=200)
+    assert gain == pytest.approx(expected, rel=0.05)
+
+
+@pytest.mark.parametrize("factor,positive", [(0.5, False), (0.99, False), (3.0, True)])
+def test_quasi_static_gain_sign(solver, factor, positive):
+    gain, _ = shear_quasi_static_gain(solver, factor * frozen_threshold(SHEAR, solver),
+                                      0.95 * math.pi, points=100)
+    assert (gain > 0) == positive
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"nodes": 4}, "nodes"), ({"dt_strain": 0.1}, "dt_strain"),
+    ({"fit_from": 5.0}, "fit_from"), ({"amplitude": 0.1}, "amplitude"),
+    ({"frames_per_strain": 1}, "frames_per_strain"),
+])
+def test_bad_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SimSettings(**kwargs)
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: flow_scene("extension", DEFAULT_C, 0.0, 0.0, COARSE), "eta"),
+    (lambda: shear_flip(DEFAULT_C, 100.0, 0.3), "angle"),
+    (lambda: shear_flip(DEFAULT_C, 100.0, 2.5, 2.0), "end_angle"),
+    (lambda: shear_quasi_static_gain(ExtensionStability(), 100.0, 0.3), "angle"),
+])
+def test_bad_arguments(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()

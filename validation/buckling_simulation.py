@@ -1,0 +1,141 @@
+"""Checks of the ``buckling`` validation that run the suite's integrator (:mod:`fiber.buckling_sim`).
+
+- Extension: growth rates of the mode-1 amplitude at ``eta / eta_c`` in ``RATE_FACTORS`` against
+  the Legendre-Galerkin rates (relative error <= 2 % at the points at least 15 % from threshold;
+  the two points at +-5 % enter only the interpolation); the threshold where a cubic spline of
+  the simulated rates in ``log eta`` crosses zero against the linear threshold (1 %). At the
+  default ``c`` and at ``c`` of ``alpha = 0.05``.
+- Shear, deterministic, start at 171 degrees (9 degrees into the compressional quadrant): at
+  ``0.5 eta_c`` the bending energy never exceeds its initial value; at ``5 eta_c`` it grows by
+  >= 1e3 (the amplitude by ~68: the quasi-static linear theory allows at most ~90 for any start,
+  so "1e3 in amplitude" cannot be met), the log-amplification of the mode-1 amplitude matches
+  the quasi-static linear prediction (:func:`fiber.buckling.shear_quasi_static_gain`, 2 %), and
+  the shape at maximum energy is a C (curvature of one sign over the inner 80 %).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.optimize import brentq
+
+from fiber.buckling import DEFAULT_C, ExtensionStability, frozen_threshold, SHEAR
+from fiber.buckling import shear_quasi_static_gain
+from fiber.buckling_sim import SimSettings, extension_growth_rate, shear_flip
+
+from .check import compare
+
+RATE_FACTORS = (0.5, 0.7, 0.85, 0.95, 1.05, 1.2, 1.5, 2.0, 2.5, 3.0)
+NEAR_THRESHOLD = 0.1
+RATE_TOL, THRESHOLD_TOL = 0.02, 0.01
+SECOND_ALPHA = 0.05
+SECOND_C = -math.log(SECOND_ALPHA**2 * math.e)
+SHEAR_START = 0.95 * math.pi
+SHEAR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 5.0, 7.0, 10.0)
+GAIN_TOL = 0.02
+LINEAR_SOURCE = "Legendre-Galerkin linear stability (fiber.buckling)"
+
+
+def settings(quick: bool) -> SimSettings:
+    """Quick: 64 nodes, ``rate dt = 1e-3``; full: 128 nodes, ``2.5e-4``."""
+    return SimSettings(nodes=64, dt_strain=1e-3) if quick else SimSettings()
+
+
+def _spline_threshold(eta: np.ndarray, rate: np.ndarray) -> float:
+    spline = CubicSpline(np.log(eta), rate)
+    i = int(np.flatnonzero(np.diff(np.sign(rate)) > 0)[0])
+    return math.exp(brentq(spline, math.log(eta[i]), math.log(eta[i + 1]), xtol=1e-12))
+
+
+def extension_checks(c: float, label: str, quick: bool, data: dict) -> list:
+    t0 = time.perf_counter()
+    solver = ExtensionStability(c)
+    eta_c = solver.threshold(1)
+    cfg = settings(quick)
+    runs = [extension_growth_rate(c, f * eta_c, cfg) for f in RATE_FACTORS]
+    eta = np.array([r.eta for r in runs])
+    sim = np.array([r.rate for r in runs])
+    lin = np.array([solver.growth_rate(e) for e in eta])
+    far = np.abs(np.array(RATE_FACTORS) - 1) > NEAR_THRESHOLD
+    err = np.abs(sim / lin - 1)
+    threshold = _spline_threshold(eta, sim)
+    wall = time.perf_counter() - t0
+    data.setdefault("simulation", {}).setdefault("extension", []).extend(
+        {"c": c, "eta": float(e), "rate_sim": float(s), "rate_lin": float(l)}
+        for e, s, l in zip(eta, sim, lin))
+    data["simulation"].setdefault("extension_threshold", {})[label] = {
+        "c": c, "sim": threshold, "linear": eta_c,
+        "spline_of_linear": _spline_threshold(eta, lin), "max_rate_error": float(err[far].max())}
+    data["simulation"].setdefault("extension_history", {})[label] = {
+        "strain": runs[-1].strain.tolist(), "amplitude": runs[-1].amplitude.tolist(),
+        "eta": runs[-1].eta}
+    common = dict(c=c, nodes=cfg.nodes, dt_strain=cfg.dt_strain, eta=eta.tolist())
+    return [
+        compare(f"buckling.extension.simulation.mode1.{label}",
+                "threshold eta_c from a spline of simulated growth rates", threshold, eta_c,
+                LINEAR_SOURCE, THRESHOLD_TOL, wall, **common),
+        compare(f"buckling.extension.simulation.rates.{label}",
+                "max relative error of simulated growth rates (points >= 15 % from eta_c)",
+                float(err[far].max()), RATE_TOL, LINEAR_SOURCE + ", 2 % bound", 0.0, wall,
+                mode="upper", **common),
+    ]
+
+
+def _curvature_sign_changes(x: np.ndarray) -> int:
+    d = np.diff(x, axis=0)
+    kappa = np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))
+    n = kappa.size
+    inner = kappa[n // 10: n - n // 10]
+    return int(np.count_nonzero(np.diff(np.sign(inner))))
+
+
+def shear_checks(quick: bool, data: dict) -> list:
+    t0 = time.perf_counter()
+    solver = ExtensionStability(DEFAULT_C)
+    eta_c = frozen_threshold(SHEAR, solver)
+    cfg = SimSettings(nodes=64, dt_strain=5e-4 if quick else 2.5e-4)
+    factors = (0.5, 2.0, 5.0) if quick else SHEAR_FACTORS
+    flips = {f: shear_flip(DEFAULT_C, f * eta_c, SHEAR_START, settings=cfg) for f in factors}
+    table = []
+    for f, run in flips.items():
+        gain_qs, orient_qs = shear_quasi_static_gain(solver, f * eta_c, SHEAR_START)
+        amp = np.abs(run.amplitude)
+        table.append({"factor": f, "eta": f * eta_c, "energy_gain": float(run.energy.max() /
+                                                                         run.energy[0]),
+                      "log_amp_gain": float(math.log(amp.max() / amp[0])),
+                      "log_amp_gain_qs": gain_qs, "orientation_qs": orient_qs,
+                      "orientation_max": float(run.orientation[np.argmax(run.energy)])})
+    wall = time.perf_counter() - t0
+    big = flips[5.0]
+    i_max = int(np.argmax(big.energy))
+    qs_eta = eta_c * np.geomspace(0.9, 12.0, 12 if quick else 30)
+    data.setdefault("simulation", {})["shear"] = {
+        "eta_c": eta_c, "start": SHEAR_START, "table": table,
+        "qs_curve": {"eta": qs_eta.tolist(), "log_amp_gain": [
+            shear_quasi_static_gain(solver, e, SHEAR_START)[0] for e in qs_eta]},
+        "snapshots": {"strain": big.strain[::8].tolist(), "x": big.x[::8].tolist(),
+                      "orientation": big.orientation[::8].tolist(), "i_max": i_max // 8}}
+    row = {r["factor"]: r for r in table}
+    common = dict(c=DEFAULT_C, nodes=cfg.nodes, dt_strain=cfg.dt_strain, start_angle=SHEAR_START)
+    return [
+        compare("buckling.shear.simulation.below.c_default",
+                "max bending energy over the flip / initial, eta = 0.5 eta_c",
+                row[0.5]["energy_gain"], 1.0, "no growth below threshold", 1e-9, wall,
+                mode="upper", eta=0.5 * eta_c, **common),
+        compare("buckling.shear.simulation.above.c_default",
+                "max bending energy over the flip / initial, eta = 5 eta_c",
+                row[5.0]["energy_gain"], 1e3, "issue 5: growth >= 1e3", 0.0, wall,
+                mode="lower", eta=5 * eta_c, amplitude_gain=math.exp(row[5.0]["log_amp_gain"]),
+                **common),
+        compare("buckling.shear.simulation.gain.c_default",
+                "log amplification of the mode-1 amplitude over the flip, eta = 5 eta_c",
+                row[5.0]["log_amp_gain"], row[5.0]["log_amp_gain_qs"],
+                "quasi-static linear theory on the Jeffery passage", GAIN_TOL, wall,
+                eta=5 * eta_c, **common),
+        compare("buckling.shear.simulation.cshape.c_default",
+                "curvature sign changes (inner 80 %) at maximum energy, eta = 5 eta_c",
+                _curvature_sign_changes(big.x[i_max]), 0, "C shape", 0.0, wall, mode="abs",
+                eta=5 * eta_c, **common),
+    ]
