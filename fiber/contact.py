@@ -199,7 +199,7 @@ class AdaptiveStep:
         self.time[acc] += self.dt[acc]
         self.accepted += acc
         self.rejected += rej
-        self.dt = np.where(rej, self.dt * self.shrink, np.minimum(self.dt * self.grow, self.dt_max))
+        ck.next_dts(self.dt.copy(), rej, self.dt_max, self.shrink, self.grow, self.dt)
         if np.any(self.dt < self.dt_min):
             raise RuntimeError(f"step size fell below dt_min = {self.dt_min:g} after "
                                f"{int(self.rejected.sum())} rejections")

@@ -115,3 +115,19 @@ def member_max_push_reference(F, Fc, out):
     """NumPy reference of :func:`member_max_push`."""
     d = np.asarray(Fc, dtype=float) - np.asarray(F, dtype=float)
     out[...] = np.hypot(d[..., 0], d[..., 1]).max(axis=1)
+
+
+@njit(cache=True)
+def next_dt(dt, rejected, dt_max, shrink, grow):
+    """Step size after a step of ``dt``: ``shrink dt`` if rejected, else ``min(grow dt, dt_max)``.
+
+    The one rule of :class:`fiber.contact.AdaptiveStep`, callable from an njit integrator loop.
+    """
+    return dt * shrink if rejected else min(dt * grow, dt_max)
+
+
+@njit(cache=True)
+def next_dts(dt, rejected, dt_max, shrink, grow, out):
+    """:func:`next_dt` for every member: ``dt``, ``rejected`` ``(M,)`` into ``out`` ``(M,)``."""
+    for k in range(dt.shape[0]):
+        out[k] = next_dt(dt[k], rejected[k], dt_max, shrink, grow)

@@ -118,3 +118,19 @@ def test_contact_velocity_is_gap_then_rule():
     ck.apply_contact_reference(F, g, n, lat.eps_c, 4.0, expect)
     assert np.allclose(lat.contact(x, F), expect, rtol=1e-13, atol=1e-13)
     assert np.allclose(g, r - 0.5, atol=1e-13)
+
+
+def test_max_push_agrees_with_reference():
+    rng = np.random.default_rng(7)
+    F, Fc = rng.normal(size=(9, 13, 2)), rng.normal(size=(9, 13, 2))
+    got, ref = np.empty(9), np.empty(9)
+    ck.member_max_push(F, Fc, got)
+    ck.member_max_push_reference(F, Fc, ref)
+    assert np.allclose(got, ref, rtol=1e-15)
+    assert np.allclose(got, np.linalg.norm(Fc - F, axis=2).max(axis=1), rtol=1e-15)
+
+
+def test_next_dt_rule():
+    assert ck.next_dt(1e-3, True, 1e-3, 0.5, 1.25) == 5e-4
+    assert ck.next_dt(5e-4, False, 1e-3, 0.5, 1.25) == 6.25e-4
+    assert ck.next_dt(9e-4, False, 1e-3, 0.5, 1.25) == 1e-3

@@ -160,3 +160,14 @@ def test_rounded_square_drag_between_inscribed_and_circumscribed_circles():
     outer = 2 * (math.sqrt(2) * (shape.half_side - shape.corner_radius) + shape.corner_radius)
     drags = [fem.solve(Lattice(2.0, s), 0.1).drag for s in (Circle(1.0), shape, Circle(outer))]
     assert drags[0] < drags[1] < drags[2]
+
+
+def test_polygon_fem_solve():
+    """The FEM cell solve runs for a polygon (not 4-fold: x and y are solved); the permeability
+    tensor (mean velocity per unit forcing) is symmetric (reciprocity, exact for Galerkin) and
+    positive definite."""
+    sol = fem.solve(Lattice(2.0, Polygon()), 0.1)
+    assert len(sol.fields) == 2 and all(f.u is not None for f in sol.fields)
+    M = np.column_stack([f.mean_velocity for f in sol.fields])
+    assert abs(M[0, 1] - M[1, 0]) < 1e-9 * np.abs(M).max()
+    assert np.all(np.linalg.eigvalsh(M) > 0)
