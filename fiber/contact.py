@@ -5,6 +5,17 @@ binds it to the numba kernels of :mod:`fiber.contact_kernels` for one filament l
 :class:`AdaptiveStep` is the reject-and-retry ``dt`` controller of physics.md section 4 (a step
 that leaves any node at ``g <= 0`` is rejected and retried with a smaller ``dt``; ``dt`` grows
 back after accepted steps; rejections are counted).
+
+One step of an integrator with obstacles (per member, inside its njit loop), with
+``args = ObstacleLattice(...).kernel_args`` and ``eps_c = ObstacleLattice.eps_c``:
+
+1. explicit nodal velocity ``F`` ``(N, 2)`` at the accepted state ``x`` (flow, noise, drift);
+2. ``contact_velocity(*args, x, F, eps_c, m, F, g, normal)`` (rule in place, ``g > 0`` holds);
+3. the implicit solve with ``F`` and the trial state ``x_new``;
+4. ``member_min_gap(*args, x_new[None], gap)``: reject if ``gap <= 0`` (optionally also if
+   ``dt * member_max_push(...) > push_limit * eps_c`` at ``x_new``), restore ``x``;
+5. ``dt = next_dt(dt, rejected, dt_max, shrink, grow)``; count rejections; a retry draws fresh
+   noise. Scenes without ``[obstacles]`` skip 2 and 4 entirely.
 """
 from __future__ import annotations
 
