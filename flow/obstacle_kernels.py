@@ -10,7 +10,8 @@ asserts they agree. ``params`` layouts:
 - circle: ``[r]``                          ``g = |x| - r``
 - ellipse: ``[semi_x, semi_y]``            nearest point by Eberly's root of
   ``G(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1`` (D. Eberly, *Distance from a point to an
-  ellipse*, Geometric Tools 2013), solved by safeguarded Newton to machine precision
+  ellipse*, Geometric Tools 2013), solved for ``u = s + 1`` by safeguarded Newton to machine
+  precision (the reference: plain bisection)
 - rounded square: ``[half_side, corner_radius]``  ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
   with ``q = (|x|, |y|) - (half_side - r)`` (exact for a convex rounded box)
 - polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}]`` (counter-clockwise) exact distance to the
@@ -41,24 +42,25 @@ def circle_gap_reference(params, x, y):
 
 
 @njit(cache=True)
-def _ellipse_root(r0, z0, z1, g):
-    """Root ``s`` of ``G(s)``, which is convex and decreasing on ``s > -1``.
+def _ellipse_root(d0, n0, z1, g):
+    """Root ``u = s + 1 > 0`` of ``G = (n0 / (u + d0))^2 + (z1 / u)^2 - 1``, ``d0 = r0 - 1 >= 0``.
 
-    Newton from the left bracket end never overshoots (convexity); a bisection step per
+    Solving for ``u`` rather than ``s`` keeps full relative precision of ``x1 = y1 / u`` when
+    ``u`` is small (inside points near the major axis). ``G`` is convex and decreasing on
+    ``u > 0``, so Newton from the left bracket end never overshoots; a bisection step per
     iteration bounds the cost where Newton creeps (points near an axis).
     """
-    n0 = r0 * z0
-    lo = z1 - 1.0
-    hi = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
+    lo = z1
+    hi = 1.0 if g < 0.0 else math.hypot(n0, z1)
     for _ in range(200):
-        a, b = n0 / (lo + r0), z1 / (lo + 1.0)
+        a, b = n0 / (lo + d0), z1 / lo
         f = a * a + b * b - 1.0
         if f <= 0.0:
             return lo
-        df = -2.0 * (a * a / (lo + r0) + b * b / (lo + 1.0))
+        df = -2.0 * (a * a / (lo + d0) + b * b / lo)
         newton = lo - f / df
         mid = 0.5 * (lo + hi)
-        a, b = n0 / (mid + r0), z1 / (mid + 1.0)
+        a, b = n0 / (mid + d0), z1 / mid
         if a * a + b * b - 1.0 > 0.0:
             nxt = max(newton, mid)
         else:
@@ -82,8 +84,9 @@ def _ellipse_quadrant(e0, e1, y0, y1):
             if g == 0.0:
                 return y0, y1
             r0 = (e0 / e1) ** 2
-            s = _ellipse_root(r0, z0, z1, g)
-            return r0 * y0 / (s + r0), y1 / (s + 1.0)
+            d0 = (e0 - e1) * (e0 + e1) / (e1 * e1)
+            u = _ellipse_root(d0, r0 * z0, z1, g)
+            return r0 * y0 / (u + d0), y1 / u
         return 0.0, e1
     numer, denom = e0 * y0, e0 * e0 - e1 * e1
     if numer < denom:  # inside, off-axis nearest point (beyond the evolute's cusp)
@@ -121,15 +124,18 @@ def ellipse_gap_reference(params, x, y):
     z0, z1 = y0 / e0, y1 / e1
     g = z0**2 + z1**2 - 1.0
     r0 = (e0 / e1) ** 2
-    lo = z1 - 1.0
-    hi = np.where(g < 0, 0.0, np.hypot(r0 * z0, z1) - 1.0)
+    d0 = (e0 - e1) * (e0 + e1) / e1**2
+    lo = z1  # bisection on u = s + 1 (see _ellipse_root)
+    hi = np.where(g < 0, 1.0, np.hypot(r0 * z0, z1))
     with np.errstate(divide="ignore", invalid="ignore"):  # on the axes: replaced below
-        for _ in range(120):
+        for _ in range(1100):  # halving down to the smallest subnormal spacing
             mid = 0.5 * (lo + hi)
-            pos = (r0 * z0 / (mid + r0)) ** 2 + (z1 / (mid + 1.0)) ** 2 - 1.0 > 0
+            pos = (r0 * z0 / (mid + d0)) ** 2 + (z1 / mid) ** 2 - 1.0 > 0
+            if np.all((mid == lo) | (mid == hi)):
+                break
             lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
-        s = 0.5 * (lo + hi)
-        x0, x1 = r0 * y0 / (s + r0), y1 / (s + 1.0)
+        u = 0.5 * (lo + hi)
+        x0, x1 = r0 * y0 / (u + d0), y1 / u
     axis = y1 == 0.0
     xde = np.clip(e0 * y0 / (e0**2 - e1**2) if e0 > e1 else np.ones_like(y0), 0.0, 1.0)
     x0 = np.where(axis, np.where(xde < 1, e0 * xde, e0), x0)

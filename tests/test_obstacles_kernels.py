@@ -48,7 +48,7 @@ def test_ellipse_nearest_point_to_machine_precision(shape):
     """The foot ``q = x - g n`` is on the ellipse and ``x - q`` is normal there, to ~1e-14, and
     no dense boundary sample is nearer (a stationary point that is the global minimum)."""
     fn, params = shape.distance_kernel()
-    pts = _hard_points(shape, n=500)[:-20]  # far points: relative precision only
+    pts = _hard_points(shape, n=20000)[:-20]  # far points: relative precision only
     g, n = np.empty(len(pts)), np.empty_like(pts)
     ok.gaps(fn, params, pts, g, n)
     q = pts - g[:, None] * n
@@ -59,8 +59,9 @@ def test_ellipse_nearest_point_to_machine_precision(shape):
     assert np.abs(grad - n).max() < 1e-12
     t = np.linspace(0, 2 * math.pi, 200000, endpoint=False)
     dense = shape.boundary(t).T
-    brute = np.array([np.hypot(*(p - dense).T).min() for p in pts])
-    assert np.all(brute >= np.abs(g) - 1e-14)
+    sub = slice(None, None, 40)
+    brute = np.array([np.hypot(*(p - dense).T).min() for p in pts[sub]])
+    assert np.all(brute >= np.abs(g[sub]) - 1e-14)
 
 
 def _brute_lattice(shape, spacing, x, y, reach=2):
