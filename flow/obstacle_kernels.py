@@ -272,9 +272,13 @@ def lattice_gap(fn, params, spacing, reach, x, y):
     lx, ly = x - i * spacing, y - j * spacing
     g, nx, ny = fn(params, lx, ly)
     if reach > 0:
+        h = 0.5 * spacing
         for di in range(-1, 2):
             for dj in range(-1, 2):
-                if di != 0 or dj != 0:
+                # a neighbour's pillar lies in its cell: skip cells farther than the best gap
+                bx = 0.0 if di == 0 else max(0.0, h - di * lx)
+                by = 0.0 if dj == 0 else max(0.0, h - dj * ly)
+                if (di != 0 or dj != 0) and math.hypot(bx, by) < g:
                     gg, mx, my = fn(params, lx - di * spacing, ly - dj * spacing)
                     if gg < g:
                         g, nx, ny = gg, mx, my
