@@ -322,8 +322,10 @@ def _work_precision(lattice: Lattice, data: dict) -> None:
     ur = top.velocity(pts, THETA)
     rows = []
     for n in (24, 32, 48, 64, 96, 128, 192, 256):
-        sol = bem.solve(lattice, bem.BEMSettings(n_boundary=n))
-        rows.append({"n": n, "wall_s": sol.wall_s, "drag_error": abs(sol.drag / top.drag - 1),
+        sols = [bem.solve(lattice, bem.BEMSettings(n_boundary=n)) for _ in range(3)]
+        sol = sols[-1]  # best of three: the wall time of a shared machine is noisy
+        rows.append({"n": n, "wall_s": min(s.wall_s for s in sols),
+                     "drag_error": abs(sol.drag / top.drag - 1),
                      "max": float(np.max(np.hypot(*(sol.velocity(pts, THETA) - ur).T)))})
     data["bem_work_precision"] = rows
 
