@@ -26,7 +26,7 @@ def _stamp() -> str:
 
 def ensure_env() -> None:
     """Create the virtual env and install the package in editable mode if needed."""
-    if sys.version_info < (3, 11):
+    if sys.version_info < (3, 11):  # noqa: UP036 -- runs under whatever python3 is
         sys.exit(f"postarray needs Python >= 3.11, this is {sys.version.split()[0]}")
     if not PY.exists():
         print(f"[tasks] creating virtual env in {VENV}", flush=True)

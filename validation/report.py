@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Benchmark scripts run by the report (``python SCRIPT --out DIR [--quick]``), each writing
 #: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
 #: "caption"}]}``.
-BENCHMARKS = ["benchmarks/fem_work_precision.py"]
+BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py"]
 
 
 @dataclass
@@ -54,7 +54,7 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
         sec.checks = [c.to_json() for c in out.checks]
         if val.plot is not None:
             sec.figures = val.plot(out, outdir)
-    except Exception:  # a broken validation is reported, not fatal to the report
+    except Exception:  # noqa: BLE001 -- a broken validation is reported, not fatal
         sec.error = traceback.format_exc()
         log.error("validation %s raised:\n%s", name, sec.error)
     sec.wall_s = time.perf_counter() - t0
@@ -67,7 +67,7 @@ def run_benchmark(script: str, quick: bool, outdir: Path) -> Section:
     sec = Section(Path(script).stem, Path(script).stem, "")
     t0 = time.perf_counter()
     cmd = [sys.executable, str(ROOT / script), "--out", str(bdir)] + (["--quick"] if quick else [])
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     sec.wall_s = time.perf_counter() - t0
     if proc.returncode != 0:
         sec.error = f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stderr[-4000:]}"
@@ -125,11 +125,11 @@ def _fmt(v: Any) -> str:
 
 def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> str:
     ok = all(s.passed for s in sections)
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
-             f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>",
-             f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, "
-             f"<span class='{'pass' if ok else 'fail'}'>{'all passed' if ok else 'FAILURES'}</span>"
-             f"</p><ul>"]
+    parts = [("<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
+              f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>"),
+             (f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, "
+              f"<span class='{'pass' if ok else 'fail'}'>{'all passed' if ok else 'FAILURES'}"
+              "</span></p><ul>")]
     parts += [f"<li><a href='#{s.name}'>{html.escape(s.title)}</a> "
               f"<span class='{'pass' if s.passed else 'fail'}'>{'pass' if s.passed else 'FAIL'}"
               f"</span></li>" for s in sections]
