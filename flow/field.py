@@ -13,8 +13,8 @@ so an integrator takes ``(fn, data)`` and never knows which flow it is advancing
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from numba import njit

@@ -34,7 +34,7 @@ class Lattice:
                 f"not touch or overlap (allowed: spacing > {need:g}), got {s!r}")
 
     @classmethod
-    def from_area_fraction(cls, c: float, shape: Shape | None = None) -> "Lattice":
+    def from_area_fraction(cls, c: float, shape: Shape | None = None) -> Lattice:
         """Lattice with solid area fraction ``c`` (``0 < c < c_max``)."""
         shape = shape or Circle()
         hx, hy = shape.half_extent()
