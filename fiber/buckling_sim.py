@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import Filament, Flow, Integrator, Scene, beam_mode, simulate
+from . import Ensemble, Filament, Flow, Integrator, Scene, beam_mode, simulate
 
 log = logging.getLogger(__name__)
 
@@ -148,3 +148,66 @@ def shear_flip(c: float, eta: float, angle: float = 0.95 * math.pi,
              bending_energy(q).max() / bending_energy(q[0]))
     return FlipRun(float(c), float(eta), traj.time * eta, orient, bending_energy(q),
                    mode1_amplitude(q), x)
+
+
+#: C-shape amplitude counted as buckled: end deflection 0.1 L (``|A| = 0.05``), about five
+#: times the equilibrium rms of the mode-1 projection at ``l_p/L = 20`` (Gittes modes).
+BUCKLED_AMPLITUDE = 0.05
+
+
+@dataclass(frozen=True)
+class NoisyFlips:
+    """Flips of thermal filaments in shear: the largest ``|A|`` of each compressional passage."""
+
+    eta: float
+    lp_over_L: float
+    #: Max ``|mode-1 amplitude|`` over each completed passage of the compressional quadrant.
+    peak_amplitude: np.ndarray
+    buckled_amplitude: float
+
+    @property
+    def n_flips(self) -> int:
+        return int(self.peak_amplitude.size)
+
+    @property
+    def fraction_buckled(self) -> float:
+        return float(np.mean(self.peak_amplitude >= self.buckled_amplitude)) if self.n_flips \
+            else math.nan
+
+
+def _passage_peaks(orientation: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """Per completed compressional passage (turned angle in ``[k pi, k pi + pi/2)``) the max |A|."""
+    turned = orientation[0] - orientation
+    k = np.floor(turned / math.pi).astype(int)
+    comp = (turned - k * math.pi) < 0.5 * math.pi
+    completed = int(np.floor((turned.max() - 0.5 * math.pi) / math.pi)) + 1
+    return np.array([np.abs(amplitude[comp & (k == p)]).max(initial=0.0)
+                     for p in range(max(completed, 0))])
+
+
+def noisy_shear_flips(c: float, eta: float, lp_over_L: float = 20.0, members: int = 4,
+                      t_strain: float = 500.0, nodes: int = 24, dt_strain: float = 5e-3,
+                      seed: int = 0) -> NoisyFlips:
+    """Thermal filaments started along the flow in ``u = eta (y, 0)``; flips counted per member."""
+    if not 0 < lp_over_L < math.inf:
+        raise ValueError(f"lp_over_L must be > 0 and finite, got {lp_over_L!r}")
+    if not (isinstance(members, int) and members >= 1):
+        raise ValueError(f"members must be an integer >= 1, got {members!r}")
+    n_steps = int(round(t_strain / dt_strain))
+    every = max(1, int(round(0.05 / dt_strain)))
+    scene = Scene(
+        filament=Filament(L_over_a=1.0, c=float(c), nodes=nodes, lp_over_L=float(lp_over_L)),
+        flow=Flow(kind="shear", mu_bar=float(eta)),
+        integrator=Integrator(dt=dt_strain / eta, t_end=n_steps * dt_strain / eta,
+                              save_every=every, seed=seed),
+        ensemble=Ensemble(size=members))
+    traj = simulate(scene)
+    peaks = []
+    for m in range(members):
+        chord = traj.x[m, :, -1] - traj.x[m, :, 0]
+        orient = np.unwrap(np.arctan2(chord[:, 1], chord[:, 0]))
+        peaks.append(_passage_peaks(orient, mode1_amplitude(traj.q[m])))
+    out = NoisyFlips(float(eta), float(lp_over_L), np.concatenate(peaks), BUCKLED_AMPLITUDE)
+    log.info("noisy shear eta=%.5g: %d flips, %.3f buckled", eta, out.n_flips,
+             out.fraction_buckled)
+    return out

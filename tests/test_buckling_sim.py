@@ -8,7 +8,7 @@ from fiber import bent_state
 from fiber.buckling import DEFAULT_C, SHEAR, ExtensionStability, frozen_threshold
 from fiber.buckling import shear_quasi_static_gain
 from fiber.buckling_sim import (SimSettings, bending_energy, extension_growth_rate, flow_scene,
-                                mode1_amplitude, shear_flip)
+                                mode1_amplitude, noisy_shear_flips, shear_flip)
 
 COARSE = SimSettings(nodes=32, dt_strain=1e-3, t_strain=2.5)
 
@@ -83,3 +83,27 @@ def test_bad_settings(kwargs, match):
 def test_bad_arguments(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_passage_peaks_segments_compressional_quarters():
+    from fiber.buckling_sim import _passage_peaks
+    turned = np.linspace(0.0, 2.6 * math.pi, 2601)
+    amp = np.sin(turned) + 0.1 * turned        # peak inside each compressional quarter
+    peaks = _passage_peaks(-turned, amp)
+    assert peaks.size == 3                      # third quarter [2 pi, 2.5 pi) completed
+    for k, p in enumerate(peaks):
+        inside = (turned >= k * math.pi) & (turned < (k + 0.5) * math.pi)
+        assert p == pytest.approx(np.abs(amp[inside]).max())
+
+
+def test_noisy_flips_run_and_count():
+    out = noisy_shear_flips(DEFAULT_C, 3000.0, members=1, t_strain=40.0, nodes=16)
+    assert out.n_flips == out.peak_amplitude.size
+    assert np.all(out.peak_amplitude > 0)       # thermal bending is never exactly zero
+
+
+@pytest.mark.parametrize("kwargs,match", [({"lp_over_L": math.inf}, "lp_over_L"),
+                                          ({"members": 0}, "members")])
+def test_noisy_flips_bad_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        noisy_shear_flips(DEFAULT_C, 100.0, **kwargs)

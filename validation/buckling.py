@@ -134,5 +134,6 @@ def run(quick: bool) -> Outcome:
     checks += sim.extension_checks(DEFAULT_C, "c_default", quick, data)
     checks += sim.extension_checks(sim.SECOND_C, "c_second", quick, data)
     checks += sim.shear_checks(quick, data)
+    checks += sim.noise_checks(quick, data)
     _curves(data)
     return Outcome(checks, data)

@@ -169,9 +169,39 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
                         "exponential growth of the mode-1 amplitude in extension.")
 
 
+def _noise(data: dict, outdir: Path) -> Figure:
+    plt = _pyplot()
+    nz = data["simulation"]["noise"]
+    rows = nz["rows"]
+    f = np.array([r["factor"] for r in rows])
+    n = np.array([r["n_flips"] for r in rows], dtype=float)
+    p = np.array([r["fraction"] for r in rows])
+    err = np.sqrt(np.clip(p * (1 - p), 0.25 / np.maximum(n, 1), None) / np.maximum(n, 1))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    ax1.errorbar(f, p, yerr=err, fmt="o-", capsize=3)
+    ax1.axvline(1.0, color="gray", ls=":", lw=0.8, label="quasi-static threshold")
+    ax1.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="fraction of flips buckled",
+            ylim=(-0.05, 1.05), title=f"l_p/L = {nz['lp_over_L']:g}, c = {data['c_default']:.4g}")
+    ax1.legend(fontsize=7)
+    for r in rows:
+        ax2.semilogy(np.full(len(r["peaks"]), r["factor"]), r["peaks"], "k.", alpha=0.5)
+    ax2.axhline(nz["buckled_amplitude"], color="r", lw=0.8, label="buckled: end deflection 0.1 L")
+    ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="max |mode-1 amplitude| per flip")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    path = outdir / "buckling_noise_fraction.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
+                        "(binomial error bars) and the peak C amplitude of every flip, versus "
+                        "eta. The transition is smoothed and lies well above the quasi-static "
+                        "threshold because a flip starts near alignment, where bending decays.")
+
+
 def plot_all(data: dict, outdir: Path) -> list[Figure]:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     return [_rates_extension(data, outdir), _rates_shear(data, outdir),
-            _flip_energy(data, outdir), _snapshots(data, outdir), _shapes(data, outdir),
+            _flip_energy(data, outdir), _snapshots(data, outdir), _noise(data, outdir),
+            _shapes(data, outdir),
             _convergence(data, outdir)]
