@@ -7,22 +7,26 @@ angles of the ``N - 1`` segments of length ``ds`` (inextensible by construction)
 the ends) has resistance ``K_i = (w_i/ell^4) Mhat_i^{-1}``, ``Mhat = (1 + 2/c)(I - t t) + 2 t t``
 at the node tangent ``t`` (bisector of the adjacent segments).
 
-With ``J = dx/dq`` and ``R = J^T K J`` the generalised resistance, one step is the theta-method
-in the (linear) bending force with everything else explicit::
+With ``J = dx/dq``, ``R = J^T K J`` the generalised resistance and ``P = R + alpha dt A``, one
+step is the theta-method in the (linear) bending force with everything else explicit::
 
-    (R + alpha dt A) dq/dt = -A theta + J^T K u + sqrt(2 kT/dt) J^T K^{1/2} W + R d,
+    P dq/dt = -A theta + J^T K u + sqrt(2 kT/dt) J^T K^{1/2} W,   q += dt (dq/dt + d),
 
 ``A`` the free-end Laplacian over ``ds`` acting on the angles, ``u = mu_bar u(x)`` and ``d`` a
-random-finite-difference estimate of the Ito drift ``kT div_q R^{-1}`` (Delong, Usabiaga & Donev,
-J. Chem. Phys. 140, 234115, 2014). ``alpha = 1/2`` (Crank-Nicolson) samples the Gibbs measure of
-the linear part exactly at any ``dt``. The system is solved in node variables as the
-saddle-point problem ``(K + alpha dt D^T A D) v + C^T lam = F``, ``C v = 0`` (``C`` the rod
+random-finite-difference estimate of the Ito drift ``kT div_q P^{-1}`` (-> ``kT div R^{-1}`` as
+``dt -> 0``; Delong, Usabiaga & Donev, J. Chem. Phys. 140, 234115, 2014). ``alpha = 1/2``
+(Crank-Nicolson) samples the Gibbs measure of the linear part exactly at any ``dt``; taking the
+drift of ``P^{-1}`` rather than ``R^{-1}`` was measured to be far less biased when ``dt`` exceeds
+the relaxation time of the grid-scale modes (see ``validation/equilibrium.py``).
+
+The linear system is solved in node variables as the saddle-point problem ``(K + alpha dt D^T A D) v + C^T lam = F``, ``C v = 0`` (``C`` the rod
 constraints, ``lam`` the line tension, ``D v = n_j . (v_{j+1} - v_j)/ds``), banded with
 half-bandwidth 7 when the unknowns are ordered ``(vx_i, vy_i, lam_i)``; then ``dX0/dt = v_0``
 and ``dtheta/dt = D v``.
 
-``par = (ell, ds, c, kT, dt, alpha, mu_bar, rfd_delta)``; ``flags = (has_flow, noise, drift)``;
-Each step consumes ``3N - 1`` standard normals (:mod:`fiber.rng`): ``W`` then the RFD direction.
+``par = (ell, ds, c, kT, dt, alpha, mu_bar, rfd_delta)``; ``flags = (has_flow, noise, drift)``.
+Each step consumes ``3N - 1`` standard normals (:mod:`fiber.rng`): ``W`` (2N), then the RFD
+direction ``Wt`` (N - 1).
 """
 from __future__ import annotations
 
@@ -34,9 +38,8 @@ from .rng import fill_normals, stream_key
 #: Half-bandwidth of the interleaved saddle-point matrix.
 BAND = 7
 #: Rows of the per-filament work array.
-_TX, _TY, _CS, _SN, _FX, _FY, _VX, _VY, _PX, _PY, _DP, _DM, _TP, _GX, _GY = range(15)
-_LO, _DI, _UP, _LAM, _CP, _ATX, _ATY, _ACS, _ASN = range(15, 24)
-N_WORK_ROWS = 24
+_TX, _TY, _CS, _SN, _FX, _FY = range(6)
+N_WORK_ROWS = 6
 
 
 def normals_per_step(n_nodes: int) -> int:
@@ -93,138 +96,6 @@ def band_solve(ab, rhs, b):
 
 
 @njit(cache=True)
-def thomas(lo, di, up, rhs, cp):
-    """Solve the tridiagonal system in place (``lo[0]``, ``up[-1]`` unused; ``cp`` work)."""
-    n = rhs.shape[0]
-    cp[0] = up[0] / di[0]
-    rhs[0] = rhs[0] / di[0]
-    for i in range(1, n):
-        m = di[i] - lo[i] * cp[i - 1]
-        cp[i] = up[i] / m
-        rhs[i] = (rhs[i] - lo[i] * rhs[i - 1]) / m
-    for i in range(n - 2, -1, -1):
-        rhs[i] -= cp[i] * rhs[i + 1]
-
-
-@njit(cache=True)
-def _tgt(c, ell, ds, w, i, n, ax, ay, bx, by):
-    """``a . G_i b``, ``G_i = (ell^4 / w_i) Mhat_i`` at the node tangent in ``w[_ATX, _ATY]``."""
-    mxx, mxy, myy = mhat_pow(c, w[_ATX, i], w[_ATY, i], 1.0)
-    s = ell ** 4 / weight(i, n, ds)
-    return s * (ax * (mxx * bx + mxy * by) + ay * (mxy * bx + myy * by))
-
-
-@njit(cache=True)
-def mobility_apply(theta, g, ell, ds, c, out, w):
-    """``out = R(theta)^{-1} (0, 0, g)``: the generalised mobility applied to an angular force.
-
-    Nodal force ``F = D^T g``; tension from ``C G (F - C^T lam) = 0`` (tridiagonal), then
-    ``v = G (F - C^T lam)`` and ``out = (v_0, D v)``. Uses rows ``_GX .. _ASN`` of ``w``.
-    """
-    ns = theta.shape[0]
-    n = ns + 1
-    cs, sn, tx, ty = w[_ACS], w[_ASN], w[_ATX], w[_ATY]
-    node_frames(theta, cs, sn, tx, ty)
-    gx, gy = w[_GX], w[_GY]
-    for i in range(n):
-        ax = ay = 0.0
-        if i > 0:
-            ax, ay = -sn[i - 1] * g[i - 1] / ds, cs[i - 1] * g[i - 1] / ds
-        if i < ns:
-            ax += sn[i] * g[i] / ds
-            ay -= cs[i] * g[i] / ds
-        gx[i], gy[i] = ax, ay
-    lo, di, up, lam = w[_LO, :ns], w[_DI, :ns], w[_UP, :ns], w[_LAM, :ns]
-    for j in range(ns):
-        sx, sy = cs[j], sn[j]
-        di[j] = -(_tgt(c, ell, ds, w, j + 1, n, sx, sy, sx, sy)
-                  + _tgt(c, ell, ds, w, j, n, sx, sy, sx, sy))
-        lo[j] = _tgt(c, ell, ds, w, j, n, sx, sy, cs[j - 1], sn[j - 1]) if j > 0 else 0.0
-        up[j] = _tgt(c, ell, ds, w, j + 1, n, sx, sy, cs[j + 1], sn[j + 1]) if j < ns - 1 else 0.0
-        lam[j] = (_tgt(c, ell, ds, w, j, n, sx, sy, gx[j], gy[j])
-                  - _tgt(c, ell, ds, w, j + 1, n, sx, sy, gx[j + 1], gy[j + 1]))
-    thomas(lo, di, up, lam, w[_CP, :ns])
-    vxp = vyp = 0.0
-    for i in range(n):
-        ax, ay = gx[i], gy[i]
-        if i < ns:
-            ax += lam[i] * cs[i]
-            ay += lam[i] * sn[i]
-        if i > 0:
-            ax -= lam[i - 1] * cs[i - 1]
-            ay -= lam[i - 1] * sn[i - 1]
-        mxx, mxy, myy = mhat_pow(c, tx[i], ty[i], 1.0)
-        s = ell ** 4 / weight(i, n, ds)
-        vx, vy = s * (mxx * ax + mxy * ay), s * (mxy * ax + myy * ay)
-        if i == 0:
-            out[0], out[1] = vx, vy
-        else:
-            out[1 + i] = (-sn[i - 1] * (vx - vxp) + cs[i - 1] * (vy - vyp)) / ds
-        vxp, vyp = vx, vy
-
-
-@njit(cache=True)
-def _drift(q, z, par, w, dq):
-    """RFD estimate of the Ito drift ``kT div R^{-1}`` into ``dq`` (length ``N + 1``)."""
-    ds, c, ell, kT, delta = par[1], par[2], par[0], par[3], par[7]
-    ns = q.shape[0] - 2
-    n2 = 2 * (ns + 1)
-    tp, dp, dm = w[_TP, :ns], w[_DP], w[_DM]
-    for s in range(2):
-        sign = 0.5 * delta if s == 0 else -0.5 * delta
-        for j in range(ns):
-            tp[j] = q[2 + j] + sign * z[n2 + j]
-        mobility_apply(tp, z[n2:], ell, ds, c, dp if s == 0 else dm, w)
-    for k in range(ns + 2):
-        dq[k] = kT * (dp[k] - dm[k]) / delta
-
-
-@njit(cache=True)
-def _forces(q, z, par, flags, fn, data, w, dq):
-    """Scaled nodal right-hand side ``(ell^4/ds) F`` into ``w[_FX], w[_FY]`` (frames set)."""
-    ell, ds, c, kT, dt, mu_bar = par[0], par[1], par[2], par[3], par[4], par[6]
-    ns = q.shape[0] - 2
-    n = ns + 1
-    cs, sn, tx, ty, fx, fy = w[_CS], w[_SN], w[_TX], w[_TY], w[_FX], w[_FY]
-    sc = ell ** 4 / ds
-    for i in range(n):  # bending: -sc D^T A theta
-        ax = ay = 0.0
-        if i > 0:
-            b = _lap(q, i - 1, ns) / ds
-            ax, ay = sn[i - 1] * b, -cs[i - 1] * b
-        if i < ns:
-            b = _lap(q, i, ns) / ds
-            ax -= sn[i] * b
-            ay += cs[i] * b
-        fx[i], fy[i] = sc * ax / ds, sc * ay / ds
-    has_u, noise, drift = flags[0] != 0, flags[1] != 0, flags[2] != 0
-    vx, vy = q[0], q[1]  # J u: velocity field at the nodes, plus the drift velocity J d
-    for i in range(n):
-        ux = uy = 0.0
-        if i > 0:
-            vx += ds * cs[i - 1]
-            vy += ds * sn[i - 1]
-        if has_u:
-            ux, uy = fn(data, vx, vy)
-            ux, uy = mu_bar * ux, mu_bar * uy
-        if drift:
-            ux += dq[0]
-            uy += dq[1]
-            for j in range(i):
-                ux -= ds * sn[j] * dq[2 + j]
-                uy += ds * cs[j] * dq[2 + j]
-        kxx, kxy, kyy = mhat_pow(c, tx[i], ty[i], -1.0)
-        wr = weight(i, n, ds) / ds
-        fx[i] += wr * (kxx * ux + kxy * uy)
-        fy[i] += wr * (kxy * ux + kyy * uy)
-        if noise:
-            hxx, hxy, hyy = mhat_pow(c, tx[i], ty[i], -0.5)
-            amp = np.sqrt(2.0 * kT / dt * sc * wr)
-            fx[i] += amp * (hxx * z[2 * i] + hxy * z[2 * i + 1])
-            fy[i] += amp * (hxy * z[2 * i] + hyy * z[2 * i + 1])
-
-
-@njit(cache=True)
 def _lap(q, j, ns):
     """``(A theta)_j ds``: free-end discrete Laplacian of the angles."""
     s = 0.0
@@ -275,22 +146,117 @@ def _assemble(par, w, ab, rhs, ns):
 
 
 @njit(cache=True)
-def step(q, z, par, flags, fn, data, w, ab, rhs, dq):
-    """Advance one filament's ``q`` by one step in place (``z``: this step's normals)."""
+def to_generalized(fx, fy, cs, sn, ds, g):
+    """``g = J^T F``: generalised force of nodal forces ``(fx, fy)`` (``g`` has length N+1)."""
+    ns = cs.shape[0]
+    ax, ay = fx[ns], fy[ns]
+    for j in range(ns - 1, -1, -1):
+        g[2 + j] = ds * (-sn[j] * ax + cs[j] * ay)
+        ax += fx[j]
+        ay += fy[j]
+    g[0], g[1] = ax, ay
+
+
+@njit(cache=True)
+def to_nodal(g, cs, sn, ds, fx, fy):
+    """Nodal forces ``F`` with ``J^T F = g`` (normal partial sums ``S_j = g_j n_j / ds``)."""
+    ns = cs.shape[0]
+    px = py = 0.0
+    for i in range(ns + 1):
+        sx = sy = 0.0
+        if i < ns:
+            sx, sy = -sn[i] * g[2 + i] / ds, cs[i] * g[2 + i] / ds
+        fx[i], fy[i] = px - sx, py - sy
+        px, py = sx, sy
+    fx[0] += g[0]
+    fy[0] += g[1]
+
+
+@njit(cache=True)
+def _solve_rate(q, g, par, w, ab, rhs, out):
+    """``out = (R + alpha dt A)^{-1} g`` at state ``q`` (frames in ``w`` must be those of ``q``)."""
+    ds = par[1]
     ns = q.shape[0] - 2
-    ds, dt = par[1], par[4]
-    if flags[1] != 0 and flags[2] != 0:
-        _drift(q, z, par, w, dq)
-    node_frames(q[2:], w[_CS], w[_SN], w[_TX], w[_TY])
-    _forces(q, z, par, flags, fn, data, w, dq)
+    cs, sn = w[_CS], w[_SN]
+    to_nodal(g, cs[:ns], sn[:ns], ds, w[_FX], w[_FY])
     _assemble(par, w, ab, rhs, ns)
     band_solve(ab, rhs, BAND)
-    cs, sn = w[_CS], w[_SN]
-    q[0] += dt * rhs[0]
-    q[1] += dt * rhs[1]
+    out[0], out[1] = rhs[0], rhs[1]
     for j in range(ns):
         dvx, dvy = rhs[3 * j + 3] - rhs[3 * j], rhs[3 * j + 4] - rhs[3 * j + 1]
-        q[2 + j] += dt * (-sn[j] * dvx + cs[j] * dvy) / ds
+        out[2 + j] = (-sn[j] * dvx + cs[j] * dvy) / ds
+
+
+@njit(cache=True)
+def _load(q, z, par, flags, fn, data, w, g, flow_on, noise_on):
+    """``g = J^T F`` of the scaled nodal flow drag ``K u`` and/or noise ``sqrt(2kT/dt) K^{1/2} W``.
+
+    Frames in ``w`` must be those of ``q``.
+    """
+    ell, ds, c, kT, dt, mu_bar = par[0], par[1], par[2], par[3], par[4], par[6]
+    ns = q.shape[0] - 2
+    n = ns + 1
+    cs, sn, tx, ty, fx, fy = w[_CS], w[_SN], w[_TX], w[_TY], w[_FX], w[_FY]
+    sc = ell ** 4 / ds
+    px, py = q[0], q[1]
+    for i in range(n):
+        if i > 0:
+            px += ds * cs[i - 1]
+            py += ds * sn[i - 1]
+        wr = weight(i, n, ds) / ds
+        fx[i] = fy[i] = 0.0
+        if flow_on:
+            ux, uy = fn(data, px, py)
+            kxx, kxy, kyy = mhat_pow(c, tx[i], ty[i], -1.0)
+            fx[i] = wr * mu_bar * (kxx * ux + kxy * uy)
+            fy[i] = wr * mu_bar * (kxy * ux + kyy * uy)
+        if noise_on:
+            hxx, hxy, hyy = mhat_pow(c, tx[i], ty[i], -0.5)
+            amp = np.sqrt(2.0 * kT / dt * sc * wr)
+            fx[i] += amp * (hxx * z[2 * i] + hxy * z[2 * i + 1])
+            fy[i] += amp * (hxy * z[2 * i] + hyy * z[2 * i + 1])
+    to_generalized(fx, fy, cs[:ns], sn[:ns], ds, g)
+
+
+@njit(cache=True)
+def step(q, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate):
+    """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
+
+    ``q += dt (P^{-1} g + d)``, ``P = R + alpha dt A``; with noise and drift on, ``d`` is the RFD
+    ``kT (P(q+)^{-1} - P(q-)^{-1}) (0, 0, Wt) / delta`` at ``theta +- delta Wt / 2`` (two extra
+    solves). ``gw`` is work space of shape ``(6, N + 1)``.
+    """
+    ns = q.shape[0] - 2
+    ell, ds, kT, dt, delta = par[0], par[1], par[3], par[4], par[7]
+    has_flow, noise = flags[0] != 0, flags[1] != 0
+    gb, gn, g = gw[0], gw[1], gw[3]
+    sc = ell ** 4 / ds
+    if noise and flags[2] != 0:
+        n2 = 2 * (ns + 1)
+        for s in range(2):
+            sign = 0.5 * delta if s == 0 else -0.5 * delta
+            qs[:2] = q[:2]
+            g[:] = 0.0
+            for j in range(ns):
+                qs[2 + j] = q[2 + j] + sign * z[n2 + j]
+                g[2 + j] = sc * z[n2 + j]
+            node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+            _solve_rate(qs, g, par, w, ab, rhs, gw[4 + s])
+        for k in range(ns + 2):
+            gw[4, k] = kT * (gw[4, k] - gw[5, k]) / delta
+    else:
+        gw[4, :] = 0.0
+    node_frames(q[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+    gb[0] = gb[1] = 0.0
+    for j in range(ns):
+        gb[2 + j] = -sc * _lap(q, j, ns) / ds
+    if noise or has_flow:
+        _load(q, z, par, flags, fn, data, w, gn, has_flow, noise)
+    for k in range(ns + 2):
+        g[k] = gb[k] + (gn[k] if noise or has_flow else 0.0)
+    _solve_rate(q, g, par, w, ab, rhs, rate)
+    for k in range(ns + 2):
+        q[k] += dt * (rate[k] + gw[4, k])
 
 
 @njit(cache=True, parallel=True)
@@ -308,16 +274,18 @@ def advance(q, members, seed, step0, n_steps, par, flags, fn, data, status):
         w = np.zeros((N_WORK_ROWS, ns + 2))
         ab = np.zeros((nr, 2 * BAND + 1))
         rhs = np.zeros(nr)
-        dq = np.zeros(nq)
+        gw = np.zeros((6, nq))
+        qs = np.zeros(nq)
+        rate = np.zeros(nq)
         keep = np.empty(nq)
-        z = np.zeros(nr)
+        z = np.zeros(3 * (ns + 1) - 1)
         key = stream_key(seed, members[m])
         status[m] = -1
         for k in range(n_steps):
             keep[:] = q[m]
             if flags[1] != 0:
                 fill_normals(key, step0 + k, z)
-            step(q[m], z, par, flags, fn, data, w, ab, rhs, dq)
+            step(q[m], z, par, flags, fn, data, w, ab, rhs, gw, qs, rate)
             if not np.all(np.isfinite(q[m])):
                 q[m] = keep
                 status[m] = k

@@ -3,9 +3,9 @@
 Built directly in the generalised coordinates ``q``: ``J = dx/dq``, ``K`` block-diagonal nodal
 resistance, ``R = J^T K J``, ``A`` the angle Laplacian, and each step solves densely::
 
-    (R + alpha dt A) dq/dt = J^T F,  F = -D^T A theta + K u + sqrt(2 kT/dt) K^{1/2} W + K J d,
+    P dq/dt = J^T F,  F = -D^T A theta + K u + sqrt(2 kT/dt) K^{1/2} W,  q += dt (dq/dt + d),
 
-with the Ito drift ``d = (kT/delta) (R(q+)^{-1} - R(q-)^{-1}) (0, 0, W~)``. It shares no linear
+``P = R + alpha dt A``, with the Ito drift ``d = (kT/delta) (P(q+)^{-1} - P(q-)^{-1}) (0, 0, Wt)``. It shares no linear
 algebra with the kernels (no saddle point, no banded or tridiagonal solver), so agreement checks
 the node-variable formulation too. Slow: for tests only.
 """
@@ -68,17 +68,18 @@ def _step(q, z, par, flags, fn, data):
     F = -D.T @ (A @ theta) + K @ u
     if flags[1]:
         F += np.sqrt(2 * kT / dt) * Kh @ z[:2 * n]
+    Afull = np.zeros((n + 1, n + 1))
+    Afull[2:, 2:] = alpha * dt * A
+    drift = np.zeros(n + 1)
     if flags[1] and flags[2]:
         g = np.r_[0.0, 0.0, z[2 * n:]]
         vel = []
         for sign in (0.5, -0.5):
             Jp, Kp = _matrices(theta + sign * delta * z[2 * n:], ell, ds, c)[:2]
-            vel.append(np.linalg.solve(Jp.T @ Kp @ Jp, g))
-        F += K @ J @ (kT * (vel[0] - vel[1]) / delta)
-    Afull = np.zeros((n + 1, n + 1))
-    Afull[2:, 2:] = A
-    qdot = np.linalg.solve(J.T @ K @ J + alpha * dt * Afull, J.T @ F)
-    return q + dt * qdot
+            vel.append(np.linalg.solve(Jp.T @ Kp @ Jp + Afull, g))
+        drift = kT * (vel[0] - vel[1]) / delta
+    qdot = np.linalg.solve(J.T @ K @ J + Afull, J.T @ F)
+    return q + dt * (qdot + drift)
 
 
 def advance_reference(q, members, seed, step0, n_steps, par, flags, fn, data, status):
