@@ -15,6 +15,7 @@ COMMAND_MODULES = [
     "validation.cli.flow",
     "validation.cli.validate",
     "validation.cli.report",
+    "validation.cli.run",
 ]
 
 
