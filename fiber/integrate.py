@@ -22,6 +22,17 @@ log = logging.getLogger(__name__)
 
 #: Relative size of the random-finite-difference displacement (radians).
 RFD_DELTA = 1e-4
+#: Advertised accuracy/stability bound of the explicit flow term: strain per step.
+ADVERTISED_STRAIN_PER_STEP = 0.1
+
+
+def advertised_dt(mu_bar: float) -> float:
+    """Largest advertised ``dt`` (units of ``tau``) in a flow of strength ``mu_bar``.
+
+    Bending and tension are implicit, so only the explicit flow term bounds the step:
+    ``dt = 0.1 / mu_bar`` (strain 0.1 per step). Without flow there is no bound.
+    """
+    return ADVERTISED_STRAIN_PER_STEP / mu_bar if mu_bar > 0 else float("inf")
 
 
 class NonFiniteError(RuntimeError):

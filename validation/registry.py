@@ -20,6 +20,8 @@ VALIDATION_MODULES = [
     "validation.flow_drag",
     "validation.buckling",
     "validation.flow_crosscheck",
+    "validation.equilibrium",
+    "validation.relaxation",
 ]
 
 

@@ -1,0 +1,120 @@
+"""Validation ``equilibrium``: thermal shape statistics of free filaments without flow.
+
+References (``references.md`` section 3, 2D, free ends): ``<a_n^2> = L^2/(l_p n^2 pi^2)``
+(``n = 1..4``), ``<R^2> = 4 l_p L - 8 l_p^2 (1 - exp(-L/(2 l_p)))``, tangent correlation
+``<t(s).t(s + L/2)> = exp(-L/(4 l_p))``; independent of ``c``. For each of ``l_p/L in {20, 1}``
+and ``c in {4, 8.2103}`` (``N = 32``) an ensemble starts from exact samples of the discrete Gibbs
+measure and is advanced for many mode-1 relaxation times. Error bars: the members are independent,
+so the standard error is the spread of the per-member time averages over ``sqrt(M)``; the
+effective sample size is ``Var(single frame) / stderr^2``. Two checks per quantity: the
+statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs values,
+:mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
+``N = 32``), and ``|value / continuum - 1| <= 3 %``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fiber import statistics as st
+from fiber.integrate import Stepper, run_states
+from fiber.scene import Filament
+
+from .check import compare
+from .registry import Figure, Outcome, register
+
+NODES = 32
+DT = 1e-4
+Z_TOL, REL_TOL = 3.0, 0.03
+CASES = [(20.0, 4.0), (20.0, 8.2103), (1.0, 4.0), (1.0, 8.2103)]
+SRC = "references.md s.3 (Gittes et al. 1993; 2D worm-like chain)"
+
+
+def _quantities(q: np.ndarray, L: float, lp: float) -> dict[str, tuple[np.ndarray, float, float]]:
+    """name -> (per-sample values (M, T), discrete exact, continuum)."""
+    a2 = st.mode_amplitudes(q, L) ** 2
+    lag = (NODES - 1) // 2
+    sep = lag * L / (NODES - 1)
+    out = {f"a{n + 1}^2": (a2[..., n], st.modes_discrete(L, lp, NODES)[n],
+                           st.modes_continuum(L, lp)[n]) for n in range(4)}
+    out["R^2"] = (st.end_to_end_sq(q, L), st.r2_discrete(L, lp, NODES), st.r2_continuum(L, lp))
+    tc = st.tangent_continuum(sep, lp)
+    out[f"t.t(lag {sep / L:.3f} L)"] = (st.tangent_correlation(q, lag), tc, tc)
+    return out
+
+
+def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = DT,
+           seed: int = 0) -> np.ndarray:
+    """Saved states ``(members, frames, N + 1)`` of an equilibrium run (frame 0 dropped)."""
+    fil = Filament(nodes=NODES, lp_over_L=lp_over_L, c=c)
+    L = fil.L_over_a
+    q0 = st.equilibrium_states(members, NODES, L, lp_over_L * L, np.random.default_rng(seed))
+    n_steps = int(round(t_end / dt))
+    save = max(1, int(round(2e-4 / dt)))
+    traj = run_states(Stepper(fil, dt, seed=seed + 1), q0, np.arange(members), n_steps, save)
+    return traj.q[:, 1:]
+
+
+def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
+    members, t_end = (128, 0.2) if quick else (512, 0.5)
+    t0 = time.perf_counter()
+    q = sample(lp_over_L, c, members, t_end)
+    wall = time.perf_counter() - t0
+    L = 1.0
+    checks, rows = [], []
+    for name, (vals, exact, cont) in _quantities(q, L, lp_over_L * L).items():
+        per_member = vals.mean(axis=1)
+        mean = float(per_member.mean())
+        se = float(per_member.std(ddof=1) / np.sqrt(members))
+        ess = float(vals.var() / se**2)
+        tag = f"equilibrium.lp{lp_over_L:g}.c{c:g}.{name}"
+        common = dict(lp_over_L=lp_over_L, c=c, nodes=NODES, dt=DT, members=members,
+                      t_end=t_end, stderr=se, ess=ess, exact_discrete=exact, continuum=cont)
+        checks.append(compare(tag + ".z", f"(<{name}> - exact discrete) / stderr",
+                              (mean - exact) / se, 0.0, SRC + "; discrete Gibbs value",
+                              Z_TOL, wall, mode="abs", value_mean=mean, **common))
+        checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC, REL_TOL,
+                              wall, **common))
+        rows.append({"quantity": name, "mean": mean, "stderr": se, "ess": ess,
+                     "exact_discrete": exact, "continuum": cont})
+    data[(lp_over_L, c)] = rows
+    return checks
+
+
+def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for (lp, c), rows in outcome.data.items():
+        r = rows[:4]
+        ratio = [x["mean"] / x["continuum"] for x in r]
+        err = [x["stderr"] / x["continuum"] for x in r]
+        ax.errorbar(np.arange(1, 5) + 0.05 * len(ax.lines), ratio, yerr=err, fmt="o",
+                    label=f"l_p/L={lp:g}, c={c:g}")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel("mode n")
+    ax.set_ylabel("<a_n^2> / (L^2 / (l_p n^2 pi^2))")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = outdir / "equilibrium_modes.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [Figure(path, "Measured cosine-mode variances over the continuum value, with "
+                         "standard errors (N = 32, dt = 1e-4 tau).")]
+
+
+@register("equilibrium", "Filament equilibrium statistics (no flow)",
+          "Mode variances <a_n^2>, <R^2> and the tangent correlation of Brownian filaments "
+          "against the 2D worm-like-chain closed forms, l_p/L in {20, 1}, c in {4, 8.2103}.",
+          plot=plot)
+def run(quick: bool) -> Outcome:
+    data: dict = {}
+    checks = []
+    for lp, c in CASES:
+        checks += _case(lp, c, quick, data)
+    return Outcome(checks, data)
