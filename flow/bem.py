@@ -26,7 +26,6 @@ Velocities near the pillar are evaluated by :mod:`flow.bem_quadrature` (upsampli
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 
@@ -88,7 +87,7 @@ class Boundary:
         return self.speed * (2 * np.pi / self.t.size)
 
     @classmethod
-    def from_shape(cls, shape, n: int) -> "Boundary":
+    def from_shape(cls, shape, n: int) -> Boundary:
         t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
         x, d1, d2 = (shape.boundary(t, k).T for k in (0, 1, 2))
         speed = np.hypot(d1[:, 0], d1[:, 1])
@@ -214,8 +213,11 @@ class BEMField:
     level_density: np.ndarray = None
 
 
-def solve(lattice: Lattice, settings: BEMSettings | None = None) -> "BEMSolution":
-    """Solve the x-driven (and, without 4-fold symmetry, y-driven) cell problem by BEM."""
+def solve(lattice: Lattice, settings: BEMSettings | None = None):
+    """Solve the x-driven (and, without 4-fold symmetry, y-driven) cell problem by BEM.
+
+    Returns a :class:`flow.bem_solution.BEMSolution`.
+    """
     from .bem_solution import BEMSolution
 
     settings = settings or BEMSettings()

@@ -30,8 +30,7 @@ def _dlp_sum(tx, ty, nodes, normals, weights, dens, lo, hi, sx, sy):
         rx = tx - nodes[j, 0] - sx
         ry = ty - nodes[j, 1] - sy
         rho2 = rx * rx + ry * ry
-        if rho2 < dmin2:
-            dmin2 = rho2
+        dmin2 = min(dmin2, rho2)
         c = weights[j] * (rx * normals[j, 0] + ry * normals[j, 1]) * (
             rx * dens[j, 0] + ry * dens[j, 1]) / (math.pi * rho2 * rho2)
         ux += c * rx

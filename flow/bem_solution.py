@@ -106,7 +106,7 @@ class BEMSolution:
 
     def nearest_wall(self, pts: np.ndarray):
         """Foot point, unit normal and distance to the nearest pillar (any of the 9 images)."""
-        S, shape = self.lattice.spacing, self.lattice.shape
+        shape = self.lattice.shape
         best = None
         for c in self._levels["shifts"]:
             g, n = signed_distance(shape, pts - c)

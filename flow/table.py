@@ -85,7 +85,7 @@ class FlowTable:
 
     @property
     def nrho(self) -> int:
-        return int(round(BAND_EXTENT / BAND_DR))
+        return round(BAND_EXTENT / BAND_DR)
 
     @property
     def interpolation(self) -> str:
@@ -102,7 +102,7 @@ def quadrant_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
     q = np.arange(n + 1) * h
     cart = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
     th = np.linspace(0.0, np.pi / 2, 2 * n + 1)
-    rho = np.arange(int(round(BAND_EXTENT / BAND_DR)) + 1) * BAND_DR * h
+    rho = np.arange(round(BAND_EXTENT / BAND_DR) + 1) * BAND_DR * h
     R = star_radius(lattice.shape, th)
     r = R[:, None] + rho[None, :]
     band = np.stack([r * np.cos(th)[:, None], r * np.sin(th)[:, None]], axis=-1)
@@ -154,7 +154,7 @@ def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
 
 def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) -> dict:
     from dataclasses import asdict
-    from datetime import datetime, timezone
+    from datetime import UTC, datetime
 
     from .table_store import FORMAT, code_version
 
@@ -163,7 +163,7 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) ->
         "shape": lattice.shape.params(), "method": "bem", "bem": asdict(sol.settings),
         "resolution": n, "band": {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR},
         "interpolation": interpolation, "drag": sol.drag,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "build_s": wall,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"), "build_s": wall,
     }
 
 

@@ -102,7 +102,7 @@ def bicubic_band(data, x, y):
 def bilinear(data, x, y):
     """The paper's lookup: bilinear on the Cartesian grid, ``u = 0`` at nodes inside the pillar."""
     x, y = _wrap(data, x, y)
-    th, rho = _polar(data, x, y)
+    _, rho = _polar(data, x, y)
     if rho <= 0.0:
         return 0.0, 0.0
     h = data[H_H]
@@ -180,7 +180,7 @@ def bicubic_band_reference(data, x, y):
 
 def bilinear_reference(data, x, y):
     """NumPy version of :func:`bilinear`."""
-    x, y, th, rho = _reference_common(data, x, y)
+    x, y, _, rho = _reference_common(data, x, y)
     cux, cuy, *_ = _views(data)
     if rho <= 0:
         return 0.0, 0.0

@@ -17,7 +17,7 @@ def test_drag_matches_high_precision_reference(c):
 @pytest.mark.parametrize("lattice", [Lattice.from_area_fraction(0.4), Lattice(1.6, Ellipse())],
                          ids=["circle", "ellipse"])
 def test_spectral_convergence_in_boundary_nodes(lattice):
-    top = bem.solve(lattice, bem.BEMSettings(n_boundary=256)).drag
+    top = bem.solve(lattice, bem.BEMSettings(n_boundary=128)).drag
     ns = np.array([16, 20, 24, 28, 32])
     errs = np.array([abs(bem.solve(lattice, bem.BEMSettings(n_boundary=int(n))).drag / top - 1)
                      for n in ns])

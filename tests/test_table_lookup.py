@@ -40,7 +40,7 @@ def test_default_interpolation_error_and_order(dense):
     s = sample_points(lattice, 2000)
     direct = {k: sol.velocity(p, THETA) for k, p in s.items()}
     errs = []
-    for n, table in tables.items():
+    for table in tables.values():
         flow = LatticeFlow(table, THETA)
         errs.append(max(np.abs(flow.velocity(p) - direct[k]).max() for k, p in s.items()))
     assert errs[1] <= 1e-4  # n = 64 already meets the target
@@ -56,7 +56,7 @@ def test_ellipse_table_combines_both_unit_solves(ellipse):
     s = sample_points(lattice, 1500)
     for theta in (0.0, 0.9, np.pi / 2):
         flow = LatticeFlow(table, theta)
-        for k, p in s.items():
+        for p in s.values():
             assert np.abs(flow.velocity(p) - sol.velocity(p, theta)).max() < 1e-4
 
 

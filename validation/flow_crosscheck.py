@@ -19,6 +19,7 @@ Checks (``shared/references.md`` section 1; physics.md section 1):
 """
 from __future__ import annotations
 
+import itertools
 import time
 
 import numpy as np
@@ -104,7 +105,7 @@ def line_flux(velocity, lattice: Lattice, axis: int, offset: float, order: int =
     edges = np.concatenate([[-S / 2], cuts, [S / 2]])
     x, w = np.polynomial.legendre.leggauss(order)
     total = 0.0
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         if signed_distance(shape, point(0.5 * (a + b)))[0][0] <= 0:
             continue
         e = np.linspace(a, b, panels + 1)
