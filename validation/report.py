@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Benchmark scripts run by the report (``python SCRIPT --out DIR [--quick]``), each writing
 #: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
 #: "caption"}]}``.
-BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py"]
+BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py",
+              "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py"]
 
 
 @dataclass

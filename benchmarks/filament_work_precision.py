@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Work-precision of the filament integrator: error against cost over N and dt.
+
+(1) Deterministic: relative error of the mode-1 decay rate against ``(beta_1 L)^4 (1 + 2/c)``
+over ``N`` (at ``dt lambda = 1e-3``) and over ``dt`` (``N = 32``, error against the fine-dt rate
+at the same ``N``), against wall time. (2) Brownian: the bias of ``<a_1^2>`` (``l_p/L = 1``,
+``c = 8.2103``, relative to the discrete Gibbs value, with its standard error) over ``dt``
+at ``N = 32``, against the cost per unit simulated time. Writes ``OUT/result.json`` and a figure.
+Usage: ``python benchmarks/filament_work_precision.py --out DIR [--quick]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fiber import statistics as st
+from fiber.relaxation import measured_rate, rate_reference
+from validation.equilibrium import NODES, sample
+
+
+def _timed(fn, *a):
+    t0 = time.perf_counter()
+    v = fn(*a)
+    return v, time.perf_counter() - t0
+
+
+def relaxation_rows(quick: bool) -> list[dict]:
+    rows = []
+    ref = rate_reference(1, 8.2103)
+    measured_rate(1, 16, 0.1)  # compile
+    for n in ([16, 32, 64] if quick else [16, 32, 64, 128]):
+        lam, wall = _timed(measured_rate, 1, n, 1e-3)
+        rows.append({"study": "rate vs N", "nodes": n, "dt_lambda": 1e-3,
+                     "rel_error": abs(lam / ref - 1), "wall_s": wall})
+    fine = measured_rate(1, 32, 2.5e-3)
+    for d in ([0.4, 0.2, 0.1] if quick else [0.4, 0.2, 0.1, 0.05]):
+        lam, wall = _timed(measured_rate, 1, 32, d)
+        rows.append({"study": "rate vs dt", "nodes": 32, "dt_lambda": d,
+                     "rel_error": abs(lam / fine - 1), "wall_s": wall})
+    return rows
+
+
+def equilibrium_rows(quick: bool) -> list[dict]:
+    rows = []
+    members, t_end = (32, 0.05) if quick else (128, 0.2)
+    exact = st.modes_discrete(1.0, 1.0, NODES)[0]
+    for dt in ([1e-3, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]):
+        q, wall = _timed(sample, 1.0, 8.2103, members, t_end, dt)
+        a1 = (st.mode_amplitudes(q, 1.0)[..., 0] ** 2).mean(axis=1)
+        rows.append({"study": "<a_1^2> bias vs dt", "nodes": NODES, "dt": dt,
+                     "rel_bias": float(a1.mean() / exact - 1),
+                     "rel_stderr": float(a1.std(ddof=1) / np.sqrt(members) / exact),
+                     "wall_s_per_tau_per_filament": wall / t_end / members})
+    return rows
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.8))
+    for study in ("rate vs N", "rate vs dt"):
+        rr = [r for r in rows if r["study"] == study]
+        ax[0].loglog([r["wall_s"] for r in rr], [r["rel_error"] for r in rr], "o-", label=study)
+    ax[0].set(xlabel="wall time [s]", ylabel="relative mode-1 rate error")
+    ax[0].legend()
+    rr = [r for r in rows if r["study"].startswith("<a_1^2>")]
+    ax[1].errorbar([r["wall_s_per_tau_per_filament"] for r in rr],
+                   [abs(r["rel_bias"]) for r in rr], yerr=[r["rel_stderr"] for r in rr],
+                   fmt="o-")
+    for r in rr:
+        ax[1].annotate(f"dt={r['dt']:g}", (r["wall_s_per_tau_per_filament"], abs(r["rel_bias"])))
+    ax[1].set(xscale="log", xlabel="wall s per tau per filament",
+              ylabel="|<a_1^2> bias| (l_p/L = 1)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/filament_wp"))
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = relaxation_rows(args.quick) + equilibrium_rows(args.quick)
+    plot(rows, args.out / "filament_work_precision.png")
+    result = {"title": "Benchmark: filament work-precision",
+              "description": "Mode-1 decay-rate error and the equilibrium <a_1^2> bias against "
+                             "cost, over N and dt. Shared 2-core machine.",
+              "table": rows,
+              "figures": [{"path": "filament_work_precision.png",
+                           "caption": "Left: relaxation-rate error vs wall time (over N and "
+                                      "dt). Right: <a_1^2> bias (l_p/L = 1) vs cost over dt."}]}
+    (args.out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    for r in rows:
+        print(r)
+
+
+if __name__ == "__main__":
+    main()
