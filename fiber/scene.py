@@ -93,20 +93,19 @@ class Flow:
 
     def field(self) -> VelocityField:
         """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations)."""
-        if self.kind == "lattice":
+        if self.kind == "lattice":  # built (BEM) on first use, then read from the cache
             return _lattice_field(self)
         return {"none": NoFlow(), "uniform": Uniform(1.0, self.theta), "shear": Shear(1.0),
                 "extension": Extension(1.0)}[self.kind]
 
 
 def _lattice_field(flow: Flow) -> VelocityField:
-    import importlib.util
+    """Tabulated flow through the circular-pillar lattice of ``flow.spacing`` (cached table)."""
+    from flow import Lattice
+    from flow.table import LatticeFlow
+    from flow.table_store import cached_table
 
-    if importlib.util.find_spec("flow.table") is None:
-        raise ValueError("flow.kind = 'lattice' is not available yet (flow/table.py missing)")
-    from flow import table  # noqa: F401  (wired once the table exists)
-
-    raise ValueError("flow.kind = 'lattice': flow/table.py has no VelocityField wired here yet")
+    return LatticeFlow(cached_table(Lattice(flow.spacing)), flow.theta)
 
 
 @dataclass(frozen=True)

@@ -44,14 +44,6 @@ def test_unknown_section_and_string_inf():
     assert math.isinf(Scene.from_dict({"filament": {"lp_over_L": "inf"}}).filament.lp_over_L)
 
 
-def test_lattice_flow_says_not_available_yet_or_works():
-    flow = Flow("lattice", 10.0)
-    try:
-        flow.field()
-    except ValueError as exc:
-        assert "lattice" in str(exc)
-
-
 @pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
 def test_example_scenes_load(path):
     scene = Scene.load(path)
