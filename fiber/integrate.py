@@ -20,8 +20,9 @@ from .scene import Filament, Scene
 
 log = logging.getLogger(__name__)
 
-#: Relative size of the random-finite-difference displacement (radians).
-RFD_DELTA = 1e-4
+#: Size of the one-sided random-finite-difference displacement (radians): its O(delta) bias
+#: is far below statistical errors, its round-off amplification 1/delta harmless.
+RFD_DELTA = 1e-6
 #: Advertised accuracy/stability bound of the explicit flow term: strain per step.
 ADVERTISED_STRAIN_PER_STEP = 0.1
 

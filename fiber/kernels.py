@@ -13,7 +13,7 @@ step is the theta-method in the (linear) bending force with everything else expl
     P dq/dt = -A theta + J^T K u + sqrt(2 kT/dt) J^T K^{1/2} W,   q += dt (dq/dt + d),
 
 ``A`` the free-end Laplacian over ``ds`` acting on the angles, ``u = mu_bar u(x)`` and ``d`` a
-random-finite-difference estimate of the Ito drift ``kT div_q P^{-1}`` (-> ``kT div R^{-1}`` as
+one-sided random-finite-difference estimate of the Ito drift ``kT div_q P^{-1}`` (-> ``kT div R^{-1}`` as
 ``dt -> 0``; Delong, Usabiaga & Donev, J. Chem. Phys. 140, 234115, 2014). ``alpha = 1/2``
 (Crank-Nicolson) samples the Gibbs measure of the linear part exactly at any ``dt``; taking the
 drift of ``P^{-1}`` rather than ``R^{-1}`` was measured to be far less biased when ``dt`` exceeds
@@ -77,17 +77,26 @@ def weight(i, n, ds):
 
 
 @njit(cache=True)
-def band_solve(ab, rhs, b):
-    """Solve in place the system stored as ``ab[i, b + j - i] = A[i, j]`` (LU, no pivoting)."""
-    n = rhs.shape[0]
+def band_factor(ab, b):
+    """LU-factor in place (no pivoting) the matrix stored as ``ab[i, b + j - i] = A[i, j]``."""
+    n = ab.shape[0]
     for k in range(n):
         piv = ab[k, b]
         for i in range(k + 1, min(n, k + b + 1)):
             f = ab[i, b + k - i] / piv
+            ab[i, b + k - i] = f
             if f != 0.0:
                 for j in range(k + 1, min(n, k + b + 1)):
                     ab[i, b + j - i] -= f * ab[k, b + j - k]
-                rhs[i] -= f * rhs[k]
+
+
+@njit(cache=True)
+def band_back(ab, rhs, b):
+    """Solve in place with the factors of :func:`band_factor`."""
+    n = rhs.shape[0]
+    for k in range(n):
+        for i in range(k + 1, min(n, k + b + 1)):
+            rhs[i] -= ab[i, b + k - i] * rhs[k]
     for k in range(n - 1, -1, -1):
         s = rhs[k]
         for j in range(k + 1, min(n, k + b + 1)):
@@ -107,8 +116,8 @@ def _lap(q, j, ns):
 
 
 @njit(cache=True)
-def _assemble(par, w, ab, rhs, ns):
-    """Band matrix of ``[[K + alpha dt H, C^T], [C, 0]]`` (scaled by ``ell^4/ds``) and rhs."""
+def _assemble(par, w, ab, ns):
+    """Band matrix of ``[[K + alpha dt H, C^T], [C, 0]]`` (scaled by ``ell^4/ds``)."""
     ell, ds, c, dt, alpha = par[0], par[1], par[2], par[4], par[5]
     n = ns + 1
     b = BAND
@@ -119,9 +128,7 @@ def _assemble(par, w, ab, rhs, ns):
         wr = weight(i, n, ds) / ds
         r = 3 * i
         ab[r, b], ab[r, b + 1], ab[r + 1, b - 1], ab[r + 1, b] = wr * kxx, wr * kxy, wr * kxy, wr * kyy
-        rhs[r], rhs[r + 1] = w[_FX, i], w[_FY, i]
         if i < ns:
-            rhs[r + 2] = 0.0
             for a in range(2):
                 t = cs[i] if a == 0 else sn[i]
                 ab[r + 2, b - 2 + a] = -t
@@ -173,14 +180,23 @@ def to_nodal(g, cs, sn, ds, fx, fy):
 
 
 @njit(cache=True)
-def _solve_rate(q, g, par, w, ab, rhs, out):
-    """``out = (R + alpha dt A)^{-1} g`` at state ``q`` (frames in ``w`` must be those of ``q``)."""
+def _solve_rate(q, g, par, w, ab, rhs, out, factor):
+    """``out = (R + alpha dt A)^{-1} g`` at state ``q`` (frames in ``w`` must be those of ``q``).
+
+    ``factor``: assemble and factor ``ab`` first; otherwise reuse the factors already in it.
+    """
     ds = par[1]
     ns = q.shape[0] - 2
     cs, sn = w[_CS], w[_SN]
+    if factor:
+        _assemble(par, w, ab, ns)
+        band_factor(ab, BAND)
     to_nodal(g, cs[:ns], sn[:ns], ds, w[_FX], w[_FY])
-    _assemble(par, w, ab, rhs, ns)
-    band_solve(ab, rhs, BAND)
+    for i in range(ns + 1):
+        rhs[3 * i], rhs[3 * i + 1] = w[_FX, i], w[_FY, i]
+        if i < ns:
+            rhs[3 * i + 2] = 0.0
+    band_back(ab, rhs, BAND)
     out[0], out[1] = rhs[0], rhs[1]
     for j in range(ns):
         dvx, dvy = rhs[3 * j + 3] - rhs[3 * j], rhs[3 * j + 4] - rhs[3 * j + 1]
@@ -222,41 +238,40 @@ def _load(q, z, par, flags, fn, data, w, g, flow_on, noise_on):
 def step(q, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate):
     """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
 
-    ``q += dt (P^{-1} g + d)``, ``P = R + alpha dt A``; with noise and drift on, ``d`` is the RFD
-    ``kT (P(q+)^{-1} - P(q-)^{-1}) (0, 0, Wt) / delta`` at ``theta +- delta Wt / 2`` (two extra
-    solves). ``gw`` is work space of shape ``(6, N + 1)``.
+    ``q += dt (P^{-1} g + d)``, ``P = R + alpha dt A``; with noise and drift on, ``d`` is the
+    one-sided RFD ``kT (P(q + delta Wt)^{-1} - P(q)^{-1}) (0, 0, Wt) / delta`` (one extra
+    factorisation; ``P(q)^{-1} Wt`` reuses the step's factors). ``gw``: work, shape (5, N + 1).
     """
     ns = q.shape[0] - 2
     ell, ds, kT, dt, delta = par[0], par[1], par[3], par[4], par[7]
     has_flow, noise = flags[0] != 0, flags[1] != 0
-    gb, gn, g = gw[0], gw[1], gw[3]
+    drift = noise and flags[2] != 0
+    gb, gn, g, dp, dm = gw[0], gw[1], gw[2], gw[3], gw[4]
     sc = ell ** 4 / ds
-    if noise and flags[2] != 0:
-        n2 = 2 * (ns + 1)
-        for s in range(2):
-            sign = 0.5 * delta if s == 0 else -0.5 * delta
-            qs[:2] = q[:2]
-            g[:] = 0.0
-            for j in range(ns):
-                qs[2 + j] = q[2 + j] + sign * z[n2 + j]
-                g[2 + j] = sc * z[n2 + j]
-            node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
-            _solve_rate(qs, g, par, w, ab, rhs, gw[4 + s])
-        for k in range(ns + 2):
-            gw[4, k] = kT * (gw[4, k] - gw[5, k]) / delta
-    else:
-        gw[4, :] = 0.0
+    n2 = 2 * (ns + 1)
+    if drift:
+        qs[0], qs[1] = q[0], q[1]
+        g[0] = g[1] = 0.0
+        for j in range(ns):
+            qs[2 + j] = q[2 + j] + delta * z[n2 + j]
+            g[2 + j] = sc * z[n2 + j]
+        node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+        _solve_rate(qs, g, par, w, ab, rhs, dp, True)
     node_frames(q[2:], w[_CS], w[_SN], w[_TX], w[_TY])
     gb[0] = gb[1] = 0.0
     for j in range(ns):
         gb[2 + j] = -sc * _lap(q, j, ns) / ds
     if noise or has_flow:
         _load(q, z, par, flags, fn, data, w, gn, has_flow, noise)
+        for k in range(ns + 2):
+            gb[k] += gn[k]
+    _solve_rate(q, gb, par, w, ab, rhs, rate, True)
+    if drift:
+        _solve_rate(q, g, par, w, ab, rhs, dm, False)
+        for k in range(ns + 2):
+            rate[k] += kT * (dp[k] - dm[k]) / delta
     for k in range(ns + 2):
-        g[k] = gb[k] + (gn[k] if noise or has_flow else 0.0)
-    _solve_rate(q, g, par, w, ab, rhs, rate)
-    for k in range(ns + 2):
-        q[k] += dt * (rate[k] + gw[4, k])
+        q[k] += dt * rate[k]
 
 
 @njit(cache=True, parallel=True)
@@ -274,7 +289,7 @@ def advance(q, members, seed, step0, n_steps, par, flags, fn, data, status):
         w = np.zeros((N_WORK_ROWS, ns + 2))
         ab = np.zeros((nr, 2 * BAND + 1))
         rhs = np.zeros(nr)
-        gw = np.zeros((6, nq))
+        gw = np.zeros((5, nq))
         qs = np.zeros(nq)
         rate = np.zeros(nq)
         keep = np.empty(nq)
