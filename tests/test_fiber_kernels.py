@@ -53,7 +53,7 @@ def test_saddle_point_solve_is_generalised_mobility(alpha):
     nr = 3 * n - 1
     out = np.zeros(n + 1)
     kernels.node_frames(q[2:], w[kernels._CS], w[kernels._SN], w[kernels._TX], w[kernels._TY])
-    kernels._solve_rate(q, g / f.ds, par, w, np.zeros((nr, 15)), np.zeros(nr), out)
+    kernels._solve_rate(q, g / f.ds, par, w, np.zeros((nr, 15)), np.zeros(nr), out, True)
     ref = np.linalg.solve(P, g)
     assert np.abs(out - ref).max() < 1e-9 * np.abs(ref).max()
 
