@@ -135,21 +135,20 @@ def _assemble(par, w, ab, ns):
                 ab[r + a, b + 2 - a] = -t
                 ab[r + 2, b + 1 + a] = t
                 ab[r + 3 + a, b - 1 - a] = t
+    # H = D^T A D = sum over angle-Laplacian edges (j, j+1) of u u^T / ds^3, with u = n_j at
+    # node j, -(n_j + n_{j+1}) at node j+1, n_{j+1} at node j+2 (scaled by ell^4/ds).
     h = alpha * dt * ell ** 4 / ds ** 4
-    for j in range(ns):
-        for l in range(max(0, j - 1), min(ns, j + 2)):
-            if l == j:
-                ajl = float((j > 0) + (j < ns - 1))
-            else:
-                ajl = -1.0
-            for p in range(j, j + 2):
-                for rr in range(l, l + 2):
-                    f = h * ajl * (1.0 if p == j + 1 else -1.0) * (1.0 if rr == l + 1 else -1.0)
-                    nj = (-sn[j], cs[j])
-                    nl = (-sn[l], cs[l])
-                    for a in range(2):
-                        for bb in range(2):
-                            ab[3 * p + a, b + 3 * rr + bb - 3 * p - a] += f * nj[a] * nl[bb]
+    u = np.empty(6)
+    for j in range(ns - 1):
+        u[0], u[1] = -sn[j], cs[j]
+        u[4], u[5] = -sn[j + 1], cs[j + 1]
+        u[2], u[3] = -(u[0] + u[4]), -(u[1] + u[5])
+        for p in range(6):
+            row = 3 * j + 3 * (p // 2) + (p % 2)
+            hp = h * u[p]
+            for r in range(6):
+                col = 3 * j + 3 * (r // 2) + (r % 2)
+                ab[row, b + col - row] += hp * u[r]
 
 
 @njit(cache=True)
