@@ -20,21 +20,15 @@ import math
 
 import numpy as np
 from scipy.integrate import solve_bvp
-from scipy.optimize import brentq
 
 from .buckling import coefficients, mode_parity
-
-def _beam_beta(mode: int) -> float:
-    """``beta_n L`` of the free-free beam: ``cos(beta) cosh(beta) = 1``, root near ``(n+1/2) pi``."""
-    f = lambda b: math.cos(b) * math.cosh(b) - 1.0  # noqa: E731
-    g = (mode + 0.5) * math.pi
-    return brentq(f, g - 0.4, g + 0.4, xtol=1e-14)
+from .geometry import beam_beta
 
 
 def _beam_guess(s: np.ndarray, mode: int) -> np.ndarray:
     """Free-free beam mode on ``[0, 1/2]`` and derivatives, h''(0) or h'''(0) = 1."""
     parity, _ = mode_parity(mode)
-    beta = _beam_beta(mode)
+    beta = beam_beta(mode)
     if parity == 0:
         p, q = math.cosh(beta / 2), math.cos(beta / 2)
         h = [p * np.cos(beta * s) + q * np.cosh(beta * s),
@@ -79,7 +73,7 @@ def _continue(c: float, mode: int, eta_stop: float, stop_at_zero: bool, tol: flo
     k = coefficients(c)[2]
     s = np.linspace(0.0, 0.5, 101)
     eta = 1.0
-    sol = _solve(c, mode, eta, 0.0, (s, _beam_guess(s, mode), -k * _beam_beta(mode) ** 4), tol)
+    sol = _solve(c, mode, eta, 0.0, (s, _beam_guess(s, mode), -k * beam_beta(mode) ** 4), tol)
     n_steps = max(1, math.ceil(math.log(eta_stop) / math.log(1.4)))
     for e in np.geomspace(1.0, eta_stop, n_steps + 1)[1:]:
         new = _solve(c, mode, float(e), 0.0, (s, sol.sol(s), sol.p[0]), tol)

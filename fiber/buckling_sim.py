@@ -73,8 +73,8 @@ def flow_scene(kind: str, c: float, eta: float, angle: float, settings: SimSetti
     if not eta > 0:
         raise ValueError(f"eta must be > 0, got {eta!r}")
     dt = settings.dt_strain / eta
-    n_steps = int(round(settings.t_strain / settings.dt_strain))
-    every = max(1, int(round(1 / (settings.frames_per_strain * settings.dt_strain))))
+    n_steps = round(settings.t_strain / settings.dt_strain)
+    every = max(1, round(1 / (settings.frames_per_strain * settings.dt_strain)))
     return Scene(
         filament=Filament(L_over_a=1.0, c=float(c), nodes=settings.nodes, angle=float(angle),
                           mode=1, amplitude=settings.amplitude),
@@ -150,9 +150,10 @@ def shear_flip(c: float, eta: float, angle: float = 0.95 * math.pi,
                    mode1_amplitude(q), x)
 
 
-#: C-shape amplitude counted as buckled: end deflection 0.1 L (``|A| = 0.05``), about five
-#: times the equilibrium rms of the mode-1 projection at ``l_p/L = 20`` (Gittes modes).
-BUCKLED_AMPLITUDE = 0.05
+#: C-shape amplitude counted as buckled: end deflection 0.2 L (``|A| = 0.1``), ten times the
+#: equilibrium rms (0.0101) of the mode-1 projection at ``l_p/L = 20`` (Gittes modes), so
+#: thermal bending alone does not reach it (passage maxima at ``eta_c`` stay below 0.06).
+BUCKLED_AMPLITUDE = 0.1
 
 
 @dataclass(frozen=True)
@@ -193,8 +194,8 @@ def noisy_shear_flips(c: float, eta: float, lp_over_L: float = 20.0, members: in
         raise ValueError(f"lp_over_L must be > 0 and finite, got {lp_over_L!r}")
     if not (isinstance(members, int) and members >= 1):
         raise ValueError(f"members must be an integer >= 1, got {members!r}")
-    n_steps = int(round(t_strain / dt_strain))
-    every = max(1, int(round(0.05 / dt_strain)))
+    n_steps = round(t_strain / dt_strain)
+    every = max(1, round(0.05 / dt_strain))
     scene = Scene(
         filament=Filament(L_over_a=1.0, c=float(c), nodes=nodes, lp_over_L=float(lp_over_L)),
         flow=Flow(kind="shear", mu_bar=float(eta)),

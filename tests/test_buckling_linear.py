@@ -4,8 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from fiber.buckling import (DEFAULT_C, SHEAR, ExtensionStability, coefficients,
-                            compressional_strain, frozen_threshold, mode_parity)
+from fiber.buckling import (
+    DEFAULT_C,
+    SHEAR,
+    ExtensionStability,
+    coefficients,
+    compressional_strain,
+    frozen_threshold,
+    mode_parity,
+)
 from fiber.buckling_bvp import bvp_growth_rate, bvp_threshold
 
 #: Leading-order thresholds, Young & Shelley 2007 / Guglielmini et al. 2012 (references.md 5).

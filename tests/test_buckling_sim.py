@@ -5,10 +5,22 @@ import numpy as np
 import pytest
 
 from fiber import bent_state
-from fiber.buckling import DEFAULT_C, SHEAR, ExtensionStability, frozen_threshold
-from fiber.buckling import shear_quasi_static_gain
-from fiber.buckling_sim import (SimSettings, bending_energy, extension_growth_rate, flow_scene,
-                                mode1_amplitude, noisy_shear_flips, shear_flip)
+from fiber.buckling import (
+    DEFAULT_C,
+    SHEAR,
+    ExtensionStability,
+    frozen_threshold,
+    shear_quasi_static_gain,
+)
+from fiber.buckling_sim import (
+    SimSettings,
+    bending_energy,
+    extension_growth_rate,
+    flow_scene,
+    mode1_amplitude,
+    noisy_shear_flips,
+    shear_flip,
+)
 
 COARSE = SimSettings(nodes=32, dt_strain=1e-3, t_strain=2.5)
 

@@ -29,8 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from fiber.buckling import (DEFAULT_C, SHEAR, ExtensionStability, compressional_strain,
-                            frozen_threshold)
+from fiber.buckling import (
+    DEFAULT_C,
+    SHEAR,
+    ExtensionStability,
+    compressional_strain,
+    frozen_threshold,
+)
 from fiber.buckling_bvp import bvp_threshold
 
 from . import buckling_simulation as sim
@@ -106,7 +111,7 @@ def _linear_shear_checks() -> list:
 def _curves(data: dict) -> None:
     """Linear growth-rate curves and threshold shapes for the figures."""
     eta = np.geomspace(40.0, 4000.0, 120)
-    for key, c in (("c_inf", math.inf), ("c_default", DEFAULT_C)):
+    for key, c in (("c_inf", math.inf), ("c_default", DEFAULT_C), ("c_second", sim.SECOND_C)):
         solver = ExtensionStability(c)
         data.setdefault("curves", {})[key] = {
             "eta": eta.tolist(),
@@ -128,7 +133,7 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
 @register("buckling", "Buckling threshold of a free filament in extension and shear",
           __doc__.split("\n\n")[0], plot=plot)
 def run(quick: bool) -> Outcome:
-    data: dict = {"c_default": DEFAULT_C}
+    data: dict = {"c_default": DEFAULT_C, "c_second": sim.SECOND_C}
     checks = _linear_extension_checks(data) + [_convergence_check(data)]
     checks += _linear_shear_checks()
     checks += sim.extension_checks(DEFAULT_C, "c_default", quick, data)

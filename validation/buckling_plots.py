@@ -28,11 +28,15 @@ def _rates_extension(data: dict, outdir: Path) -> Figure:
             label = f"{_MODE_NAMES[m]}, c = {data['c_default']:.4g}" if key == "c_default" \
                 else (f"{_MODE_NAMES[m]}, c = inf" if m == 1 else None)
             ax.semilogx(cur["eta"], cur["rate"][m], style, color=color, label=label)
-    for run in data.get("simulation", {}).get("extension", []):
-        ax.semilogx(run["eta"], run["rate_sim"], "k^" if run["c"] != data["c_default"] else "ko",
-                    mfc="none", label=None)
-    if data.get("simulation", {}).get("extension"):
-        ax.plot([], [], "ko", mfc="none", label="simulation (circles: default c)")
+    second = data["curves"]["c_second"]
+    ax.semilogx(second["eta"], second["rate"][1], "--", color="C0", lw=0.8,
+                label=f"mode 1 (C), c = {data['c_second']:.4g}")
+    runs = data.get("simulation", {}).get("extension", [])
+    for c, marker, name in ((data["c_default"], "o", "default c"),
+                            (data["c_second"], "^", f"c = {data['c_second']:.4g}")):
+        pts = [r for r in runs if r["c"] == c]
+        ax.semilogx([r["eta"] for r in pts], [r["rate_sim"] for r in pts], "k" + marker,
+                    mfc="none", label=f"simulation, {name}")
     ax.axhline(0, color="gray", lw=0.7)
     ax.set(xlabel="eta = 8 pi mu rate L^4 / (B c)", ylabel="growth rate / strain rate",
            ylim=(-6, 4))
@@ -169,6 +173,14 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
                         "exponential growth of the mode-1 amplitude in extension.")
 
 
+def _factor_ticks(ax, factors) -> None:
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.set_xticks(list(factors))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _noise(data: dict, outdir: Path) -> Figure:
     plt = _pyplot()
     nz = data["simulation"]["noise"]
@@ -185,17 +197,19 @@ def _noise(data: dict, outdir: Path) -> Figure:
     ax1.legend(fontsize=7)
     for r in rows:
         ax2.semilogy(np.full(len(r["peaks"]), r["factor"]), r["peaks"], "k.", alpha=0.5)
-    ax2.axhline(nz["buckled_amplitude"], color="r", lw=0.8, label="buckled: end deflection 0.1 L")
+    ax2.axhline(nz["buckled_amplitude"], color="r", lw=0.8, label="buckled: end deflection 0.2 L")
     ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="max |mode-1 amplitude| per flip")
     ax2.legend(fontsize=7)
+    for ax in (ax1, ax2):
+        _factor_ticks(ax, f)
     fig.tight_layout()
     path = outdir / "buckling_noise_fraction.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Figure(path, "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
                         "(binomial error bars) and the peak C amplitude of every flip, versus "
-                        "eta. The transition is smoothed and lies well above the quasi-static "
-                        "threshold because a flip starts near alignment, where bending decays.")
+                        "eta. The transition is smoothed and lies above the quasi-static "
+                        "threshold: a flip starts near alignment, where bending decays.")
 
 
 def plot_all(data: dict, outdir: Path) -> list[Figure]:

@@ -12,7 +12,7 @@
   the quasi-static linear prediction (:func:`fiber.buckling.shear_quasi_static_gain`, 2 %), and
   the shape at maximum energy is a C (curvature of one sign over the inner 80 %).
 - Shear with thermal noise (``l_p/L = 20``): fraction of flips whose C reaches an end deflection
-  of 0.1 L, versus ``eta`` (figure; bounds at the ends of the range, :func:`noise_checks`).
+  of 0.2 L, versus ``eta`` (figure; bounds at the ends of the range, :func:`noise_checks`).
 """
 from __future__ import annotations
 
@@ -23,10 +23,20 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
-from fiber.buckling import DEFAULT_C, ExtensionStability, frozen_threshold, SHEAR
-from fiber.buckling import shear_quasi_static_gain
-from fiber.buckling_sim import (BUCKLED_AMPLITUDE, SimSettings, extension_growth_rate,
-                                noisy_shear_flips, shear_flip)
+from fiber.buckling import (
+    DEFAULT_C,
+    SHEAR,
+    ExtensionStability,
+    frozen_threshold,
+    shear_quasi_static_gain,
+)
+from fiber.buckling_sim import (
+    BUCKLED_AMPLITUDE,
+    SimSettings,
+    extension_growth_rate,
+    noisy_shear_flips,
+    shear_flip,
+)
 
 from .check import compare
 
@@ -74,7 +84,7 @@ def extension_checks(c: float, label: str, quick: bool, data: dict) -> list:
     data["simulation"].setdefault("extension_history", {})[label] = {
         "strain": runs[-1].strain.tolist(), "amplitude": runs[-1].amplitude.tolist(),
         "eta": runs[-1].eta}
-    common = dict(c=c, nodes=cfg.nodes, dt_strain=cfg.dt_strain, eta=eta.tolist())
+    common = {"c": c, "nodes": cfg.nodes, "dt_strain": cfg.dt_strain, "eta": eta.tolist()}
     return [
         compare(f"buckling.extension.simulation.mode1.{label}",
                 "threshold eta_c from a spline of simulated growth rates", threshold, eta_c,
@@ -121,7 +131,7 @@ def shear_checks(quick: bool, data: dict) -> list:
         "snapshots": {"strain": big.strain[::8].tolist(), "x": big.x[::8].tolist(),
                       "orientation": big.orientation[::8].tolist(), "i_max": i_max // 8}}
     row = {r["factor"]: r for r in table}
-    common = dict(c=DEFAULT_C, nodes=cfg.nodes, dt_strain=cfg.dt_strain, start_angle=SHEAR_START)
+    common = {"c": DEFAULT_C, "nodes": cfg.nodes, "dt_strain": cfg.dt_strain, "start_angle": SHEAR_START}
     return [
         compare("buckling.shear.simulation.below.c_default",
                 "max bending energy over the flip / initial, eta = 0.5 eta_c",
@@ -145,20 +155,20 @@ def shear_checks(quick: bool, data: dict) -> list:
 
 
 NOISE_LP = 20.0
-NOISE_FACTORS = (2.0, 4.0, 6.0, 8.0, 10.0, 14.0, 20.0)
+NOISE_FACTORS = (1.0, 2.0, 3.0, 4.0, 6.0, 10.0, 20.0)
 
 
 def noise_checks(quick: bool, data: dict) -> list:
-    """Thermal shear (``l_p/L = 20``): fraction of flips with a C of end deflection >= 0.1 L.
+    """Thermal shear (``l_p/L = 20``): fraction of flips with a C of end deflection >= 0.2 L.
 
-    Bounds, not targets: at ``2 eta_c`` the quasi-static gain from the best start is ``e^1.6``,
-    too little to lift thermal bending (rms ~0.01) to 0.05, so at most 20 % may buckle; at
-    ``20 eta_c`` (gain ``e^9``) at least 80 % must.
+    Bounds, not targets: at ``eta_c`` the quasi-static gain is zero, so only thermal maxima
+    (about 3 rms, 0.03) occur and at most 10 % may count as buckled; at ``20 eta_c`` (gain
+    ``e^9`` from the best start) at least 80 % must.
     """
     t0 = time.perf_counter()
     eta_c = frozen_threshold(SHEAR, ExtensionStability(DEFAULT_C))
-    factors = (2.0, 8.0, 20.0) if quick else NOISE_FACTORS
-    members, t_strain = (2, 150.0) if quick else (8, 400.0)
+    factors = (1.0, 4.0, 20.0) if quick else NOISE_FACTORS
+    members, t_strain = (2, 150.0) if quick else (8, 300.0)
     runs = {f: noisy_shear_flips(DEFAULT_C, f * eta_c, NOISE_LP, members, t_strain, seed=11)
             for f in factors}
     wall = time.perf_counter() - t0
@@ -166,13 +176,13 @@ def noise_checks(quick: bool, data: dict) -> list:
         "eta_c": eta_c, "lp_over_L": NOISE_LP, "buckled_amplitude": BUCKLED_AMPLITUDE,
         "rows": [{"factor": f, "n_flips": r.n_flips, "fraction": r.fraction_buckled,
                   "peaks": r.peak_amplitude.tolist()} for f, r in runs.items()]}
-    common = dict(c=DEFAULT_C, lp_over_L=NOISE_LP, members=members, t_strain=t_strain)
+    common = {"c": DEFAULT_C, "lp_over_L": NOISE_LP, "members": members, "t_strain": t_strain}
     low, high = runs[factors[0]], runs[factors[-1]]
     return [
-        compare("buckling.shear.noise.fraction_low", "fraction of flips buckled, eta = 2 eta_c",
-                low.fraction_buckled, 0.2, "quasi-static gain e^1.6 < 0.05 / thermal rms",
-                0.0, wall, mode="upper", eta=2 * eta_c, n_flips=low.n_flips, **common),
+        compare("buckling.shear.noise.fraction_low", "fraction of flips buckled, eta = eta_c",
+                low.fraction_buckled, 0.1, "zero quasi-static gain: thermal maxima only",
+                0.0, wall, mode="upper", eta=eta_c, n_flips=low.n_flips, **common),
         compare("buckling.shear.noise.fraction_high", "fraction of flips buckled, eta = 20 eta_c",
-                high.fraction_buckled, 0.8, "quasi-static gain e^9 >> 0.05 / thermal rms",
+                high.fraction_buckled, 0.8, "quasi-static gain e^9 >> 0.1 / thermal rms",
                 0.0, wall, mode="lower", eta=20 * eta_c, n_flips=high.n_flips, **common),
     ]
