@@ -22,10 +22,24 @@ members=None, implicitness=0.5, ito_drift=True) -> Trajectory``
 n_steps)``
     Lower level: advance states ``q = (X0, Y0, theta_0..theta_{N-2})`` in place.
 """
-from .geometry import bent_state, beam_beta, beam_mode, positions, state_from_positions
+from .geometry import beam_beta, beam_mode, bent_state, positions, state_from_positions
 from .integrate import NonFiniteError, Stepper, Trajectory, integrate, simulate
 from .scene import Ensemble, Filament, Flow, Integrator, Scene
 
-__all__ = ["integrate", "simulate", "Stepper", "Trajectory", "NonFiniteError", "Scene",
-           "Filament", "Flow", "Integrator", "Ensemble", "positions", "state_from_positions",
-           "bent_state", "beam_beta", "beam_mode"]
+__all__ = [
+           "Ensemble",
+           "Filament",
+           "Flow",
+           "Integrator",
+           "NonFiniteError",
+           "Scene",
+           "Stepper",
+           "Trajectory",
+           "beam_beta",
+           "beam_mode",
+           "bent_state",
+           "integrate",
+           "positions",
+           "simulate",
+           "state_from_positions",
+]

@@ -28,7 +28,7 @@ def code_version() -> str:
     """Package version and, inside a git checkout, the commit."""
     v = version("postarray")
     root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+    proc = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], check=False,
                           capture_output=True, text=True)
     return f"{v}+g{proc.stdout.strip()}" if proc.returncode == 0 else v
 
@@ -109,4 +109,4 @@ def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=N
 
 
 
-__all__ = ["run_to_file", "code_version"]
+__all__ = ["code_version", "run_to_file"]

@@ -135,7 +135,7 @@ class Integrator:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.t_end / self.dt))
+        return round(self.t_end / self.dt)
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ class Scene:
     ensemble: Ensemble = field(default_factory=Ensemble)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Scene":
+    def from_dict(cls, d: dict[str, Any]) -> Scene:
         sections = {f.name: f for f in fields(cls)}
         unknown = set(d) - set(sections)
         if unknown:
@@ -168,7 +168,7 @@ class Scene:
                       for name, f in sections.items()})
 
     @classmethod
-    def load(cls, path: str | Path) -> "Scene":
+    def load(cls, path: str | Path) -> Scene:
         with open(path, "rb") as fh:
             return cls.from_dict(tomllib.load(fh))
 

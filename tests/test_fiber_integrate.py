@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fiber import Filament, Scene, integrate, positions, simulate
-from fiber.geometry import bent_state, beam_beta, state_from_positions
+from fiber.geometry import beam_beta, bent_state, state_from_positions
 from fiber.integrate import NonFiniteError, Stepper, run_states
 from fiber.relaxation import measured_rate, rate_reference
 from fiber.scene import Ensemble, Flow, Integrator
@@ -98,7 +98,7 @@ def test_rod_in_shear_rotates_like_jeffery_slender_limit():
     exact = np.arctan(1.0 / (1.0 / np.tan(1.0) + mu * t_end))
     err = []
     for dt in (2e-5, 1e-5):
-        n = int(round(t_end / dt))
+        n = round(t_end / dt)
         traj = run_states(Stepper(f, dt, Shear(1.0), mu), bent_state(16, 1.0, 1.0)[None],
                           np.arange(1), n, n)
         err.append(abs(traj.q[0, -1, 2] - exact))

@@ -85,3 +85,26 @@ def test_cli_run(tmp_path, capsys):
                  "--no-progress"]) == 0
     assert "wrote" in capsys.readouterr().out
     assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "r.nc")]) == 2
+
+
+def test_blow_up_keeps_saved_frames_and_names_member(tmp_path, monkeypatch):
+    from fiber import output
+    from fiber.integrate import NonFiniteError
+
+    real = output.stepper_for
+
+    class Exploding:
+        def __init__(self, scene):
+            self.inner, self.calls = real(scene), 0
+
+        def advance(self, q, members, step0, n):
+            self.calls += 1
+            if self.calls == 3:
+                raise NonFiniteError(2, step0 + 1, (step0 + 1) * 1e-4)
+            self.inner.advance(q, members, step0, n)
+
+    monkeypatch.setattr(output, "stepper_for", Exploding)
+    with pytest.raises(NonFiniteError, match="member 2, step 11"):
+        run_to_file(_scene(), tmp_path / "b.nc")
+    ds = xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf")
+    assert ds.sizes["time"] == 3 and np.all(np.isfinite(ds.x.values))

@@ -51,8 +51,8 @@ def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = D
     fil = Filament(nodes=NODES, lp_over_L=lp_over_L, c=c)
     L = fil.L_over_a
     q0 = st.equilibrium_states(members, NODES, L, lp_over_L * L, np.random.default_rng(seed))
-    n_steps = int(round(t_end / dt))
-    save = max(1, int(round(2e-4 / dt)))
+    n_steps = round(t_end / dt)
+    save = max(1, round(2e-4 / dt))
     traj = run_states(Stepper(fil, dt, seed=seed + 1), q0, np.arange(members), n_steps, save)
     return traj.q[:, 1:]
 

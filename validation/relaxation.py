@@ -97,7 +97,7 @@ def _survives(fil: Filament, mu_bar: float, dt: float, t_end: float, members: in
     st = Stepper(fil, dt, Shear(1.0), mu_bar, seed=11)
     q = np.repeat(bent_state(fil.nodes, fil.L_over_a, 0.3)[None], members, axis=0)
     try:
-        st.advance(q, np.arange(members), 0, max(1, int(round(t_end / dt))))
+        st.advance(q, np.arange(members), 0, max(1, round(t_end / dt)))
     except NonFiniteError:
         return False
     return bool(np.all(np.isfinite(q)))
