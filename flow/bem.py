@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from . import bem_kernels as K
 from .lattice import Lattice
@@ -39,6 +40,9 @@ log = logging.getLogger(__name__)
 
 #: Default number of boundary nodes: drag within 1e-10 of the references for c <= 0.6.
 DEFAULT_N = 256
+#: No-slip residual (``|u| / U`` between the nodes) above which a solve is reported as
+#: under-resolved: a C1-only curve (e.g. a rounded square) never gets below it.
+NO_SLIP_WARN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -220,6 +224,9 @@ def solve(lattice: Lattice, settings: BEMSettings | None = None):
     """
     from .bem_solution import BEMSolution
 
+    if not lattice.shape.smooth:
+        raise ValueError(f"shape {lattice.shape.kind!r} is not smooth: the BEM solve needs a smooth "
+                         "pillar curve (its trapezoid rule is spectral only then); use the FEM solve")
     settings = settings or BEMSettings()
     t0 = time.perf_counter()
     b, proxies, M, rhs = _assemble(lattice, settings)
@@ -227,8 +234,9 @@ def solve(lattice: Lattice, settings: BEMSettings | None = None):
     scale = np.linalg.norm(M, axis=0)  # column equilibration for the rank-revealing QR
     ndir = 1 if lattice.shape.fourfold else 2
     B = np.column_stack(rhs[:ndir])
-    z, *_ = scipy.linalg.lstsq(M / scale, B, cond=1e-14, lapack_driver="gelsy",
-                               check_finite=False)
+    with threadpool_limits(1):  # threaded BLAS on a loaded 2-core machine is 30x slower here
+        z, *_ = scipy.linalg.lstsq(M / scale, B, cond=1e-14, lapack_driver="gelsy",
+                                   check_finite=False)
     z /= scale[:, None]
     res = np.linalg.norm(M @ z - B, axis=0) / np.linalg.norm(B, axis=0)
     fields = [BEMField(e, np.column_stack([zi[:n], zi[n:2 * n]]), zi[2 * n:2 * n + 3],
@@ -238,6 +246,11 @@ def solve(lattice: Lattice, settings: BEMSettings | None = None):
     sol = BEMSolution(lattice, settings, b, proxies, fields, wall_s=0.0)
     sol.finish()
     sol.wall_s = time.perf_counter() - t0
+    sol.no_slip = sol.no_slip_residual()
+    if sol.no_slip > NO_SLIP_WARN:  # under-resolved, or a curve that is not smooth (C1 only)
+        log.warning("BEM spacing=%g N=%d: no-slip residual %.1e between nodes exceeds %g; "
+                    "increase n_boundary (or use the FEM solve for a non-smooth pillar)",
+                    lattice.spacing, n, sol.no_slip, NO_SLIP_WARN)
     log.info("BEM spacing=%g N=%d: drag=%.12g residual=%.1e (%.2fs)", lattice.spacing, n,
              sol.drag, max(res), sol.wall_s)
     return sol

@@ -27,6 +27,8 @@ class BEMSolution:
     proxies: np.ndarray
     fields: list
     wall_s: float
+    #: Max ``|u| / U`` on the curve between the nodes (set by :func:`flow.bem.solve`).
+    no_slip: float = float("nan")
     _levels: dict = field(default_factory=dict, repr=False)
 
     @property

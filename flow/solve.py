@@ -57,7 +57,7 @@ def _bem_summary(lattice: Lattice, h, export, n_boundary) -> dict[str, Any]:
         "wall_s": sol.wall_s,
         "h": None,
         "n_boundary": settings.n_boundary,
-        "no_slip_residual": sol.no_slip_residual(),
+        "no_slip_residual": sol.no_slip,
         "shape": lattice.shape.params(),
     }
 

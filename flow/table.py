@@ -33,6 +33,8 @@ DEFAULT_GRID = 256
 DEFAULT_INTERPOLATION = "bicubic-band"
 #: Band geometry in units of the Cartesian spacing ``h``: lookup threshold, extent, spacing.
 BAND_W, BAND_EXTENT, BAND_DR = 5.0, 7.0, 0.5
+#: Largest BEM no-slip residual (``|u| / U`` on the wall) accepted for building a table.
+TABLE_NO_SLIP = 1e-8
 #: Samples of the star-shaped radius ``R(theta)`` over a full turn.
 N_RADIUS = 4096
 
@@ -118,6 +120,10 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
     _check_table_args(lattice, n, interpolation)
     t0 = time.perf_counter()
     sol = bem.solve(lattice, bem_settings)
+    if not sol.no_slip <= TABLE_NO_SLIP:
+        raise RuntimeError(f"BEM solve too inaccurate for a table: no-slip residual {sol.no_slip:.1e} "
+                           f"> {TABLE_NO_SLIP:g} (increase n_boundary; the pillar curve must be smooth)")
+    check_stencils(lattice, n)
     cart_x, band_x = quadrant_nodes(lattice, n)
     g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
     fluid = g > 0
@@ -135,6 +141,26 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
     meta = _metadata(lattice, n, interpolation, sol, wall)
     log.info("table spacing=%g n=%d built in %.1fs", lattice.spacing, n, wall)
     return FlowTable(lattice, n, cart, band, mean, meta)
+
+
+def check_stencils(lattice: Lattice, n: int) -> None:
+    """Raise unless every Cartesian cell that may hold a point beyond the band (``rho >= w``)
+    has its whole 4 x 4 cubic stencil in the fluid (corners within ``2 h`` of ``w`` count)."""
+    from numpy.lib.stride_tricks import sliding_window_view as windows
+
+    S, h = lattice.spacing, lattice.spacing / (2 * n)
+    x = -S / 2 + h * np.arange(-1, 2 * n + 2)
+    X, Y = (np.array(np.meshgrid(x, x, indexing="ij")) + S / 2) % S - S / 2
+    thr = np.arange(N_RADIUS + 1) * 2 * np.pi / N_RADIUS
+    R = star_radius(lattice.shape, thr[:-1])
+    rho = np.hypot(X, Y) - np.interp(np.arctan2(Y, X) % (2 * np.pi), thr, np.append(R, R[0]))
+    corner_max = windows(rho[1:-1, 1:-1], (2, 2)).max(axis=(-1, -2))
+    stencil_min = windows(rho, (4, 4)).min(axis=(-1, -2))
+    bad = (corner_max >= (BAND_W - 2) * h) & (stencil_min <= 0)
+    if np.any(bad):
+        raise RuntimeError(f"{int(bad.sum())} grid cell(s) outside the wall band have cubic stencils "
+                           f"reaching into the pillar (shape too eccentric for band width "
+                           f"{BAND_W:g} h)")
 
 
 def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:

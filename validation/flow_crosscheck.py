@@ -14,8 +14,9 @@ Checks (``shared/references.md`` section 1; physics.md section 1):
 - mass conservation: flux through vertical and horizontal lines (Gauss-Legendre on the fluid
   sub-intervals) equals ``S cos Theta`` and ``S sin Theta``;
 - no-slip residual of the BEM solution on the curve between the nodes;
-- close evaluation: velocity within ``1e-3 a`` and ``1e-4 a`` of the wall against a solve with
-  twice the nodes; plain trapezoid evaluation is reported beside it.
+- self-convergence: drag, and the velocity within ``1e-3 a`` and ``1e-4 a`` of the wall (close
+  evaluation), against a solve with twice the nodes; plain trapezoid evaluation is reported
+  beside it (it loses all digits within ``1e-2 a``).
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ TABLE_TOL = 1e-4
 FLUX_TOL_BEM, FLUX_TOL_TABLE = 1e-9, 1e-5
 NO_SLIP_TOL = 1e-9
 CLOSE_TOL = 1e-8
+SELF_DRAG_TOL = 1e-10
 THETA = 0.3
 
 
@@ -58,10 +60,11 @@ def sample_points(lattice: Lattice, n: int = 6000, seed: int = 0) -> dict[str, n
     p = rng.uniform(-S / 2, S / 2, (n, 2))
     g, _ = signed_distance(shape, p)
     bulk = p[g > 0]
-    t = rng.uniform(0, 2 * np.pi, n)
+    m = n // 3  # direct evaluation within 6e-4 a of the wall is the costly part
+    t = rng.uniform(0, 2 * np.pi, m)
     b, d1 = shape.boundary(t).T, shape.boundary(t, 1).T
     nrm = np.column_stack([d1[:, 1], -d1[:, 0]]) / np.hypot(d1[:, 0], d1[:, 1])[:, None]
-    near = b + (10 ** rng.uniform(-4, np.log10(0.02), n))[:, None] * nrm
+    near = b + (10 ** rng.uniform(-4, np.log10(0.02), m))[:, None] * nrm
     hx, hy = shape.half_extent()
     axis = 0 if hx >= hy else 1
     half = max(hx, hy)
@@ -167,21 +170,28 @@ def _flux_checks(name: str, lattice: Lattice, velocity, source: str, tol: float,
     return checks
 
 
-def _close_check(name: str, sol, lattice: Lattice):
-    """BEM velocity at 1e-3 a and 1e-4 a from the wall against a solve with twice the nodes."""
+def _self_checks(name: str, sol, lattice: Lattice) -> list:
+    """Drag, and velocity at 1e-3 a and 1e-4 a from the wall, against a solve with 2N nodes."""
     t0 = time.perf_counter()
     fine = bem.solve(lattice, bem.BEMSettings(n_boundary=2 * sol.settings.n_boundary))
+    drag = compare(f"flow_crosscheck.{name}.bem_drag_self", "BEM drag F/(mu U), N nodes",
+                   sol.drag, fine.drag, "self-convergence (BEM with 2N nodes)", SELF_DRAG_TOL,
+                   sol.wall_s + fine.wall_s, n_boundary=sol.settings.n_boundary)
     t = np.linspace(0, 2 * np.pi, 64, endpoint=False) + 0.1
     b, d1 = lattice.shape.boundary(t).T, lattice.shape.boundary(t, 1).T
     nrm = np.column_stack([d1[:, 1], -d1[:, 0]]) / np.hypot(d1[:, 0], d1[:, 1])[:, None]
     pts = np.vstack([b + d * nrm for d in (1e-3, 1e-4)])
     err = float(np.max(np.abs(sol.velocity(pts, THETA) - fine.velocity(pts, THETA))))
-    return compare(f"flow_crosscheck.{name}.bem_close", "max |u_N - u_2N| / U at 1e-3 a and "
-                   "1e-4 a from the wall", err, 0.0, "self-convergence (BEM with 2N nodes)",
-                   CLOSE_TOL, time.perf_counter() - t0, mode="abs")
+    return [drag, compare(f"flow_crosscheck.{name}.bem_close", "max |u_N - u_2N| / U at 1e-3 a "
+                          "and 1e-4 a from the wall", err, 0.0,
+                          "self-convergence (BEM with 2N nodes)", CLOSE_TOL,
+                          time.perf_counter() - t0, mode="abs")]
 
 
-def plain_trapezoid_error(sol, distances=(1e-1, 3e-2, 1e-2, 1e-3)) -> list[float]:
+PLAIN_DISTANCES = (1e-1, 3e-2, 1e-2, 1e-3)
+
+
+def plain_trapezoid_error(sol, distances=PLAIN_DISTANCES) -> list[float]:
     """Max relative velocity error of trapezoid evaluation without upsampling, per distance."""
     from flow import bem_quadrature as Q
 
@@ -210,6 +220,7 @@ def _fem_checks(name: str, lattice: Lattice, sol, hs: list[float], data: dict) -
     for h in hs:
         t0 = time.perf_counter()
         fs = fem.solve(lattice, h)
+        data["_fem_finest"] = fs
         d = np.hypot(*(fs.velocity(pts, THETA) - ub).T)
         rows.append({"h": h, "drag": fs.drag, "max": float(d.max()),
                      "rms": float(np.sqrt(np.mean(d**2))), "wall_s": time.perf_counter() - t0,
@@ -249,6 +260,8 @@ def _table_checks(name: str, lattice: Lattice, sol, grids: list[int], data: dict
         t0 = time.perf_counter()
         table = build(lattice, n)
         build_s = time.perf_counter() - t0
+        if n == DEFAULT_GRID:
+            data["_table_default"] = table
         for interp in ("bicubic-band", "bilinear"):
             flow = LatticeFlow(table, THETA, interp)
             err = {k: float(np.max(np.hypot(*(flow.velocity(p) - direct[k]).T)))
@@ -277,12 +290,11 @@ def _geometry(name: str, lattice: Lattice, quick: bool, data: dict) -> list:
     d = data.setdefault("geometries", {}).setdefault(name, {"spacing": lattice.spacing,
                                                             "shape": lattice.shape.params()})
     sol = bem.solve(lattice)
-    d.update(drag=sol.drag, bem_wall_s=sol.wall_s, no_slip=sol.no_slip_residual(),
+    d.update(drag=sol.drag, bem_wall_s=sol.wall_s, no_slip=sol.no_slip,
              plain_trapezoid=plain_trapezoid_error(sol))
     checks = [compare(f"flow_crosscheck.{name}.no_slip", "max |u| / U on the pillar between "
                       "nodes", d["no_slip"], 0.0, "no-slip boundary condition", NO_SLIP_TOL,
-                      sol.wall_s, mode="abs"),
-              _close_check(name, sol, lattice)]
+                      sol.wall_s, mode="abs")] + _self_checks(name, sol, lattice)
     checks += _flux_checks(name, lattice, lambda p: sol.velocity(p, THETA), "bem",
                            FLUX_TOL_BEM, sol.wall_s)
     hs = [0.1, 0.05] if quick else [0.1, 0.05, 0.025]
@@ -291,12 +303,13 @@ def _geometry(name: str, lattice: Lattice, quick: bool, data: dict) -> list:
     if quick and name != "circle_1.2":
         grids = [DEFAULT_GRID]
     checks += _table_checks(name, lattice, sol, grids, d)
+    fs, table = d.pop("_fem_finest"), d.pop("_table_default")
     if name == "circle_1.2":
-        d["fields"] = _field_maps(lattice, sol, hs[-1])
+        d["fields"] = _field_maps(lattice, sol, fs, table)
     return checks
 
 
-def _field_maps(lattice: Lattice, sol, h: float) -> dict:
+def _field_maps(lattice: Lattice, sol, fs, table) -> dict:
     """|u_BEM - u_FEM| and |u_table - u_BEM| on a full-cell grid, for the difference maps."""
     S = lattice.spacing
     x = np.linspace(-S / 2, S / 2, 121)
@@ -306,25 +319,25 @@ def _field_maps(lattice: Lattice, sol, h: float) -> dict:
     ub = np.full(p.shape, np.nan)
     ub[fl] = sol.velocity(p[fl], THETA)
     uf = np.full(p.shape, np.nan)
-    uf[fl] = fem.solve(lattice, h).velocity(p[fl], THETA)
-    table = build(lattice, DEFAULT_GRID)
+    uf[fl] = fs.velocity(p[fl], THETA)
     ut = np.full(p.shape, np.nan)
     ut[fl] = LatticeFlow(table, THETA).velocity(p[fl])
     shape = (x.size, x.size)
-    return {"x": x, "speed": np.hypot(*ub.T).reshape(shape), "h": h,
+    return {"x": x, "speed": np.hypot(*ub.T).reshape(shape), "h": fs.h,
             "fem_diff": np.hypot(*(uf - ub).T).reshape(shape),
             "table_diff": np.hypot(*(ut - ub).T).reshape(shape)}
 
 
-def _work_precision(lattice: Lattice, data: dict) -> None:
+def _work_precision(lattice: Lattice, quick: bool, data: dict) -> None:
     """BEM drag/velocity error vs boundary nodes and wall time (reference: 512 nodes)."""
     top = bem.solve(lattice, bem.BEMSettings(n_boundary=512))
     pts = sample_points(lattice, 3000, seed=3)["bulk"]
     ur = top.velocity(pts, THETA)
     rows = []
-    for n in (24, 32, 48, 64, 96, 128, 192, 256):
-        sols = [bem.solve(lattice, bem.BEMSettings(n_boundary=n)) for _ in range(3)]
-        sol = sols[-1]  # best of three: the wall time of a shared machine is noisy
+    ns = (24, 32, 48, 64, 128, 256) if quick else (24, 32, 48, 64, 96, 128, 192, 256)
+    for n in ns:
+        sols = [bem.solve(lattice, bem.BEMSettings(n_boundary=n)) for _ in range(1 if quick else 3)]
+        sol = sols[-1]  # best of repeats: the wall time of a shared machine is noisy
         rows.append({"n": n, "wall_s": min(s.wall_s for s in sols),
                      "drag_error": abs(sol.drag / top.drag - 1),
                      "max": float(np.max(np.hypot(*(sol.velocity(pts, THETA) - ur).T)))})
@@ -336,7 +349,7 @@ def run(quick: bool) -> Outcome:
     checks = _drag_checks(data) + [_spectral_check(data)]
     for name, lattice in geometries(quick).items():
         checks += _geometry(name, lattice, quick, data)
-    _work_precision(Lattice(1.2), data)
+    _work_precision(Lattice(1.2), quick, data)
     return Outcome(checks, data)
 
 

@@ -14,7 +14,8 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     matplotlib.use("Agg")
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    return [_maps(out.data, outdir), _work_precision(out.data, outdir), _table_grids(out.data, outdir)]
+    return [_maps(out.data, outdir), _work_precision(out.data, outdir),
+            _table_grids(out.data, outdir), _close(out.data, outdir)]
 
 
 def _maps(d: dict, outdir: Path) -> Figure:
@@ -96,3 +97,23 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
     plt.close(fig)
     return Figure(p, "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
                   "the pillar and in the narrowest gap; the grey line is the 1e-4 target.")
+
+
+def _close(d: dict, outdir: Path) -> Figure:
+    import matplotlib.pyplot as plt
+
+    from .flow_crosscheck import PLAIN_DISTANCES
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for name, g in d["geometries"].items():
+        ax.loglog(PLAIN_DISTANCES, np.maximum(g["plain_trapezoid"], 1e-16), "o-", label=name)
+    ax.axhline(1e-8, color="gray", lw=0.8, label="upsampled evaluation: < 1e-8 (checked)")
+    ax.set(xlabel="distance from the pillar wall (a)", ylabel="max velocity error / U",
+           title="plain trapezoid evaluation, N = 256")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = outdir / "flow_crosscheck_close_evaluation.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return Figure(p, "What plain trapezoid evaluation of the layer potential loses near the wall "
+                  "(against the upsampled close evaluation used everywhere else).")
