@@ -156,7 +156,12 @@ def check_stencils(lattice: Lattice, n: int) -> None:
     rho = np.hypot(X, Y) - np.interp(np.arctan2(Y, X) % (2 * np.pi), thr, np.append(R, R[0]))
     corner_max = windows(rho[1:-1, 1:-1], (2, 2)).max(axis=(-1, -2))
     stencil_min = windows(rho, (4, 4)).min(axis=(-1, -2))
-    bad = (corner_max >= (BAND_W - 2) * h) & (stencil_min <= 0)
+    suspect = np.argwhere((corner_max >= (BAND_W - 2) * h) & (stencil_min <= 0))
+    sub = (np.arange(9) + 0.5) / 9 * h  # those cells: do points with rho >= w really occur?
+    px = -S / 2 + suspect[:, :1, None] * h + sub[None, :, None] + 0 * sub[None, None, :]
+    py = -S / 2 + suspect[:, 1:, None] * h + 0 * sub[None, :, None] + sub[None, None, :]
+    sr = np.hypot(px, py) - np.interp(np.arctan2(py, px) % (2 * np.pi), thr, np.append(R, R[0]))
+    bad = (sr >= BAND_W * h).any(axis=(1, 2))
     if np.any(bad):
         raise RuntimeError(f"{int(bad.sum())} grid cell(s) outside the wall band have cubic stencils "
                            f"reaching into the pillar (shape too eccentric for band width "

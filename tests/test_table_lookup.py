@@ -90,3 +90,11 @@ def test_bad_table_arguments(kwargs, word):
 def test_too_coarse_grid_for_gap_rejected():
     with pytest.raises(ValueError, match="gap"):
         build(Lattice.from_area_fraction(0.6), 16)
+
+
+def test_band_too_thin_for_eccentric_pillar_rejected():
+    from flow.table import check_stencils
+
+    check_stencils(Lattice(1.5, Ellipse(0.6, 0.2)), 64)  # moderate aspect ratio: covered
+    with pytest.raises(RuntimeError, match="eccentric"):
+        check_stencils(Lattice(1.5, Ellipse(0.65, 0.1)), 64)
