@@ -19,14 +19,15 @@ import numpy as np
 
 from flow import Lattice, bem
 from flow.table import LatticeFlow, build
-from validation.flow_crosscheck import sample_points
+from validation.flow_crosscheck import deliberately_coarse, sample_points
 from validation.flow_crosscheck_timing import time_lookup
 from validation.references import DRAG_HIGH_PRECISION
 
 
 def measure_bem(c: float, n: int, repeat: int) -> dict:
     lat = Lattice.from_area_fraction(c)
-    sols = [bem.solve(lat, bem.BEMSettings(n_boundary=n)) for _ in range(repeat)]
+    with deliberately_coarse():
+        sols = [bem.solve(lat, bem.BEMSettings(n_boundary=n)) for _ in range(repeat)]
     t = [s.wall_s for s in sols]
     return {"kind": "bem", "c": c, "n_boundary": n, "dofs": sols[0].dofs,
             "rel_error": abs(sols[0].drag / DRAG_HIGH_PRECISION[c] - 1),

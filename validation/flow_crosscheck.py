@@ -20,7 +20,9 @@ Checks (``shared/references.md`` section 1; physics.md section 1):
 """
 from __future__ import annotations
 
+import contextlib
 import itertools
+import logging
 import time
 
 import numpy as np
@@ -118,6 +120,18 @@ def line_flux(velocity, lattice: Lattice, axis: int, offset: float, order: int =
     return total
 
 
+@contextlib.contextmanager
+def deliberately_coarse():
+    """Silence the BEM's under-resolution warning in convergence sweeps (coarse on purpose)."""
+    logger = logging.getLogger("flow.bem")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def _drag_checks(data: dict) -> list:
     checks, rows = [], []
     for c, d_ref in ref.DRAG_HIGH_PRECISION.items():
@@ -139,7 +153,8 @@ def _spectral_check(data: dict):
     ns = [16, 20, 24, 28, 32, 36, 40]
     rows = []
     for n in ns + [64, 128, 256]:
-        sol = bem.solve(lat, bem.BEMSettings(n_boundary=n))
+        with deliberately_coarse():
+            sol = bem.solve(lat, bem.BEMSettings(n_boundary=n))
         rows.append({"n": n, "self_error": abs(sol.drag / top - 1),
                      "rel_error": abs(sol.drag / ref.DRAG_HIGH_PRECISION[c] - 1),
                      "wall_s": sol.wall_s})
@@ -336,7 +351,9 @@ def _work_precision(lattice: Lattice, quick: bool, data: dict) -> None:
     rows = []
     ns = (24, 32, 48, 64, 128, 256) if quick else (24, 32, 48, 64, 96, 128, 192, 256)
     for n in ns:
-        sols = [bem.solve(lattice, bem.BEMSettings(n_boundary=n)) for _ in range(1 if quick else 3)]
+        with deliberately_coarse():
+            sols = [bem.solve(lattice, bem.BEMSettings(n_boundary=n))
+                    for _ in range(1 if quick else 3)]
         sol = sols[-1]  # best of repeats: the wall time of a shared machine is noisy
         rows.append({"n": n, "wall_s": min(s.wall_s for s in sols),
                      "drag_error": abs(sol.drag / top.drag - 1),
