@@ -144,10 +144,11 @@ class BEMSolution:
         u = np.zeros_like(wrapped)
         for c, f in zip(self.forcing_for(theta), self.unit_fields()):
             if c != 0.0:
-                u += c * self._field_velocity(f, wrapped)
+                u += c * self.field_velocity(f, wrapped)
         return u
 
-    def _field_velocity(self, f, pts: np.ndarray) -> np.ndarray:
+    def field_velocity(self, f, pts: np.ndarray) -> np.ndarray:
+        """Velocity of unit solve ``f`` (stored or rotated) at fluid points of the cell."""
         if isinstance(f, _Rotated):  # u_y(x) = R u_x(R^T x), R the rotation by 90 degrees
             ux = self.unit_velocity(f.base, np.column_stack([pts[:, 1], -pts[:, 0]]))
             return np.column_stack([-ux[:, 1], ux[:, 0]])

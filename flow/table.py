@@ -1,13 +1,15 @@
 """Tabulated cell flow: build from the BEM solve, store, cache, and look up from numba.
 
 A :class:`FlowTable` holds the unit solves (mean pressure gradient along x, and along y unless
-the pillar is 4-fold symmetric, when the y solve is the x solve rotated by 90 degrees) sampled
-on one quadrant of the cell (the pillar has both mirror symmetries, so ``u_x`` of the x solve is
-even in x and y and ``u_y`` odd in both; the y solve the other way round):
+the pillar is 4-fold and mirror symmetric, when the y solve is the x solve rotated by 90
+degrees). For a pillar with both mirror symmetries they are sampled on one quadrant (``u_x`` of
+the x solve is even in x and y and ``u_y`` odd in both; the y solve the other way round) and
+unfolded; otherwise on the whole (periodic) cell. The samples are
 
 - a Cartesian grid of ``n`` intervals per quadrant side (``h = S / (2 n)``),
 - a boundary-fitted band ``x = (R(theta) + rho) e(theta)``, ``m = 2 n`` angle intervals per
-  quadrant, ``rho`` in ``[0, 7 h]`` with spacing ``h/2``; the lookup uses it for ``rho < 5 h``.
+  quadrant, ``rho`` in ``[0, 7 h]`` with spacing ``h/2``; the lookup uses it for ``rho < 5 h``
+  (the pillar must be star-shaped about its centre).
 
 :class:`LatticeFlow` combines the unit solves so that the superficial velocity is
 ``(cos Theta, sin Theta)`` and implements :class:`flow.field.VelocityField`.
@@ -68,18 +70,25 @@ def star_radius(shape, theta: np.ndarray) -> np.ndarray:
 
 @dataclass
 class FlowTable:
-    """Sampled unit solves on one quadrant plus metadata (see the module docstring)."""
+    """Sampled unit solves (quadrant or whole cell) plus metadata (see the module docstring)."""
 
     lattice: Lattice
     #: Grid intervals per quadrant side.
     n: int
-    #: ``(k, n+1, n+1, 2)`` Cartesian samples of the ``k`` stored unit solves (0 inside the pillar).
+    #: ``(k, n+1, n+1, 2)`` (quadrant) or ``(k, 2n, 2n, 2)`` (cell) Cartesian samples of the
+    #: ``k`` stored unit solves (0 inside the pillar).
     cart: np.ndarray
-    #: ``(k, 2n+1, nrho+1, 2)`` band samples (row ``rho = 0`` is the wall).
+    #: ``(k, 2n+1, nrho+1, 2)`` (quadrant) or ``(k, 8n, nrho+1, 2)`` band samples (row
+    #: ``rho = 0`` is the wall).
     band: np.ndarray
     #: Superficial velocity of each unit solve (columns), ``(2, 2)``.
     mean_velocity: np.ndarray
     metadata: dict = field(default_factory=dict)
+
+    @property
+    def quadrant(self) -> bool:
+        """Sampled on one quadrant (pillar with both mirror symmetries)?"""
+        return quadrant_domain(self.lattice)
 
     @property
     def h(self) -> float:
@@ -98,12 +107,21 @@ class FlowTable:
         return float(self.metadata["drag"])
 
 
-def quadrant_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Cartesian quadrant nodes ``(n+1, n+1, 2)`` and band nodes ``(2n+1, nrho+1, 2)``."""
+def quadrant_domain(lattice: Lattice) -> bool:
+    return lattice.shape.mirror_symmetric
+
+
+def sample_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cartesian and band nodes: quadrant ``(n+1, n+1, 2)``, ``(2n+1, nrho+1, 2)``, or whole
+    cell ``(2n, 2n, 2)``, ``(8n, nrho+1, 2)`` (periodic, no repeated end nodes)."""
     h = lattice.spacing / (2 * n)
-    q = np.arange(n + 1) * h
+    if quadrant_domain(lattice):
+        q = np.arange(n + 1) * h
+        th = np.linspace(0.0, np.pi / 2, 2 * n + 1)
+    else:
+        q = -lattice.spacing / 2 + np.arange(2 * n) * h
+        th = np.arange(8 * n) * np.pi / (4 * n)
     cart = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
-    th = np.linspace(0.0, np.pi / 2, 2 * n + 1)
     rho = np.arange(round(BAND_EXTENT / BAND_DR) + 1) * BAND_DR * h
     R = star_radius(lattice.shape, th)
     r = R[:, None] + rho[None, :]
@@ -113,7 +131,7 @@ def quadrant_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_INTERPOLATION,
           bem_settings=None) -> FlowTable:
-    """Solve the cell by BEM and tabulate the unit solves (quadrant; mirror-symmetric pillars)."""
+    """Solve the cell by BEM and tabulate the unit solves (see the module docstring)."""
     from . import bem
     from .bem_solution import signed_distance
 
@@ -124,17 +142,20 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         raise RuntimeError(f"BEM solve too inaccurate for a table: no-slip residual {sol.no_slip:.1e} "
                            f"> {TABLE_NO_SLIP:g} (increase n_boundary; the pillar curve must be smooth)")
     check_stencils(lattice, n)
-    cart_x, band_x = quadrant_nodes(lattice, n)
+    cart_x, band_x = sample_nodes(lattice, n)
     g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
     fluid = g > 0
-    stored = sol.fields if not lattice.shape.fourfold else sol.fields[:1]
+    if quadrant_domain(lattice) and lattice.shape.fourfold:
+        stored = sol.fields[:1]
+    else:
+        stored = sol.unit_fields()
     cart = np.zeros((len(stored),) + cart_x.shape)
     band = np.zeros((len(stored),) + band_x.shape)
     for k, f in enumerate(stored):
         c = np.zeros((fluid.size, 2))
-        c[fluid] = sol.unit_velocity(f, cart_x.reshape(-1, 2)[fluid])
+        c[fluid] = sol.field_velocity(f, cart_x.reshape(-1, 2)[fluid])
         cart[k] = c.reshape(cart_x.shape)
-        band[k, :, 1:] = sol.unit_velocity(f, band_x[:, 1:].reshape(-1, 2)).reshape(
+        band[k, :, 1:] = sol.field_velocity(f, band_x[:, 1:].reshape(-1, 2)).reshape(
             band_x[:, 1:].shape)
     mean = np.column_stack([f.mean_velocity for f in sol.unit_fields()])
     wall = time.perf_counter() - t0
@@ -169,9 +190,6 @@ def check_stencils(lattice: Lattice, n: int) -> None:
 
 
 def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
-    if not lattice.shape.mirror_symmetric:
-        raise ValueError("the flow table needs a pillar with both mirror symmetries "
-                         f"(shape {lattice.shape.kind!r} has not)")
     if not (isinstance(n, (int, np.integer)) and 8 <= n <= 4096):
         raise ValueError(f"grid n (intervals per quadrant side) must be an integer in [8, 4096], got {n!r}")
     if interpolation not in TK.INTERPOLANTS:
@@ -192,6 +210,7 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) ->
     return {
         "format": FORMAT, "code_version": code_version(), "spacing": lattice.spacing,
         "shape": lattice.shape.params(), "method": "bem", "bem": asdict(sol.settings),
+        "domain": "quadrant" if quadrant_domain(lattice) else "cell",
         "resolution": n, "band": {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR},
         "interpolation": interpolation, "drag": sol.drag,
         "created": datetime.now(UTC).isoformat(timespec="seconds"), "build_s": wall,
@@ -235,8 +254,16 @@ def _rotate(cart: np.ndarray, band: np.ndarray, n: int) -> tuple[np.ndarray, np.
     return rc, rb
 
 
+def _pad_periodic(a: np.ndarray) -> np.ndarray:
+    """Whole-cell samples ``(p, ...)`` -> padded by one node before and two after."""
+    return a[(np.arange(a.shape[0] + 3) - 1) % a.shape[0]]
+
+
 def full_fields(table: FlowTable) -> list[tuple[np.ndarray, np.ndarray]]:
     """Padded full-cell (Cartesian, band) arrays of the x and y unit solves."""
+    if not table.quadrant:
+        return [(_pad_periodic(_pad_periodic(c).swapaxes(0, 1)).swapaxes(0, 1), _pad_periodic(b))
+                for c, b in zip(table.cart, table.band)]
     out = [(_unfold_cart(table.cart[k], 1 - k), _unfold_band(table.band[k], 1 - k))
            for k in range(table.cart.shape[0])]
     if len(out) == 1:

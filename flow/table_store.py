@@ -86,7 +86,8 @@ def load(path: str | Path, expect: Lattice | None = None):
     if expect is not None and lattice.params() != expect.params():
         raise TableFileError(f"{path}: built for {lattice.params()}, asked for {expect.params()}")
     n = int(meta["resolution"])
-    if arrays["cart"].shape[1:] != (n + 1, n + 1, 2):
+    side = n + 1 if meta.get("domain", "quadrant") == "quadrant" else 2 * n
+    if arrays["cart"].shape[1:] != (side, side, 2):
         raise TableFileError(f"{path}: grid shape {arrays['cart'].shape} does not match resolution {n}")
     return FlowTable(lattice, n, arrays["cart"], arrays["band"], arrays["mean_velocity"], meta)
 

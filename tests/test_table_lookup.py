@@ -1,9 +1,13 @@
 """Flow table: numba lookups vs NumPy references, accuracy vs direct BEM, symmetry, VelocityField."""
+from dataclasses import dataclass
+from typing import ClassVar
+
 import numpy as np
 import pytest
 
 from flow import Ellipse, Lattice, bem
 from flow.field import VelocityField
+from flow.shapes import Shape
 from flow.table import LatticeFlow, build
 from flow.table_kernels import INTERPOLANTS
 from validation.flow_crosscheck import line_flux, sample_points
@@ -98,3 +102,60 @@ def test_band_too_thin_for_eccentric_pillar_rejected():
     check_stencils(Lattice(1.5, Ellipse(0.6, 0.2)), 64)  # moderate aspect ratio: covered
     with pytest.raises(RuntimeError, match="eccentric"):
         check_stencils(Lattice(1.5, Ellipse(0.65, 0.1)), 64)
+
+
+@dataclass(frozen=True)
+class TiltedEllipse(Shape):
+    """Ellipse rotated by ``angle``: smooth, star-shaped, no mirror symmetry (test-only shape)."""
+
+    kind: ClassVar[str] = "tilted_ellipse"
+    semi_x: float = 0.55
+    semi_y: float = 0.38
+    angle: float = 0.5
+
+    def boundary(self, t, derivative=0):
+        t, k = np.asarray(t, float), derivative % 4
+        c, s = np.cos(t), np.sin(t)
+        ex, ey = self.semi_x * [c, -s, -c, s][k], self.semi_y * [s, c, -s, -c][k]
+        ca, sa = np.cos(self.angle), np.sin(self.angle)
+        return np.stack([ca * ex - sa * ey, sa * ex + ca * ey])
+
+    def half_extent(self):
+        ca, sa = np.cos(self.angle), np.sin(self.angle)
+        return (float(np.hypot(self.semi_x * ca, self.semi_y * sa)),
+                float(np.hypot(self.semi_x * sa, self.semi_y * ca)))
+
+    def area(self):
+        return np.pi * self.semi_x * self.semi_y
+
+    def distance_kernel(self):  # contact is not exercised by these tests
+        raise NotImplementedError
+
+
+@pytest.fixture(scope="module")
+def tilted():
+    lattice = Lattice(1.6, TiltedEllipse())
+    return lattice, bem.solve(lattice), build(lattice, 48)
+
+
+def test_whole_cell_table_for_pillar_without_mirror_symmetry(tilted):
+    lattice, sol, table = tilted
+    assert table.metadata["domain"] == "cell" and table.cart.shape == (2, 96, 96, 2)
+    assert abs(sol.fields[0].mean_velocity[1]) > 1e-3  # anisotropic: x forcing drives y flow too
+    s = sample_points(lattice, 1500)
+    for theta in (0.0, 0.4):
+        flow = LatticeFlow(table, theta)
+        for p in s.values():
+            assert np.abs(flow.velocity(p) - sol.velocity(p, theta)).max() < 1e-4
+        flux = [line_flux(flow.velocity, lattice, ax, 0.1) / lattice.spacing for ax in (0, 1)]
+        np.testing.assert_allclose(flux, [np.cos(theta), np.sin(theta)], atol=1e-6)
+
+
+def test_bem_agrees_with_fem_without_mirror_symmetry(tilted):
+    from flow import fem
+
+    lattice, sol, _ = tilted
+    fs = fem.solve(lattice, 0.05)
+    p = sample_points(lattice, 1500)["bulk"]
+    assert abs(fs.drag / sol.drag - 1) < 1e-5
+    assert np.abs(fs.velocity(p, 0.4) - sol.velocity(p, 0.4)).max() < 5e-4
