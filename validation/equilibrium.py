@@ -10,6 +10,13 @@ effective sample size is ``Var(single frame) / stderr^2``. Two checks per quanti
 statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs values,
 :mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
 ``N = 32``), and ``|value / continuum - 1| <= 3 %``.
+
+Known state (measured, not hidden by tolerances): at ``l_p/L = 20`` every check passes; at
+``l_p/L = 1`` the mode variances come out 3-6 % high and ``<R^2>`` 0.5 % low, the same for both
+``c``, so the remaining error is the time discretisation of the geometric (not the anisotropic)
+part of the Ito drift when ``dt`` exceeds the relaxation time of the grid-scale modes. It falls
+as ``dt -> 0`` only once ``dt`` resolves the fastest modes (``~1e-9 tau`` at ``N = 32``), and it is
+smaller at larger ``dt`` (``benchmarks/filament_work_precision.py``).
 """
 from __future__ import annotations
 
