@@ -89,3 +89,30 @@ def test_rng_streams_differ_between_members_and_steps():
     fill_normals(stream_key(1, 1), 0, b)
     fill_normals(stream_key(1, 0), 1, c)
     assert not np.allclose(a, b) and not np.allclose(a, c)
+
+
+def test_rfd_drift_estimates_divergence_of_implicit_mobility():
+    """Mean of the one-sided RFD of the reference equals the finite-difference div P^{-1}."""
+    n, dt, alpha = 8, 1e-5, 0.5
+    f = Filament(nodes=n, c=4.0)
+    q = equilibrium_states(1, n, 1.0, 1.0, np.random.default_rng(5))[0]
+
+    def pinv(theta):
+        J, K, _, _, A = _matrices(theta, 1.0, f.ds, f.c)
+        P = J.T @ K @ J
+        P[2:, 2:] += alpha * dt * A
+        return np.linalg.inv(P)
+
+    h = 1e-6
+    div = sum((pinv(q[2:] + h * e)[:, 2 + j] - pinv(q[2:] - h * e)[:, 2 + j]) / (2 * h)
+              for j, e in enumerate(np.eye(n - 1)))
+    rng = np.random.default_rng(0)
+    base = pinv(q[2:])
+    samples = []
+    for _ in range(4000):
+        wt = rng.standard_normal(n - 1)
+        g = np.r_[0.0, 0.0, wt]
+        samples.append((pinv(q[2:] + 1e-6 * wt) @ g - base @ g) / 1e-6)
+    samples = np.array(samples)
+    err = np.abs(samples.mean(0) - div)
+    assert np.all(err < 5 * samples.std(0) / np.sqrt(len(samples)) + 1e-6 * np.abs(div).max())
