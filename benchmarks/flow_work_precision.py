@@ -91,7 +91,8 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     repeat = args.repeat or (2 if args.quick else 3)
     ns = [32, 48, 64, 96, 128, 256] + ([] if args.quick else [384, 512])
-    bem.solve(Lattice(1.2), bem.BEMSettings(n_boundary=32))  # load numba caches before timing
+    with deliberately_coarse():  # load numba caches before timing
+        bem.solve(Lattice(1.2), bem.BEMSettings(n_boundary=32))
     rows = [measure_bem(c, n, repeat) for c in (0.1, 0.6) for n in ns]
     rows += measure_tables([64, 256] if args.quick else [64, 128, 256, 512])
     plot(rows, args.out / "flow_work_precision.png")
