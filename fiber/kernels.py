@@ -15,9 +15,13 @@ step is the theta-method in the (linear) bending force with everything else expl
 ``A`` the free-end Laplacian over ``ds`` acting on the angles, ``u = mu_bar u(x)`` and ``d`` a
 one-sided random-finite-difference estimate of the Ito drift ``kT div_q P^{-1}`` (-> ``kT div R^{-1}`` as
 ``dt -> 0``; Delong, Usabiaga & Donev, J. Chem. Phys. 140, 234115, 2014). ``alpha = 1/2``
-(Crank-Nicolson) samples the Gibbs measure of the linear part exactly at any ``dt``; taking the
-drift of ``P^{-1}`` rather than ``R^{-1}`` was measured to be far less biased when ``dt`` exceeds
-the relaxation time of the grid-scale modes (see ``validation/equilibrium.py``).
+(Crank-Nicolson) samples the Gibbs measure of the linear part exactly at any ``dt``. Why the
+drift of ``P^{-1}`` and not of ``R^{-1}``: to first order in the gradient of ``R``, a mode whose
+own resistance depends on its own amplitude keeps the Gibbs density exactly, at every ``dt``,
+with the per-step drift ``dt kT d/dy P^{-1}`` (and ``R^{-1}`` instead is far off when ``dt``
+exceeds the relaxation time of the grid-scale modes). For resistance couplings between modes of
+different ``dt lambda`` no drift term cancels the bias of a mobility frozen at ``q^n``; that is
+the measured residual at ``l_p/L = 1`` (``validation/equilibrium.py``).
 
 The linear system is solved in node variables as the saddle-point problem ``(K + alpha dt D^T A D) v + C^T lam = F``, ``C v = 0`` (``C`` the rod
 constraints, ``lam`` the line tension, ``D v = n_j . (v_{j+1} - v_j)/ds``), banded with
