@@ -20,8 +20,9 @@ drift of ``P^{-1}`` and not of ``R^{-1}``: to first order in the gradient of ``R
 own resistance depends on its own amplitude keeps the Gibbs density exactly, at every ``dt``,
 with the per-step drift ``dt kT d/dy P^{-1}`` (and ``R^{-1}`` instead is far off when ``dt``
 exceeds the relaxation time of the grid-scale modes). For resistance couplings between modes of
-different ``dt lambda`` no drift term cancels the bias of a mobility frozen at ``q^n``; that is
-the measured residual at ``l_p/L = 1`` (``validation/equilibrium.py``).
+different ``dt lambda`` the same first-order balance leaves terms that ``div P^{-1}`` does not
+cancel (a mobility frozen at ``q^n``); that is the measured residual at ``l_p/L = 1``
+(``validation/equilibrium.py``).
 
 The linear system is solved in node variables as the saddle-point problem ``(K + alpha dt D^T A D) v + C^T lam = F``, ``C v = 0`` (``C`` the rod
 constraints, ``lam`` the line tension, ``D v = n_j . (v_{j+1} - v_j)/ds``), banded with
