@@ -49,9 +49,10 @@ class Shape(ABC):
     mirror_symmetric: ClassVar[bool] = False
     #: Invariant under rotation by 90 degrees (the y-driven flow is the x-driven one rotated).
     fourfold: ClassVar[bool] = False
-    #: Boundary without corners (tangent continuous). Solvers that need a smooth boundary
-    #: (boundary integrals with the trapezoid rule) refuse shapes with ``smooth = False``; a C1
-    #: shape whose curvature jumps (rounded square) is accepted but converges algebraically.
+    #: Boundary curvature continuous (C2 or better). The boundary-integral solve, whose
+    #: trapezoid rule is spectral only on smooth curves, refuses shapes with ``smooth = False``:
+    #: corners (polygon) or curvature jumps (rounded square, C1 only; there the BEM drag was
+    #: measured 3 % off at 256 nodes). The FEM solve and contact take every shape.
     smooth: ClassVar[bool] = True
 
     @abstractmethod
@@ -196,6 +197,7 @@ class RoundedSquare(Shape):
     kind: ClassVar[str] = "rounded_square"
     mirror_symmetric: ClassVar[bool] = True
     fourfold: ClassVar[bool] = True
+    smooth: ClassVar[bool] = False  # C1 only: the curvature jumps where arcs meet sides
     half_side: float = 0.5
     corner_radius: float = 0.1
 

@@ -85,9 +85,8 @@ def test_non_smooth_pillars_refused_or_flagged():
     from flow import Polygon, RoundedSquare
     from flow.table import build
 
-    with pytest.raises(ValueError, match="smooth"):
-        bem.solve(Lattice(1.5, Polygon()))
-    sol = bem.solve(Lattice(1.5, RoundedSquare()), bem.BEMSettings(n_boundary=128))
-    assert sol.no_slip > bem.NO_SLIP_WARN  # C1 curve: the residual exposes the lost accuracy
-    with pytest.raises(RuntimeError, match="no-slip"):
-        build(Lattice(1.5, RoundedSquare()), 32, bem_settings=bem.BEMSettings(n_boundary=64))
+    for shape in (Polygon(), RoundedSquare()):  # corners; curvature jumps (C1 only)
+        with pytest.raises(ValueError, match="smooth"):
+            bem.solve(Lattice(1.5, shape))
+        with pytest.raises(ValueError, match="smooth"):
+            build(Lattice(1.5, shape), 32, bem_settings=bem.BEMSettings(n_boundary=64))

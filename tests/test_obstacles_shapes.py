@@ -94,8 +94,8 @@ def test_area_closed_forms():
 
 
 def test_flags():
-    assert all(cls.smooth for cls in (Circle, Ellipse, RoundedSquare))
-    assert not Polygon.smooth
+    assert all(cls.smooth for cls in (Circle, Ellipse))
+    assert not Polygon.smooth and not RoundedSquare.smooth  # corners; curvature jumps
     assert RoundedSquare.fourfold and RoundedSquare.mirror_symmetric
     assert not (Polygon.fourfold or Polygon.mirror_symmetric)
 
