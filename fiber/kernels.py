@@ -239,28 +239,41 @@ def _load(q, z, par, flags, fn, data, w, g, flow_on, noise_on):
 
 
 @njit(cache=True)
+def apply_resistance(v, par, w, g):
+    """``g = (ell^4/ds) R v = J^T K J v`` (scaled, O(N)); frames of the state in ``w``."""
+    ds, c = par[1], par[2]
+    ns = v.shape[0] - 2
+    n = ns + 1
+    cs, sn, tx, ty, fx, fy = w[_CS], w[_SN], w[_TX], w[_TY], w[_FX], w[_FY]
+    vx, vy = v[0], v[1]
+    for i in range(n):
+        if i > 0:
+            vx -= ds * sn[i - 1] * v[1 + i]
+            vy += ds * cs[i - 1] * v[1 + i]
+        kxx, kxy, kyy = mhat_pow(c, tx[i], ty[i], -1.0)
+        wr = weight(i, n, ds) / ds
+        fx[i] = wr * (kxx * vx + kxy * vy)
+        fy[i] = wr * (kxy * vx + kyy * vy)
+    to_generalized(fx, fy, cs[:ns], sn[:ns], ds, g)
+
+
+@njit(cache=True)
 def step(q, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate):
     """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
 
     ``q += dt (P^{-1} g + d)``, ``P = R + alpha dt A``; with noise and drift on, ``d`` is the
-    one-sided RFD ``kT (P(q + delta Wt)^{-1} - P(q)^{-1}) (0, 0, Wt) / delta`` (one extra
-    factorisation; ``P(q)^{-1} Wt`` reuses the step's factors). ``gw``: work, shape (5, N + 1).
+    one-sided RFD ``kT (P(q + delta Wt)^{-1} - P(q)^{-1}) (0, 0, Wt) / delta``, evaluated to
+    ``O(delta)`` as ``-kT P^{-1} (R(q + delta Wt) - R(q)) y / delta``, ``y = P^{-1} (0, 0, Wt)``:
+    one factorisation per step, the resistance products are O(N).
+    ``gw``: work, shape (5, N + 1).
     """
     ns = q.shape[0] - 2
     ell, ds, kT, dt, delta = par[0], par[1], par[3], par[4], par[7]
     has_flow, noise = flags[0] != 0, flags[1] != 0
     drift = noise and flags[2] != 0
-    gb, gn, g, dp, dm = gw[0], gw[1], gw[2], gw[3], gw[4]
+    gb, gn, g, y, ry = gw[0], gw[1], gw[2], gw[3], gw[4]
     sc = ell ** 4 / ds
     n2 = 2 * (ns + 1)
-    if drift:
-        qs[0], qs[1] = q[0], q[1]
-        g[0] = g[1] = 0.0
-        for j in range(ns):
-            qs[2 + j] = q[2 + j] + delta * z[n2 + j]
-            g[2 + j] = sc * z[n2 + j]
-        node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
-        _solve_rate(qs, g, par, w, ab, rhs, dp, True)
     node_frames(q[2:], w[_CS], w[_SN], w[_TX], w[_TY])
     gb[0] = gb[1] = 0.0
     for j in range(ns):
@@ -271,9 +284,22 @@ def step(q, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate):
             gb[k] += gn[k]
     _solve_rate(q, gb, par, w, ab, rhs, rate, True)
     if drift:
-        _solve_rate(q, g, par, w, ab, rhs, dm, False)
+        g[0] = g[1] = 0.0
+        for j in range(ns):
+            g[2 + j] = sc * z[n2 + j]
+        _solve_rate(q, g, par, w, ab, rhs, y, False)
+        apply_resistance(y, par, w, ry)
+        qs[0], qs[1] = q[0], q[1]
+        for j in range(ns):
+            qs[2 + j] = q[2 + j] + delta * z[n2 + j]
+        node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+        apply_resistance(y, par, w, g)
         for k in range(ns + 2):
-            rate[k] += kT * (dp[k] - dm[k]) / delta
+            g[k] = -kT * (g[k] - ry[k]) / delta
+        node_frames(q[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+        _solve_rate(q, g, par, w, ab, rhs, y, False)
+        for k in range(ns + 2):
+            rate[k] += y[k]
     for k in range(ns + 2):
         q[k] += dt * rate[k]
 

@@ -5,7 +5,8 @@ resistance, ``R = J^T K J``, ``A`` the angle Laplacian, and each step solves den
 
     P dq/dt = J^T F,  F = -D^T A theta + K u + sqrt(2 kT/dt) K^{1/2} W,  q += dt (dq/dt + d),
 
-``P = R + alpha dt A``, with the Ito drift ``d = (kT/delta) (P(q + delta Wt)^{-1} - P(q)^{-1}) (0, 0, Wt)``. It shares no linear
+``P = R + alpha dt A``, with the Ito drift ``d = -(kT/delta) P^{-1} (R(q + delta Wt) - R(q)) P^{-1} (0, 0, Wt)``
+(the one-sided RFD of ``kT div P^{-1}`` to ``O(delta)``). It shares no linear
 algebra with the kernels (no saddle point, no banded or tridiagonal solver), so agreement checks
 the node-variable formulation too. Slow: for tests only.
 """
@@ -74,8 +75,9 @@ def _step(q, z, par, flags, fn, data):
     if flags[1] and flags[2]:
         g = np.r_[0.0, 0.0, z[2 * n:]]
         Jp, Kp = _matrices(theta + delta * z[2 * n:], ell, ds, c)[:2]
-        drift = kT * (np.linalg.solve(Jp.T @ Kp @ Jp + Afull, g)
-                      - np.linalg.solve(J.T @ K @ J + Afull, g)) / delta
+        P = J.T @ K @ J + Afull
+        y = np.linalg.solve(P, g)
+        drift = -kT * np.linalg.solve(P, (Jp.T @ Kp @ Jp - J.T @ K @ J) @ y) / delta
     qdot = np.linalg.solve(J.T @ K @ J + Afull, J.T @ F)
     return q + dt * (qdot + drift)
 
