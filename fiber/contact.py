@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from flow.shapes import SHAPES, Shape, make_shape
 from . import contact_kernels as ck
 
 log = logging.getLogger(__name__)
+
+#: Values of ``ObstacleParams.rule``.
+RULES = ("explicit", "constrained")
 
 
 def _freeze(value: Any) -> Any:
@@ -53,8 +57,8 @@ def _finite(name: str, value: Any, lo: float, hi: float, *, allow_inf: bool = Fa
 class ObstacleParams:
     """The ``[obstacles]`` section: pillar shape, lattice spacing and contact rule.
 
-    Lengths in units of the pillar diameter ``a``, except ``eps_c_over_L`` (units of the
-    filament length ``L``). ``spacing = inf`` is a single isolated pillar at the origin (contact
+    Lengths in units of the pillar diameter ``a``, except the cut-off ``eps_c``, which is in
+    units of the filament length ``L`` (the key ``eps_c`` holds ``eps_c / L``). ``spacing = inf`` is a single isolated pillar at the origin (contact
     stress tests in uniform flow; a lattice flow needs a finite spacing).
     """
 
@@ -64,14 +68,20 @@ class ObstacleParams:
     shape_params: tuple[tuple[str, Any], ...] = ()
     #: Centre-to-centre spacing ``lambda / a`` (paper: 1.2); ``inf`` for one pillar.
     spacing: float = 1.2
-    #: Contact cut-off ``eps_c / L`` (paper: 0.005).
-    eps_c_over_L: float = 0.005
+    #: Contact cut-off in units of ``L``, i.e. ``eps_c / L`` (paper: 0.005).
+    eps_c: float = 0.005
     #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
     m: float = 4.0
-    #: Optional extra rejection: a trial state whose contact correction exceeds
-    #: ``push_limit * eps_c / dt`` is rejected (:func:`~fiber.contact_kernels.member_max_push`;
-    #: ``2 / m`` is the explicit stability bound). 0 = off, the paper's reference rule.
-    push_limit: float = 0.0
+    #: Extra rejection: a step whose contact correction moves a node by more than
+    #: ``push_limit * eps_c`` is rejected (:func:`~fiber.contact_kernels.member_max_push`;
+    #: ``2 / m`` is the explicit stability bound). 0 = off, the bare paper rule, which at the
+    #: paper's ``dt`` throws pressed filaments out of the contact layer by whole pillar
+    #: diameters (measured: 4 a within 4e-5 tau at mu_bar = 1e4, dt = 2e-7).
+    push_limit: float = 0.5
+    #: ``explicit``: the rule acts on the explicit velocity only (flow, noise; the paper's
+    #: reference rule). ``constrained``: also on the step's constrained nodal velocity (line
+    #: tension and bending response included), see :mod:`fiber.contact_step`.
+    rule: str = "explicit"
     _shape: Shape = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -85,10 +95,12 @@ class ObstacleParams:
         _finite("spacing", self.spacing, 0.0, math.inf, allow_inf=True)
         if math.isfinite(self.spacing):
             Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
-        _finite("eps_c_over_L", self.eps_c_over_L, 0.0, 1.0)
+        _finite("eps_c", self.eps_c, 0.0, 1.0)
         _finite("m", self.m, 0.0, math.inf)
         if self.push_limit != 0:
             _finite("push_limit", self.push_limit, 0.0, math.inf)
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
 
     @property
     def obstacle(self) -> Shape:
@@ -105,10 +117,10 @@ class ObstacleParams:
         """Flat TOML table: ``shape``, its parameters and the other fields."""
         shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
         return {"shape": self.shape, **shape, "spacing": self.spacing,
-                "eps_c_over_L": self.eps_c_over_L, "m": self.m, "push_limit": self.push_limit}
+                "eps_c": self.eps_c, "m": self.m, "push_limit": self.push_limit, "rule": self.rule}
 
     @classmethod
-    def from_dict(cls, table: dict[str, Any]) -> "ObstacleParams":
+    def from_dict(cls, table: dict[str, Any]) -> ObstacleParams:
         """Inverse of :meth:`to_dict`; unknown keys are named with the allowed ones."""
         own = {f.name for f in fields(cls) if f.init and f.name != "shape_params"}
         kind = table.get("shape", cls.shape)
@@ -140,8 +152,8 @@ class ObstacleLattice:
 
     @property
     def eps_c(self) -> float:
-        """Cut-off in units of ``a``: ``eps_c_over_L * L / a``."""
-        return self.params.eps_c_over_L * self.ell
+        """Cut-off in units of ``a``: ``params.eps_c * L / a``."""
+        return self.params.eps_c * self.ell
 
     @property
     def kernel_args(self) -> tuple[Callable, np.ndarray, float, int]:

@@ -131,7 +131,12 @@ def initial_states(scene: Scene) -> np.ndarray:
 
 
 def stepper_for(scene: Scene) -> Stepper:
-    """The :class:`Stepper` of a scene."""
+    """The :class:`Stepper` of a scene (with ``[obstacles]``: a
+    :class:`fiber.contact_stepper.ContactStepper`, same interface)."""
+    if scene.obstacles is not None:
+        from .contact_stepper import contact_stepper_for
+
+        return contact_stepper_for(scene)
     i, fl = scene.integrator, scene.flow
     return Stepper(scene.filament, i.dt, fl.field() if fl.active else None, fl.mu_bar, i.seed,
                    i.implicitness, i.ito_drift)

@@ -104,6 +104,10 @@ def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=N
         _append(path, q, step, scene)
         if progress is not None:
             progress(n)
+    if scene.obstacles is not None and integ.n_steps > 0:
+        from .contact_stepper import write_stats
+
+        write_stats(stepper, path)  # rejection counts, accepted-dt statistics, gap histograms
     return path
 
 

@@ -1,7 +1,8 @@
 """A scene: what to simulate, as a frozen dataclass tree that round-trips to TOML.
 
 Sections ``[filament]``, ``[flow]``, ``[integrator]``, ``[ensemble]`` (one field of :class:`Scene`
-each, so a new section such as ``[obstacles]`` is one more field). Units are those of
+each) and the optional ``[obstacles]`` (:class:`fiber.contact.ObstacleParams`; absent = no
+pillars, no contact work, and the TOML of such a scene is unchanged). Units are those of
 ``physics.md`` section 3: lengths in pillar diameters ``a``, time in ``tau = 8 pi mu L^4/(B c)``.
 Unknown keys and out-of-range values raise ``ValueError`` naming the key.
 """
@@ -14,6 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from flow.field import Extension, NoFlow, Shear, Uniform, VelocityField
+
+from .contact import ObstacleParams
 
 FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
 
@@ -157,6 +160,8 @@ class Scene:
     flow: Flow = field(default_factory=Flow)
     integrator: Integrator = field(default_factory=Integrator)
     ensemble: Ensemble = field(default_factory=Ensemble)
+    #: Pillars as obstacles (``None``: none).
+    obstacles: ObstacleParams | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scene:
@@ -164,8 +169,12 @@ class Scene:
         unknown = set(d) - set(sections)
         if unknown:
             raise ValueError(f"unknown section(s) {sorted(unknown)}; allowed {sorted(sections)}")
+        obstacles = d.get("obstacles")
+        if obstacles is not None and not isinstance(obstacles, dict):
+            raise ValueError("[obstacles] must be a table")
         return cls(**{name: _section(f.default_factory, name, d.get(name, {}))
-                      for name, f in sections.items()})
+                      for name, f in sections.items() if name != "obstacles"},
+                   obstacles=None if obstacles is None else ObstacleParams.from_dict(obstacles))
 
     @classmethod
     def load(cls, path: str | Path) -> Scene:
@@ -173,8 +182,12 @@ class Scene:
             return cls.from_dict(tomllib.load(fh))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return {f.name: {g.name: getattr(getattr(self, f.name), g.name)
-                         for g in fields(getattr(self, f.name))} for f in fields(self)}
+        out = {f.name: {g.name: getattr(getattr(self, f.name), g.name)
+                        for g in fields(getattr(self, f.name))}
+               for f in fields(self) if f.name != "obstacles"}
+        if self.obstacles is not None:
+            out["obstacles"] = self.obstacles.to_dict()
+        return out
 
     def to_toml(self) -> str:
         return "\n".join(f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n"

@@ -10,9 +10,10 @@ from flow.shapes import Circle, Polygon
 
 
 def test_defaults_are_the_papers():
+    """The paper's eps_c, m and lattice; push_limit = 2/m (explicit stability bound) added."""
     p = ObstacleParams()
-    assert (p.shape, p.spacing, p.eps_c_over_L, p.m, p.push_limit) == ("circle", 1.2, 0.005, 4.0,
-                                                                        0.0)
+    assert (p.shape, p.spacing, p.eps_c, p.m, p.push_limit) == ("circle", 1.2, 0.005, 4.0,
+                                                                        0.5)
     assert p.obstacle == Circle(1.0)
     assert ObstacleLattice(p, 1.7).eps_c == pytest.approx(0.0085)
 
@@ -22,7 +23,7 @@ TOML = """
 shape = "polygon"
 vertices = [[0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5]]
 spacing = inf
-eps_c_over_L = 0.01
+eps_c = 0.01
 m = 6
 push_limit = 0.5
 """
@@ -31,7 +32,7 @@ push_limit = 0.5
 def test_toml_round_trip():
     p = ObstacleParams.from_dict(tomllib.loads(TOML)["obstacles"])
     assert isinstance(p.obstacle, Polygon) and p.obstacle.area() == 1.0
-    assert p.spacing == math.inf and p.m == 6 and p.eps_c_over_L == 0.01 and p.push_limit == 0.5
+    assert p.spacing == math.inf and p.m == 6 and p.eps_c == 0.01 and p.push_limit == 0.5
     assert ObstacleParams.from_dict(p.to_dict()) == p
     for table in ({"shape": "ellipse", "semi_x": 0.3, "spacing": 2.0},
                   {"shape": "rounded_square", "corner_radius": 0.2}, {}):
@@ -44,8 +45,8 @@ def test_toml_round_trip():
     ({"spacing": 0.9}, "spacing"),
     ({"spacing": float("nan")}, "spacing"),
     ({"spacing": -1.0}, "spacing"),
-    ({"eps_c_over_L": 0.0}, "eps_c_over_L"),
-    ({"eps_c_over_L": 1.5}, "eps_c_over_L"),
+    ({"eps_c": 0.0}, "eps_c"),
+    ({"eps_c": 1.5}, "eps_c"),
     ({"m": 0}, "m must"),
     ({"m": True}, "m must"),
     ({"shape": "hexagon"}, "obstacles.shape"),

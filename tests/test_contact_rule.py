@@ -106,7 +106,7 @@ def test_node_on_surface_counts_as_penetrating():
 
 
 def test_contact_velocity_is_gap_then_rule():
-    lat = ObstacleLattice(ObstacleParams(spacing=1.2, eps_c_over_L=0.005), 1.7)
+    lat = ObstacleLattice(ObstacleParams(spacing=1.2, eps_c=0.005), 1.7)
     rng = np.random.default_rng(6)
     angle = rng.uniform(0, 2 * math.pi, 500)
     r = 0.5 + rng.uniform(1e-5, 2 * lat.eps_c, 500)

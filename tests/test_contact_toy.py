@@ -24,7 +24,7 @@ def _run(velocity, x0, steps=None, T=None, dt_max=1e-3, contact=True, push_limit
     (exact circle formula, independent of the kernels), the unwrapped polar angle travelled
     ``(M,)`` and the controller.
     """
-    lat = ObstacleLattice(ObstacleParams(spacing=math.inf, eps_c_over_L=0.005), 1.0)
+    lat = ObstacleLattice(ObstacleParams(spacing=math.inf, eps_c=0.005), 1.0)
     args, eps = lat.kernel_args, lat.eps_c
     x = np.array(x0, dtype=float).reshape(-1, 2)
     M = x.shape[0]

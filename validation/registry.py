@@ -22,6 +22,7 @@ VALIDATION_MODULES = [
     "validation.flow_crosscheck",
     "validation.equilibrium",
     "validation.relaxation",
+    "validation.contact",
 ]
 
 

@@ -1,0 +1,162 @@
+"""Stepper for scenes with ``[obstacles]``: the Python face of :mod:`fiber.contact_step`.
+
+:class:`ContactStepper` has the interface of :class:`fiber.integrate.Stepper`
+(``dt``, ``filament``, ``advance(q, members, step0, n_steps)``), so :func:`fiber.integrate.run_states`
+and :func:`fiber.output.run_to_file` drive it unchanged: ``n_steps`` nominal steps are the
+simulated time ``n_steps * dt`` and ``dt`` (``integrator.dt``) is the largest step; each member
+takes as many accepted steps of its own adaptive size as it needs (physics.md section 4).
+Counts (accepted, rejected, rejections attributed to the implicit part), step-size statistics,
+per-step minimum gap histograms and attempts/rejections binned by ``dt`` are in :attr:`stats`.
+Scenes without obstacles never reach this module.
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from flow.field import VelocityField
+
+from . import contact_step as cs
+from .contact import ObstacleLattice, ObstacleParams
+from .integrate import Stepper
+from .scene import Filament, Scene
+
+log = logging.getLogger(__name__)
+
+#: Step-size control: shrink after a rejection, grow after an accepted full step.
+SHRINK, GROW = 0.5, 1.25
+#: Smallest step relative to ``dt_max`` before a run gives up.
+DT_MIN_FRACTION = 1e-9
+
+
+class ContactStepper:
+    """Reject-and-retry stepping of an ensemble among obstacles (per-member ``dt``)."""
+
+    def __init__(self, filament: Filament, dt: float, obstacles: ObstacleParams,
+                 flow: VelocityField | None = None, mu_bar: float = 1.0, seed: int = 0,
+                 implicitness: float = 0.5, ito_drift: bool = True):
+        base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
+        self.filament, self.dt, self.seed = filament, base.dt, base.seed
+        self.par, self.flags, self.fn, self.data = base.par, base.flags, base.fn, base.data
+        self.obstacles = ObstacleLattice(obstacles, filament.L_over_a)
+        self.ofn, self.oparams, self.spacing, self.reach = self.obstacles.kernel_args
+        self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
+                             DT_MIN_FRACTION * self.dt, float(obstacles.push_limit),
+                             float(obstacles.rule == "constrained")])
+        self._state: dict[str, np.ndarray] | None = None
+        self._next_step = 0
+
+    def _init_state(self, members: int) -> dict[str, np.ndarray]:
+        stats = np.zeros((members, cs.N_STATS))
+        stats[:, cs.S_MIN_GAP] = np.inf
+        stats[:, cs.S_MIN_DT] = np.inf
+        return {"dt": np.full(members, self.dt), "counter": np.zeros(members, dtype=np.uint64),
+                "stats": stats, "gap_hist": np.zeros((members, cs.N_GAP_BINS)),
+                "att_hist": np.zeros((members, cs.N_DT_BINS)),
+                "rej_hist": np.zeros((members, cs.N_DT_BINS))}
+
+    def advance(self, q: np.ndarray, members: np.ndarray, step0: int, n_steps: int) -> None:
+        """Advance ``q (M, N + 1)`` by simulated time ``n_steps * dt``, in place.
+
+        Calls must continue one another (``step0`` = the steps done so far): the adaptive
+        state is not saved in run files, so a resumed obstacle run is refused.
+        """
+        if step0 != self._next_step:
+            raise ValueError(f"step0 = {step0}: an obstacle run continues only from step "
+                             f"{self._next_step} (resuming obstacle scenes is not supported; "
+                             "the adaptive step state is not saved)")
+        if self._state is None:
+            self._state = self._init_state(len(q))
+        s = self._state
+        status = np.empty(len(q), dtype=np.int64)
+        cs.advance_contact(q, np.asarray(members, dtype=np.int64), self.seed,
+                           float(n_steps * self.dt), self.par, self.flags, self.fn, self.data,
+                           self.ofn, self.oparams, self.spacing, self.reach, self.ctl, s["dt"],
+                           s["counter"], s["stats"], s["gap_hist"], s["att_hist"],
+                           s["rej_hist"], status)
+        self._next_step += n_steps
+        if np.any(status == 2):
+            m = int(np.flatnonzero(status == 2)[0])
+            raise ValueError(f"member {int(members[m])} starts inside a pillar (a node at gap "
+                             "<= 0): move filament.center or filament.angle")
+        if np.any(status == 1):
+            m = int(np.flatnonzero(status == 1)[0])
+            raise RuntimeError(f"member {int(members[m])}: step size fell below "
+                               f"{self.ctl[cs.C_DT_MIN]:.3g} tau (repeated rejections)")
+
+    @property
+    def stats(self) -> dict[str, np.ndarray]:
+        """Per-member arrays (``accepted``, ``rejected``, ``rejected_implicit``,
+        ``rejected_nonfinite``, ``rejected_push``, ``time``, ``min_gap`` (units of ``a``), ``penetrating``,
+        ``in_contact``, ``mean_dt``, ``min_dt``) and the histograms ``gap_hist``
+        (edges :func:`gap_edges`), ``att_hist``, ``rej_hist`` (edges :func:`dt_edges`)."""
+        if self._state is None:
+            raise ValueError("no steps taken yet")
+        st = self._state["stats"]
+        names = {"accepted": cs.S_ACCEPTED, "rejected": cs.S_REJECTED,
+                 "rejected_implicit": cs.S_REJ_IMPLICIT, "rejected_nonfinite": cs.S_REJ_NONFINITE,
+                 "rejected_push": cs.S_REJ_PUSH,
+                 "time": cs.S_TIME, "min_gap": cs.S_MIN_GAP, "penetrating": cs.S_PENETRATING,
+                 "in_contact": cs.S_IN_CONTACT, "min_dt": cs.S_MIN_DT}
+        out = {k: st[:, i].copy() for k, i in names.items()}
+        out["mean_dt"] = out["time"] / np.maximum(out["accepted"], 1)
+        for k in ("gap_hist", "att_hist", "rej_hist"):
+            out[k] = self._state[k].copy()
+        return out
+
+    def gap_edges(self) -> np.ndarray:
+        """Edges (units of ``a``) of the gap histogram bins (log-spaced)."""
+        return 10.0 ** np.linspace(cs.GAP_LO, cs.GAP_HI, cs.N_GAP_BINS + 1)
+
+    def dt_edges(self) -> np.ndarray:
+        """Upper edges of the ``dt`` bins: bin ``b`` holds ``dt`` in ``dt_max 2^-(b+1), 2^-b]``."""
+        return self.dt * 2.0 ** -np.arange(cs.N_DT_BINS + 1)
+
+
+def obstacle_flow(scene: Scene) -> VelocityField | None:
+    """The scene's flow; ``lattice`` flow through the obstacles' own lattice (any smooth shape)."""
+    fl, ob = scene.flow, scene.obstacles
+    if not fl.active:
+        return None
+    if fl.kind != "lattice":
+        return fl.field()
+    if not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
+        raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing = "
+                         f"{ob.spacing!r} for a lattice flow")
+    from flow.table import LatticeFlow
+    from flow.table_store import cached_table
+
+    return LatticeFlow(cached_table(ob.lattice()), fl.theta)
+
+
+def contact_stepper_for(scene: Scene) -> ContactStepper:
+    """The :class:`ContactStepper` of a scene with ``[obstacles]``."""
+    if scene.obstacles is None:
+        raise ValueError("scene has no [obstacles] section")
+    i = scene.integrator
+    return ContactStepper(scene.filament, i.dt, scene.obstacles, obstacle_flow(scene),
+                          scene.flow.mu_bar, i.seed, i.implicitness, i.ito_drift)
+
+
+def write_stats(stepper: ContactStepper, path) -> None:
+    """Append the contact statistics to a run file (variables ``contact_*`` per member)."""
+    import h5netcdf
+
+    st = stepper.stats
+    with h5netcdf.File(path, "a") as f:
+        f.dimensions["gap_bin"] = cs.N_GAP_BINS
+        f.dimensions["gap_edge"] = cs.N_GAP_BINS + 1
+        f.dimensions["dt_bin"] = cs.N_DT_BINS
+        f.dimensions["dt_edge"] = cs.N_DT_BINS + 1
+        for k, v in st.items():
+            dims = {"gap_hist": ("member", "gap_bin"), "att_hist": ("member", "dt_bin"),
+                    "rej_hist": ("member", "dt_bin")}.get(k, ("member",))
+            f.create_variable(f"contact_{k}", dims, float)[...] = v
+        f.create_variable("contact_gap_edges", ("gap_edge",), float)[:] = stepper.gap_edges()
+        f.create_variable("contact_dt_edges", ("dt_edge",), float)[:] = stepper.dt_edges()
+        f.attrs["contact_rejection_rate"] = float(
+            st["rejected"].sum() / max(st["rejected"].sum() + st["accepted"].sum(), 1))
+        f.attrs["contact_mean_accepted_dt"] = float(st["time"].sum() /
+                                                    max(st["accepted"].sum(), 1))

@@ -1,0 +1,99 @@
+"""Scenes with ``[obstacles]``: TOML round trip, bad input naming the key, ``postarray run``."""
+from __future__ import annotations
+
+import math
+import tomllib
+
+import h5netcdf
+import pytest
+
+from fiber.contact_stepper import ContactStepper
+from fiber.integrate import stepper_for
+from fiber.scene import Scene
+from validation.cli import main
+from validation.contact_cases import CASES, STUDIES, case_scene
+
+POLYGON = [[0.5, 0.0], [0.0, 0.45], [-0.5, 0.0], [0.0, -0.45]]
+BASE = {"filament": {"L_over_a": 1.0, "nodes": 12, "angle": math.pi / 2, "center": [-0.6, 0.0]},
+        "flow": {"kind": "uniform", "mu_bar": 1e3},
+        "integrator": {"dt": 1e-6, "t_end": 2e-4, "save_every": 100}}
+
+
+@pytest.mark.parametrize("obstacles", [
+    {"shape": "circle", "diameter": 0.8, "spacing": math.inf, "eps_c": 0.01, "m": 6.0},
+    {"shape": "ellipse", "semi_x": 0.5, "semi_y": 0.3, "spacing": 1.5, "rule": "constrained"},
+    {"shape": "rounded_square", "half_side": 0.5, "corner_radius": 0.2, "push_limit": 0.0},
+    {"shape": "polygon", "vertices": POLYGON, "spacing": 2.0},
+])
+def test_obstacles_toml_round_trip(obstacles):
+    scene = Scene.from_dict({**BASE, "obstacles": obstacles})
+    text = scene.to_toml()
+    assert "[obstacles]" in text and "eps_c = " in text
+    back = Scene.from_dict(tomllib.loads(text))
+    assert back == scene and back.to_toml() == text
+    assert back.obstacles.to_dict()["shape"] == obstacles["shape"]
+
+
+def test_defaults_and_eps_c_units():
+    """Circle diameter 1 a, eps_c = 0.005 in units of L, the explicit (reference) rule."""
+    scene = Scene.from_dict({**BASE, "filament": {**BASE["filament"], "L_over_a": 1.7},
+                             "obstacles": {}})
+    ob = scene.obstacles
+    assert (ob.shape, dict(ob.shape_params)["diameter"], ob.eps_c, ob.m, ob.rule) == (
+        "circle", 1.0, 0.005, 4.0, "explicit")
+    st = stepper_for(scene)
+    assert isinstance(st, ContactStepper) and st.obstacles.eps_c == pytest.approx(0.0085)
+
+
+@pytest.mark.parametrize("obstacles, word", [
+    ({"eps_c": 1.5}, "eps_c"),
+    ({"eps_c": -0.1}, "eps_c"),
+    ({"m": 0}, "m must"),
+    ({"shape": "hexagon"}, "obstacles.shape"),
+    ({"shape": "circle", "semi_x": 0.3}, "semi_x"),
+    ({"diameter": -1.0}, "diameter"),
+    ({"spacing": 0.9}, "spacing"),
+    ({"rule": "magic"}, "rule"),
+    ({"push_limit": -1.0}, "push_limit"),
+])
+def test_bad_obstacles_name_the_key(obstacles, word):
+    with pytest.raises(ValueError, match=word):
+        Scene.from_dict({**BASE, "obstacles": obstacles})
+
+
+def test_lattice_flow_spacing_must_match_and_start_outside():
+    scene = Scene.from_dict({**BASE, "flow": {"kind": "lattice", "mu_bar": 10.0,
+                                              "spacing": 1.3}, "obstacles": {"spacing": 1.2}})
+    with pytest.raises(ValueError, match="flow.spacing"):
+        stepper_for(scene)
+    inside = Scene.from_dict({**BASE, "filament": {**BASE["filament"], "center": [0.0, 0.0]},
+                              "obstacles": {"spacing": math.inf}})
+    with pytest.raises(ValueError, match="filament.center"):
+        from fiber.integrate import simulate
+
+        simulate(inside)
+    with pytest.raises(ValueError, match=r"\[obstacles\] must be a table"):
+        Scene.from_dict({**BASE, "obstacles": 3})
+
+
+def test_study_scenes_load():
+    for name in CASES:
+        scene = case_scene(name)
+        assert scene.obstacles is not None and (STUDIES / f"{name}.toml").exists()
+        assert case_scene(name, quick=True).ensemble.size < scene.ensemble.size
+
+
+def test_postarray_run_writes_contact_statistics(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    Scene.from_dict({**BASE, "flow": {"kind": "uniform", "mu_bar": 1e4},
+                     "integrator": {"dt": 2e-7, "t_end": 4e-5, "save_every": 50},
+                     "obstacles": {"spacing": math.inf}}).save(path)
+    out = tmp_path / "r.nc"
+    assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
+    with h5netcdf.File(out, "r") as f:
+        for key in ("contact_accepted", "contact_rejected", "contact_rejected_implicit",
+                    "contact_mean_dt", "contact_min_gap", "contact_gap_hist"):
+            assert key in f.variables
+        assert f["contact_min_gap"][0] > 0
+        assert f["contact_in_contact"][0] > 0  # it reached the pillar
+        assert 0 < f.attrs["contact_mean_accepted_dt"] <= 2e-7

@@ -1,0 +1,174 @@
+"""The contact-aware step (fiber.contact_step): dense reference, non-penetration, reproducibility,
+and no-obstacle scenes untouched."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from fiber import contact_step as cs
+from fiber import kernels
+from fiber.contact import ObstacleParams
+from fiber.contact_reference import contact_step_reference
+from fiber.contact_stepper import ContactStepper
+from fiber.integrate import RFD_DELTA, Stepper, initial_states, simulate, stepper_for
+from fiber.kernels import BAND, N_WORK_ROWS, normals_per_step
+from fiber.rng import normals_reference
+from fiber.scene import Ensemble, Filament, Scene
+from flow import obstacle_kernels as ok
+from flow.field import Uniform
+from validation.contact_cases import frame_gaps
+
+HEAD_ON = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 16,
+                        "angle": math.pi / 2, "center": [-0.52, 0.0]},
+           "flow": {"kind": "uniform", "mu_bar": 1e5},
+           "integrator": {"dt": 2e-8, "t_end": 6e-6, "save_every": 50, "seed": 7},
+           "ensemble": {"size": 3},
+           "obstacles": {"shape": "circle", "spacing": math.inf}}
+
+
+def _kernel_step(q, z, stepper: ContactStepper, constrained: bool):
+    n = len(q) - 1
+    nq = len(q)
+    x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    cs.node_positions(q, stepper.par[1], x)
+    cs.node_gaps(stepper.ofn, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
+    qn = q.copy()
+    out = cs.contact_step(
+        qn, q.copy(), z, stepper.par, stepper.flags, stepper.fn, stepper.data, stepper.ofn,
+        stepper.oparams, stepper.spacing, stepper.reach, stepper.ctl[cs.C_EPS], 4.0,
+        np.zeros((N_WORK_ROWS, nq)), np.zeros((3 * n - 1, 2 * BAND + 1)), np.zeros(3 * n - 1),
+        np.zeros((7, nq)), np.zeros(nq), np.zeros(nq), x, g, p, np.empty((n, 2)),
+        np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty((n, 2)), constrained)
+    return qn, out
+
+
+@pytest.mark.parametrize("constrained", [False, True])
+@pytest.mark.parametrize("lp", [math.inf, 0.5])
+def test_step_agrees_with_dense_reference(constrained, lp):
+    """Vertical filament with its middle nodes inside the contact layer of a circle, pushed on
+    by uniform flow: kernel step (banded saddle point + correction) = dense NumPy step."""
+    fil = Filament(L_over_a=1.0, lp_over_L=lp, nodes=12, angle=math.pi / 2,
+                   center=(-0.5 - 0.002, 0.013))
+    obst = ObstacleParams(spacing=math.inf)
+    st = ContactStepper(fil, 1e-7, obst, Uniform(1.0, 0.3), mu_bar=1e3, seed=3)
+    q = initial_states(Scene(filament=fil))[0]
+    z = normals_reference(3, 0, 5, normals_per_step(fil.nodes))
+    qk, (gk, pk) = _kernel_step(q, z, st, constrained)
+    ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
+    qr, gr, pr = contact_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
+                                        st.oparams, st.spacing, st.reach, st.ctl[cs.C_EPS], 4.0,
+                                        constrained)
+    assert pk > 0  # the rule acted
+    np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
+    assert gk == pytest.approx(gr, rel=1e-7, abs=1e-13)
+    assert pk == pytest.approx(pr, rel=1e-7)
+
+
+def test_node_positions_and_velocity_agree_with_reference():
+    rng = np.random.default_rng(0)
+    q = np.r_[0.3, -0.2, np.cumsum(rng.normal(0, 0.2, 9))]
+    a, b = np.empty((10, 2)), np.empty((10, 2))
+    cs.node_positions(q, 0.1, a)
+    cs.node_positions_reference(q, 0.1, b)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+    par = np.array([1.0, 0.1, 8.2103, 0.0, 1e-6, 0.5, 1.0, 1e-6])
+    w = rng.normal(size=(N_WORK_ROWS, 11))
+    t = rng.normal(size=(2, 11))
+    w[0], w[1] = t / np.hypot(*t)
+    cs.nodal_velocity(par, w, a)
+    cs.nodal_velocity_reference(par, w, b)
+    np.testing.assert_allclose(a, b, rtol=1e-13)
+
+
+def _head_on(**obst) -> Scene:
+    d = {**HEAD_ON, "obstacles": {**HEAD_ON["obstacles"], **obst}}
+    return Scene.from_dict(d)
+
+
+@pytest.mark.parametrize("push_limit", [0.5, 0.0])
+def test_head_on_never_penetrates(push_limit):
+    """mu_bar = 1e5 broadside onto a pillar: pressed for most steps, rejections happen, and no
+    accepted step nor saved frame (independent NumPy signed distance) has a node inside."""
+    scene = _head_on(push_limit=push_limit)
+    st = stepper_for(scene)
+    from fiber.integrate import run_states
+
+    tr = run_states(st, initial_states(scene), np.arange(3), scene.integrator.n_steps, 50)
+    s = st.stats
+    if push_limit > 0:  # the bare rule (push_limit 0) throws the filament out of the layer
+        assert s["in_contact"].sum() > 0.5 * s["accepted"].sum()
+    assert s["rejected"].sum() > 0
+    assert s["penetrating"].sum() == 0 and s["min_gap"].min() > 0
+    assert frame_gaps(scene, tr.x).min() > 0
+    assert np.allclose(s["time"], scene.integrator.t_end, rtol=1e-12)
+
+
+def test_results_per_member_independent_of_ensemble_and_threads():
+    scene = _head_on()
+    full = simulate(scene).q
+    st = stepper_for(scene)
+    from fiber.integrate import run_states
+
+    q1 = run_states(st, initial_states(scene)[1:2], np.array([1]), scene.integrator.n_steps,
+                    50).q
+    assert st.stats["rejected"][0] > 0  # with rejections
+    np.testing.assert_array_equal(full[1], q1[0])
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = simulate(scene).q
+    finally:
+        numba.set_num_threads(old)
+    np.testing.assert_array_equal(full, single)
+
+
+def test_far_obstacle_matches_plain_stepper():
+    """Obstacle never within eps_c: no rejection, no correction, the same steps and noise as
+    the plain integrator, bit for bit."""
+    fil = Filament(L_over_a=1.0, lp_over_L=5.0, nodes=16, center=(3.0, 0.0))
+    plain = Stepper(fil, 1e-5, Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
+    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf), Uniform(1.0, 0.0),
+                            mu_bar=10.0, seed=4)
+    q0 = initial_states(Scene(filament=fil, ensemble=Ensemble(2)))
+    qa, qb = q0.copy(), q0.copy()
+    plain.advance(qa, np.arange(2), 0, 200)
+    walled.advance(qb, np.arange(2), 0, 200)
+    assert walled.stats["rejected"].sum() == 0 and walled.stats["in_contact"].sum() == 0
+    np.testing.assert_array_equal(qb, qa)
+
+
+def test_no_obstacle_scene_does_no_contact_work_and_is_bit_identical():
+    d = {k: v for k, v in HEAD_ON.items() if k != "obstacles"}
+    scene = Scene.from_dict(d)
+    assert scene.obstacles is None and "[obstacles]" not in scene.to_toml()
+    st = stepper_for(scene)
+    assert type(st) is Stepper
+    f, i = scene.filament, scene.integrator
+    q = initial_states(scene)
+    par = np.array([f.L_over_a, f.ds, f.c, f.kT, i.dt, i.implicitness, 1e5, RFD_DELTA])
+    fn, data = Uniform(1.0, 0.0).kernel()
+    status = np.empty(len(q), dtype=np.int64)
+    kernels.advance(q, np.arange(len(q)), 7, 0, i.n_steps, par, np.array([1, 1, 1]), fn, data,
+                    status)
+    np.testing.assert_array_equal(simulate(scene).q[:, -1], q)
+
+
+def test_resume_of_obstacle_run_is_refused(tmp_path):
+    from fiber.output import run_to_file
+
+    scene = dataclasses.replace(_head_on(), ensemble=Ensemble(1))
+    scene = dataclasses.replace(scene, integrator=dataclasses.replace(scene.integrator,
+                                                                      t_end=2e-6))
+    path = run_to_file(scene, tmp_path / "r.nc")
+    import h5netcdf
+
+    with h5netcdf.File(path, "r") as fh:
+        assert fh["contact_accepted"][0] > 0 and "contact_rejected" in fh.variables
+        assert fh.attrs["contact_mean_accepted_dt"] <= scene.integrator.dt
+    st = stepper_for(scene)
+    with pytest.raises(ValueError, match="resuming obstacle scenes is not supported"):
+        st.advance(initial_states(scene), np.arange(1), 50, 50)

@@ -1,0 +1,125 @@
+"""Figures of the ``contact`` validation: gap histograms, snapshots, rejection rate vs ``dt``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .registry import Figure, Outcome
+
+#: Vaulting criterion of physics.md section 5: end-to-end distance within 12 % of L.
+VAULT_REE = 0.88
+
+
+def _gap_histograms(cases: dict, path: Path) -> Figure:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for r in cases.values():
+        edges, h = np.asarray(r["gap_edges"]), np.asarray(r["gap_hist"], dtype=float)
+        ax.stairs(h / max(h.sum(), 1), edges, label=f"{r['name']} (eps_c = {r['eps_c_a']:.4g} a)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("minimum gap of an accepted step, g / a")
+    ax.set_ylabel("fraction of accepted steps")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Per-step minimum node gap over all accepted steps of each case "
+                        "(log bins; the lowest bin also holds gaps below 1e-8 a). No mass at or "
+                        "below 0: no accepted step ends inside a pillar.")
+
+
+def _ree(x: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(x[..., -1, :] - x[..., 0, :], axis=-1)
+
+
+def _pillars(ax, r: dict, x: np.ndarray) -> None:
+    import matplotlib.patches as mp
+
+    lo, hi = x.reshape(-1, 2).min(0) - 0.8, x.reshape(-1, 2).max(0) + 0.8
+    lam = r.get("spacing", 1.2)
+    for i in np.arange(np.floor(lo[0] / lam), np.ceil(hi[0] / lam) + 1):
+        for j in np.arange(np.floor(lo[1] / lam), np.ceil(hi[1] / lam) + 1):
+            ax.add_patch(mp.Circle((i * lam, j * lam), 0.5, color="0.8"))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+
+
+def _snapshots(cases: dict, path: Path) -> Figure:
+    import matplotlib.pyplot as plt
+
+    wrap = cases["wrapping"]
+    xw = np.asarray(wrap["snap_x"])
+    ree_w = _ree(xw) / wrap["L_over_a"]
+    mw, kw = np.unravel_index(np.argmin(ree_w), ree_w.shape)
+    best = None
+    for name in ("squeezing", "wrapping"):
+        r = cases[name]
+        x = np.asarray(r["snap_x"])
+        ree = _ree(x).min(axis=1) / r["L_over_a"]
+        m = int(np.argmax(ree))
+        if best is None or ree[m] > best[2]:
+            best = (name, m, ree[m])
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
+    ax = axes[0]
+    seg = xw[mw, max(kw - 3, 0):kw + 4]
+    _pillars(ax, {"spacing": 1.2}, seg)
+    for k, xs in enumerate(seg):
+        ax.plot(xs[:, 0], xs[:, 1], "-", color=plt.cm.viridis(k / max(len(seg) - 1, 1)), lw=1.5)
+    ax.set_title(f"wrapping: member {mw}, R_ee/L = {ree_w[mw, kw]:.2f} at t = "
+                 f"{wrap['snap_t'][kw]:.2e}", fontsize=8)
+    ax.set_aspect("equal")
+    name, m, ree_min = best
+    r = cases[name]
+    x = np.asarray(r["snap_x"])[m]
+    ax = axes[1]
+    _pillars(ax, {"spacing": 1.2}, x)
+    for k in range(0, len(x), max(len(x) // 12, 1)):
+        ax.plot(x[k, :, 0], x[k, :, 1], "-", color=plt.cm.viridis(k / max(len(x) - 1, 1)), lw=1.2)
+    vault = "vaulting" if ree_min >= VAULT_REE else "most nearly vaulting (criterion not met)"
+    ax.set_title(f"{name} member {m}: {vault}, min R_ee/L = {ree_min:.2f}", fontsize=8)
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Left: the most wrapped saved frame of the wrapping case (smallest "
+                        "end-to-end distance) with its neighbouring frames. Right: the member of "
+                        "the lattice cases whose end-to-end distance stays largest (vaulting: "
+                        "R_ee within 12 % of L throughout), every few saved frames; colour = "
+                        "time.")
+
+
+def _rejection_vs_dt(cases: dict, path: Path) -> Figure:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for r in cases.values():
+        att, rej = np.asarray(r["att_hist"]), np.asarray(r["rej_hist"])
+        edges = np.asarray(r["dt_edges"])
+        mid = np.sqrt(edges[:-1] * edges[1:])
+        ok = att >= 20
+        ax.plot(mid[ok], rej[ok] / att[ok], "o-", ms=3, label=r["name"])
+    ax.set_xscale("log")
+    ax.set_xlabel("attempted dt (tau), bins of a factor 2 below dt_max")
+    ax.set_ylabel("rejected fraction of attempts")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Figure(path, "Rejection rate versus attempted step size (bins with >= 20 attempts); "
+                        "the controller halves dt after a rejection and grows it by 1.25 after "
+                        "an accepted step, up to dt_max.")
+
+
+def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    cases = outcome.data["cases"]
+    return [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
+            _snapshots(cases, outdir / "contact_snapshots.png"),
+            _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png")]
