@@ -8,6 +8,7 @@ import numpy as np
 
 from . import bem_quadrature as Q
 from .lattice import Lattice
+from .solution import CellSolution, signed_distance
 
 #: Nodes of the finest upsampling level (levels ``n 2^k`` up to at least this): it resolves
 #: targets down to ``6 ds`` from the curve, 5.8e-4 a on the unit-diameter circle.
@@ -18,7 +19,7 @@ _ANCHORS = np.array([1.0, 1.4, 1.9, 2.5, 3.2, 4.0])
 
 
 @dataclass
-class BEMSolution:
+class BEMSolution(CellSolution):
     """BEM flow in one cell: unit solves and derived quantities (cf. :class:`flow.fem.FEMSolution`)."""
 
     lattice: Lattice
@@ -35,16 +36,6 @@ class BEMSolution:
     def dofs(self) -> int:
         """Number of unknowns of the linear system."""
         return 2 * self.boundary.t.size + 3 + 2 * self.proxies.shape[0]
-
-    @property
-    def drag(self) -> float:
-        """``F / (mu U) = S^2 / U`` for the x-driven unit solve (``G = mu = 1``)."""
-        fx = self.fields[0]
-        return self.lattice.spacing**2 / float(fx.mean_velocity @ fx.direction)
-
-    @property
-    def permeability(self) -> float:
-        return self.lattice.spacing**2 / self.drag
 
     def finish(self) -> None:
         """Build the upsampled levels and the superficial velocities of the unit solves."""
@@ -120,45 +111,6 @@ class BEMSolution:
         g, n, c = best
         return pts - g[:, None] * n, n, g
 
-    def forcing_for(self, theta: float) -> np.ndarray:
-        """Coefficients of the unit solves whose mean velocity is ``(cos theta, sin theta)``."""
-        M = np.column_stack([f.mean_velocity for f in self.unit_fields()])
-        return np.linalg.solve(M, np.array([math.cos(theta), math.sin(theta)]))
-
-    def unit_fields(self) -> list:
-        if len(self.fields) == 2:
-            return self.fields
-        fx = self.fields[0]
-        rot = _Rotated(fx, np.array([-fx.mean_velocity[1], fx.mean_velocity[0]]))
-        return [fx, rot]
-
-    def velocity(self, points: np.ndarray, theta: float = 0.0) -> np.ndarray:
-        """Velocity normalised by the superficial velocity at ``points`` ``(n, 2)`` (any cell).
-
-        Points are wrapped into the cell; points inside the pillar raise ``ValueError``.
-        """
-        wrapped = self.wrap(points)
-        g, _ = signed_distance(self.lattice.shape, wrapped)
-        if np.any(g < 0):
-            raise ValueError(f"{int(np.sum(g < 0))} point(s) lie inside the pillar")
-        u = np.zeros_like(wrapped)
-        for c, f in zip(self.forcing_for(theta), self.unit_fields()):
-            if c != 0.0:
-                u += c * self.field_velocity(f, wrapped)
-        return u
-
-    def field_velocity(self, f, pts: np.ndarray) -> np.ndarray:
-        """Velocity of unit solve ``f`` (stored or rotated) at fluid points of the cell."""
-        if isinstance(f, _Rotated):  # u_y(x) = R u_x(R^T x), R the rotation by 90 degrees
-            ux = self.unit_velocity(f.base, np.column_stack([pts[:, 1], -pts[:, 0]]))
-            return np.column_stack([-ux[:, 1], ux[:, 0]])
-        return self.unit_velocity(f, pts)
-
-    def wrap(self, points: np.ndarray) -> np.ndarray:
-        S = self.lattice.spacing
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        return (pts + S / 2) % S - S / 2
-
     def no_slip_residual(self) -> float:
         """Max ``|u| / U`` on the curve midway between the nodes (x-driven solve).
 
@@ -181,24 +133,8 @@ class BEMSolution:
         return float(np.max(np.hypot(u[:, 0], u[:, 1])) / np.linalg.norm(f.mean_velocity))
 
 
-@dataclass
-class _Rotated:
-    base: object
-    mean_velocity: np.ndarray
-
-
 def _gauss(S: float, panels: int, order: int) -> tuple[np.ndarray, np.ndarray]:
     g, gw = np.polynomial.legendre.leggauss(order)
     edges = np.linspace(-S / 2, S / 2, panels + 1)
     half, mid = np.diff(edges) / 2, (edges[:-1] + edges[1:]) / 2
     return (mid[:, None] + half[:, None] * g).ravel(), (half[:, None] * gw).ravel()
-
-
-def signed_distance(shape, pts: np.ndarray, chunk: int = 4096):
-    """``shape.signed_distance`` in chunks (the generic one holds an ``n x 512`` array)."""
-    pts = np.atleast_2d(pts)
-    g = np.empty(pts.shape[0])
-    n = np.empty_like(pts)
-    for i in range(0, pts.shape[0], chunk):
-        g[i:i + chunk], n[i:i + chunk] = shape.signed_distance(pts[i:i + chunk])
-    return g, n

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,6 +39,7 @@ from skfem.helpers import ddot, div, grad
 from .fem_probe import probe_matrix
 from .lattice import Lattice
 from .mesh import CellMesh, MeshSizes, build_cell_mesh
+from .solution import CellSolution
 
 log = logging.getLogger(__name__)
 
@@ -76,8 +77,9 @@ class FEMField:
 
 
 @dataclass
-class FEMSolution:
-    """FEM flow in one cell: unit solves and derived quantities."""
+class FEMSolution(CellSolution):
+    """FEM flow in one cell: unit solves; drag, Theta combination and velocity from
+    :class:`flow.solution.CellSolution`."""
 
     lattice: Lattice
     basis_u: Basis
@@ -86,60 +88,15 @@ class FEMSolution:
     dofs: int
     wall_s: float
     h: float
-    _probe_cache: dict = field(default_factory=dict, repr=False)
-
-    @property
-    def drag(self) -> float:
-        """``F / (mu U)`` for the x-driven solve (mean velocity along x for symmetric shapes)."""
-        fx = self.fields[0]
-        return self.lattice.spacing**2 / float(fx.mean_velocity @ fx.direction)
-
-    @property
-    def permeability(self) -> float:
-        """``K`` in units of ``a^2`` (``mu U / G``)."""
-        return self.lattice.spacing**2 / self.drag
 
     @property
     def divergence_error(self) -> float:
         return max(f.divergence_error for f in self.fields)
 
-    def drag_at(self, theta: float) -> float:
-        """``F . e / (mu U . e)`` for a pressure gradient along ``e = (cos theta, sin theta)``."""
-        e = np.array([np.cos(theta), np.sin(theta)])
-        mean = sum(ei * f.mean_velocity for ei, f in zip(e, self.fields[:2]))
-        return self.lattice.spacing**2 / float(mean @ e)
-
-    def forcing_for(self, theta: float) -> np.ndarray:
-        """Coefficients of the unit solves whose mean velocity is ``(cos theta, sin theta)``."""
-        M = np.column_stack([f.mean_velocity for f in self.fields])  # mean velocity per solve
-        target = np.array([np.cos(theta), np.sin(theta)])
-        return np.linalg.solve(M, target)
-
-    def velocity(self, points: np.ndarray, theta: float = 0.0) -> np.ndarray:
-        """Velocity normalised by the superficial velocity at ``points`` ``(n, 2)`` (any cell).
-
-        Points are wrapped into the cell; points inside the pillar raise ``ValueError``.
-        """
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        S = self.lattice.spacing
-        wrapped = (pts + S / 2) % S - S / 2
-        g, _ = self.lattice.shape.signed_distance(wrapped)
-        if np.any(g < -1e-12):  # round-off on the surface is in the fluid
-            raise ValueError(f"{int(np.sum(g < 0))} point(s) lie inside the pillar")
-        coef = self.forcing_for(theta)
-        u = np.zeros_like(wrapped)
-        for c, f in zip(coef, self.fields):
-            if c != 0.0:
-                u += c * self._unit_velocity(f, wrapped)
-        return u
-
-    def _unit_velocity(self, f: FEMField, pts: np.ndarray) -> np.ndarray:
-        if f.u is None:  # 90-degree rotation of the x-driven solve: u_y(x) = R u_x(R^T x)
-            ux = self._unit_velocity(self.fields[0], np.column_stack([pts[:, 1], -pts[:, 0]]))
-            return np.column_stack([-ux[:, 1], ux[:, 0]])
+    def unit_velocity(self, f: FEMField, pts: np.ndarray) -> np.ndarray:
+        """Stored unit field ``f`` at fluid points ``pts`` ``(n, 2)`` of the centre cell."""
         P = probe_matrix(self.basis_u, pts)
-        n = pts.shape[0]
-        return (P @ f.u).reshape(2, n).T
+        return (P @ f.u).reshape(2, pts.shape[0]).T
 
 
 def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None,
@@ -160,24 +117,11 @@ def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None
     rotate = lattice.shape.fourfold and use_symmetry
     directions = [np.array([1.0, 0.0])] + ([] if rotate else [np.array([0.0, 1.0])])
     fields = [system.solve(d) for d in directions]
-    if rotate:
-        fields.append(_rotated(fields[0]))
     wall = time.perf_counter() - t0
     sol = FEMSolution(lattice, bu, bp, fields, system.n_free, wall, sizes.h)
     log.info("FEM spacing=%g h=%g: drag=%.10g dofs=%d (%.2fs)", lattice.spacing, sizes.h,
              sol.drag, sol.dofs, wall)
     return sol
-
-
-def _rotated(fx: FEMField) -> FEMField:
-    """The y-driven solve of a 4-fold symmetric pillar: the x-driven one rotated by 90 degrees.
-
-    Nodal values are not stored; :meth:`FEMSolution.velocity` evaluates the x-driven field at
-    the rotated points instead.
-    """
-    mv = fx.mean_velocity
-    return FEMField(np.array([0.0, 1.0]), None, None, np.array([-mv[1], mv[0]]),
-                    fx.divergence_error)
 
 
 def _quadratic_mesh(cell: CellMesh) -> MeshTri2:
@@ -316,8 +260,6 @@ def export(sol: FEMSolution, path: str) -> None:
     cells = mesh.dofs.element_dofs.T  # vertices then edges 01, 12, 02 = VTK triangle6 order
     data = {}
     for name, f in zip(("x_driven", "y_driven"), sol.fields):
-        if f.u is None:
-            continue
         scale = 1.0 / float(np.linalg.norm(f.mean_velocity))
         u = np.zeros((nodes.shape[0], 3))
         u[:, :2] = np.concatenate([f.u[bu.nodal_dofs].T, f.u[bu.facet_dofs].T]) * scale

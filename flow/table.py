@@ -133,7 +133,7 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
           bem_settings=None) -> FlowTable:
     """Solve the cell by BEM and tabulate the unit solves (see the module docstring)."""
     from . import bem
-    from .bem_solution import signed_distance
+    from .solution import signed_distance
 
     _check_table_args(lattice, n, interpolation)
     t0 = time.perf_counter()

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from flow import Circle, Ellipse, Lattice, bem, fem
-from flow.bem_solution import signed_distance
+from flow.solution import signed_distance
 from validation.flow_crosscheck import line_flux
 from validation.references import DRAG_HIGH_PRECISION
 

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from flow import Ellipse, Lattice, bem, fem
-from flow.bem_solution import signed_distance
+from flow.solution import signed_distance
 from flow.table import DEFAULT_GRID, LatticeFlow, build
 
 from . import references as ref

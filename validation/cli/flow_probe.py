@@ -77,7 +77,7 @@ def probe_velocity(lattice, source: str, pts: np.ndarray, theta: float, allow_in
                    grid=None, interpolation=None) -> np.ndarray:
     """Velocity ``(n, 2)`` normalised by the superficial velocity; inside points are an error
     unless ``allow_inside`` (then 0)."""
-    from flow.bem_solution import signed_distance
+    from flow.solution import signed_distance
 
     S = lattice.spacing
     g, _ = signed_distance(lattice.shape, (pts + S / 2) % S - S / 2)
