@@ -5,22 +5,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .plotting import pyplot, save_figure
 from .registry import Figure
 
 _MODE_NAMES = {1: "mode 1 (C)", 2: "mode 2 (S)", 3: "mode 3 (W)"}
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _rates_extension(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for key, style in (("c_default", "-"), ("c_inf", ":")):
         cur = data["curves"][key]
@@ -41,17 +33,14 @@ def _rates_extension(data: dict, outdir: Path) -> Figure:
     ax.set(xlabel="eta = 8 pi mu rate L^4 / (B c)", ylabel="growth rate / strain rate",
            ylim=(-6, 4))
     ax.legend(fontsize=7)
-    fig.tight_layout()
     path = outdir / "buckling_rate_extension.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Planar extension, filament on the compressional axis: growth rate of "
+    return save_figure(fig, path, "Planar extension, filament on the compressional axis: growth rate of "
                         "the first three bending modes (Legendre-Galerkin) versus eta; symbols "
                         "are rates measured with the suite's integrator.")
 
 
 def _shapes(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.5))
     s = np.linspace(-0.5, 0.5, len(data["shapes"][1]))
     for m in (1, 2, 3):
@@ -59,30 +48,24 @@ def _shapes(data: dict, outdir: Path) -> Figure:
                                             f"{data['threshold_c_default'][m]:.1f}")
     ax.set(xlabel="s / L", ylabel="h (max 1)", title=f"c = {data['c_default']:.4g}")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     path = outdir / "buckling_linear_shapes.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Eigenfunctions of the linear problem at their thresholds (default c).")
+    return save_figure(fig, path, "Eigenfunctions of the linear problem at their thresholds (default c).")
 
 
 def _convergence(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     cv = data["convergence"]
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
     ax.semilogy(cv["n_modes"], cv["rel_error"], "o-")
     ax.set(xlabel="Legendre polynomials per parity", ylabel="relative error of growth rate",
            title=f"{cv['gain']:.2f} decades per mode")
-    fig.tight_layout()
     path = outdir / "buckling_convergence.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Spectral convergence of the mode-1 growth rate at eta = 500 in the "
+    return save_figure(fig, path, "Spectral convergence of the mode-1 growth rate at eta = 500 in the "
                         "number of Legendre modes.")
 
 
 def _rates_shear(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     sh = data["simulation"]["shear"]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
     cur = data["curves"]["shear_c_default"]
@@ -102,17 +85,14 @@ def _rates_shear(data: dict, outdir: Path) -> Figure:
     ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="ln(max A / A0) over the flip",
             title=f"start {np.degrees(sh['start']):.0f} deg, c = {data['c_default']:.4g}")
     ax2.legend(fontsize=7)
-    fig.tight_layout()
     path = outdir / "buckling_rate_shear.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Shear: (left) growth rate of a filament frozen on the compressional "
+    return save_figure(fig, path, "Shear: (left) growth rate of a filament frozen on the compressional "
                         "axis; (right) log-amplification of the mode-1 amplitude over one flip, "
                         "simulation against the quasi-static linear theory.")
 
 
 def _flip_energy(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     sh = data["simulation"]["shear"]
     fig, ax = plt.subplots(figsize=(5, 3.8))
     qs = sh["qs_curve"]
@@ -124,11 +104,8 @@ def _flip_energy(data: dict, outdir: Path) -> Figure:
     ax.axhline(1.0, color="gray", ls="--", lw=0.8, label="rigid rod (no growth)")
     ax.set(xlabel="eta / eta_c (shear)", ylabel="max bending energy per flip / initial")
     ax.legend(fontsize=7)
-    fig.tight_layout()
     path = outdir / "buckling_flip_energy.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Maximum bending energy over one flip in shear (deterministic, initial "
+    return save_figure(fig, path, "Maximum bending energy over one flip in shear (deterministic, initial "
                         "mode-1 end deflection 1e-6 L) versus eta; it leaves the rigid-rod value "
                         "where the quasi-static linear gain turns positive (above eta_c: the "
                         "amplitude first decays while the compression is weak).")
@@ -143,7 +120,7 @@ def _chord_frame(xk: np.ndarray):
 
 
 def _snapshots(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     snap = data["simulation"]["shear"]["snapshots"]
     x = np.array(snap["x"])
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12, 3.8))
@@ -163,11 +140,8 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
     ax3.semilogy(hist["strain"], np.abs(hist["amplitude"]), "b-")
     ax3.set(xlabel="rate t", ylabel="|mode-1 amplitude|",
             title=f"extension, eta = {hist['eta']:.0f} (3 eta_c)")
-    fig.tight_layout()
     path = outdir / "buckling_snapshots.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Left, middle: shapes during a shear flip at 5 eta_c from the start to "
+    return save_figure(fig, path, "Left, middle: shapes during a shear flip at 5 eta_c from the start to "
                         "maximum bending energy (deflection from the chord rescaled): a C while "
                         "the filament turns through the compressional quadrant. Right: "
                         "exponential growth of the mode-1 amplitude in extension.")
@@ -182,7 +156,7 @@ def _factor_ticks(ax, factors) -> None:
 
 
 def _noise(data: dict, outdir: Path) -> Figure:
-    plt = _pyplot()
+    plt = pyplot()
     nz = data["simulation"]["noise"]
     rows = nz["rows"]
     f = np.array([r["factor"] for r in rows])
@@ -202,11 +176,8 @@ def _noise(data: dict, outdir: Path) -> Figure:
     ax2.legend(fontsize=7)
     for ax in (ax1, ax2):
         _factor_ticks(ax, f)
-    fig.tight_layout()
     path = outdir / "buckling_noise_fraction.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
+    return save_figure(fig, path, "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
                         "(binomial error bars) and the peak C amplitude of every flip, versus "
                         "eta. The transition is smoothed and lies above the quasi-static "
                         "threshold: a flip starts near alignment, where bending decays.")

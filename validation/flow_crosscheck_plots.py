@@ -5,13 +5,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome
 
 
 def plot(out: Outcome, outdir: Path) -> list[Figure]:
-    import matplotlib
-
-    matplotlib.use("Agg")
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     return [_maps(out.data, outdir), _work_precision(out.data, outdir),
@@ -19,7 +17,7 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
 
 
 def _maps(d: dict, outdir: Path) -> Figure:
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.colors import LogNorm
 
     f = d["geometries"]["circle_1.2"]["fields"]
@@ -35,17 +33,14 @@ def _maps(d: dict, outdir: Path) -> Figure:
         ax.set_title(title, fontsize=9)
         fig.colorbar(im, ax=ax, shrink=0.85)
     fig.suptitle("lambda/a = 1.2, Theta = 0.3: speed and field differences")
-    fig.tight_layout()
     p = outdir / "flow_crosscheck_maps.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return Figure(p, "Speed of the BEM flow in the paper's dense lattice (left); difference of the "
+    return save_figure(fig, p, "Speed of the BEM flow in the paper's dense lattice (left); difference of the "
                   "finest FEM solve from BEM (middle) and of the default flow table from direct "
                   "BEM evaluation (right), normalised by the superficial velocity.")
 
 
 def _work_precision(d: dict, outdir: Path) -> Figure:
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     g = d["geometries"]["circle_1.2"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -66,17 +61,14 @@ def _work_precision(d: dict, outdir: Path) -> Figure:
     for a in (a1, a2):
         a.legend(fontsize=7)
         a.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
     p = outdir / "flow_crosscheck_work_precision.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return Figure(p, "Work-precision at lambda/a = 1.2: error versus wall time for BEM (boundary "
+    return save_figure(fig, p, "Work-precision at lambda/a = 1.2: error versus wall time for BEM (boundary "
                   "nodes), FEM (mesh size) and the flow table (grid size x interpolation; time = "
                   "build time, lookups cost well under a microsecond each).")
 
 
 def _table_grids(d: dict, outdir: Path) -> Figure:
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     names = list(d["geometries"])
     fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3.8), sharey=True)
@@ -91,16 +83,13 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
         ax.set(title=name, xlabel="grid intervals per quadrant side")
     np.atleast_1d(axes)[0].set_ylabel("max |u_table - u_BEM| / U")
     np.atleast_1d(axes)[0].legend(fontsize=6)
-    fig.tight_layout()
     p = outdir / "flow_crosscheck_table_error.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return Figure(p, "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
+    return save_figure(fig, p, "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
                   "the pillar and in the narrowest gap; the grey line is the 1e-4 target.")
 
 
 def _close(d: dict, outdir: Path) -> Figure:
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from .flow_crosscheck import PLAIN_DISTANCES
 
@@ -111,9 +100,6 @@ def _close(d: dict, outdir: Path) -> Figure:
     ax.set(xlabel="distance from the pillar wall (a)", ylabel="max velocity error / U",
            title="plain trapezoid evaluation, N = 256")
     ax.legend(fontsize=7)
-    fig.tight_layout()
     p = outdir / "flow_crosscheck_close_evaluation.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return Figure(p, "What plain trapezoid evaluation of the layer potential loses near the wall "
+    return save_figure(fig, p, "What plain trapezoid evaluation of the layer potential loses near the wall "
                   "(against the upsampled close evaluation used everywhere else).")

@@ -29,6 +29,7 @@ from flow import Lattice, fem
 
 from . import references as ref
 from .check import compare
+from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 DRAG_TOL = 1e-5
@@ -110,11 +111,7 @@ def _lubrication_check(data: dict):
 
 
 def plot(out: Outcome, outdir: Path) -> list[Figure]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     d = out.data
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     cs = np.geomspace(0.004, 0.3, 100)
@@ -139,10 +136,8 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     ax2.axhline(DRAG_TOL, color="gray", lw=0.8, label="tolerance")
     ax2.set(xlabel="area fraction c", ylabel="relative difference")
     ax2.legend(fontsize=8)
-    fig.tight_layout()
-    p1 = outdir / "flow_drag_vs_c.png"
-    fig.savefig(p1, dpi=120)
-    plt.close(fig)
+    f1 = save_figure(fig, outdir / "flow_drag_vs_c.png", "Drag of the square array versus area "
+                     "fraction: FEM against the references (left); relative differences (right).")
     cv = d["convergence"]
     fig, ax = plt.subplots(figsize=(5, 4))
     h = np.array(cv["h"])
@@ -151,13 +146,8 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     ax.axhline(DRAG_TOL, color="gray", lw=0.8, label="tolerance 1e-5")
     ax.set(xlabel="mesh size h / a", ylabel="relative drag error")
     ax.legend()
-    fig.tight_layout()
-    p2 = outdir / "flow_drag_convergence.png"
-    fig.savefig(p2, dpi=120)
-    plt.close(fig)
-    return [Figure(p1, "Drag of the square array versus area fraction: FEM against the "
-                       "references."),
-            Figure(p2, "Relative drag error versus mesh size (self-similar meshes).")]
+    return [f1, save_figure(fig, outdir / "flow_drag_convergence.png",
+                            "Relative drag error versus mesh size (self-similar meshes).")]
 
 
 @register("flow-drag", "Stokes drag of the square array (FEM)", __doc__.split("\n\n")[0],
