@@ -21,6 +21,9 @@ members=None, implicitness=0.5, ito_drift=True) -> Trajectory``
 ``Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift).advance(q, members, step0,
 n_steps)``
     Lower level: advance states ``q = (X0, Y0, theta_0..theta_{N-2})`` in place.
+
+Scenes with an ``[obstacles]`` section run on :class:`fiber.contact_stepper.ContactStepper`
+(same ``advance``; reject-and-retry steps among pillars, :mod:`fiber.contact_step`).
 """
 from .geometry import beam_beta, beam_mode, bent_state, positions, state_from_positions
 from .integrate import NonFiniteError, Stepper, Trajectory, integrate, simulate

@@ -76,7 +76,9 @@ class ObstacleParams:
     #: ``push_limit * eps_c`` is rejected (:func:`~fiber.contact_kernels.member_max_push`;
     #: ``2 / m`` is the explicit stability bound). 0 = off, the bare paper rule, which at the
     #: paper's ``dt`` throws pressed filaments out of the contact layer by whole pillar
-    #: diameters (measured: 4 a within 4e-5 tau at mu_bar = 1e4, dt = 2e-7).
+    #: diameters (measured: 4 a within 4e-5 tau at mu_bar = 1e4, dt = 2e-7). Nonzero also
+    #: rejects a step that lands a node in the layer at under half its old gap (see
+    #: :mod:`fiber.contact_step`).
     push_limit: float = 0.5
     #: ``explicit``: the rule acts on the explicit velocity only (flow, noise; the paper's
     #: reference rule). ``constrained``: also on the step's constrained nodal velocity (line

@@ -15,7 +15,11 @@ physics.md section 4 rule applied to the explicit velocity:
    not finite), or, with ``push_limit > 0``, if some node's contact correction ``dt |Fc - F|``
    exceeds ``push_limit eps_c`` (the rule is explicit and stable only for
    ``dt m |F_n| / eps_c < 2``; beyond that it throws nodes out of the layer by arbitrary
-   distances); it is retried with ``shrink dt`` and fresh noise.
+   distances), or (also with ``push_limit > 0``) if a node lands in the layer at less than
+   half its old gap (``g_new < min(g_old, eps_c) / 2``): without that a node can land at
+   ``g << eps_c`` in one step, where ``(eps_c/g)^m`` is so large that almost every later
+   attempt exceeds the push limit and ``dt`` collapses. It is retried with ``shrink dt`` and
+   fresh noise.
 
 With ``rule = "constrained"`` (``ctl[C_RULE] = 1``) a second pass follows 3: the nodal velocity
 ``V = J(q) (q_trial - q) / dt`` of the step (flow, noise, the line tension's and the bending
@@ -49,8 +53,8 @@ from .rng import fill_normals, stream_key
 
 #: Columns of the per-member statistics array.
 S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_CONTACT, \
-    S_MIN_DT, S_REJ_NONFINITE, S_REJ_PUSH = range(10)
-N_STATS = 10
+    S_MIN_DT, S_REJ_NONFINITE, S_REJ_PUSH, S_REJ_APPROACH = range(11)
+N_STATS = 11
 #: Per-accepted-step minimum gap histogram: bins of log10(g / a) from GAP_LO to GAP_HI.
 GAP_LO, GAP_HI, N_GAP_BINS = -8.0, 0.0, 64
 #: Attempts and rejections binned by log2(dt_max / dt).
@@ -216,6 +220,15 @@ def contact_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach,
 
 
 @njit(cache=True)
+def approach_ok(g, gn, eps_c):
+    """``False`` if a node lands in the contact layer at less than ``min(g, eps_c) / 2``."""
+    for i in range(g.shape[0]):
+        if gn[i] < eps_c and gn[i] < 0.5 * min(g[i], eps_c):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _record_accept(st, gh, gmin, dt, eps_c, clipped):
     st[S_ACCEPTED] += 1
     st[S_TIME] += dt
@@ -284,7 +297,8 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                                 xn, gn, pn, constrained)
             b = min(int(math.log2(dt_max / dt) + 1e-9), N_DT_BINS - 1)
             att_hist[mm, b] += 1
-            if gmin > 0.0 and push <= push_max:
+            close = push_max < np.inf and gmin > 0.0 and not approach_ok(g, gn, eps_c)
+            if gmin > 0.0 and push <= push_max and not close:
                 _record_accept(st, gap_hist[mm], gmin, dt, eps_c, clipped)
                 x[:, :] = xn
                 g[:] = gn
@@ -298,6 +312,8 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
             st[S_REJECTED] += 1
             if math.isnan(gmin):
                 st[S_REJ_NONFINITE] += 1
+            elif close and push <= push_max:
+                st[S_REJ_APPROACH] += 1
             elif gmin > 0.0:
                 st[S_REJ_PUSH] += 1
             elif not explicit_penetrates(keep, z, parm, flags, fn, data, ofn, oparams, spacing,

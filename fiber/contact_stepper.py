@@ -89,7 +89,7 @@ class ContactStepper:
     @property
     def stats(self) -> dict[str, np.ndarray]:
         """Per-member arrays (``accepted``, ``rejected``, ``rejected_implicit``,
-        ``rejected_nonfinite``, ``rejected_push``, ``time``, ``min_gap`` (units of ``a``), ``penetrating``,
+        ``rejected_nonfinite``, ``rejected_push``, ``rejected_approach``, ``time``, ``min_gap`` (units of ``a``), ``penetrating``,
         ``in_contact``, ``mean_dt``, ``min_dt``) and the histograms ``gap_hist``
         (edges :func:`gap_edges`), ``att_hist``, ``rej_hist`` (edges :func:`dt_edges`)."""
         if self._state is None:
@@ -97,7 +97,7 @@ class ContactStepper:
         st = self._state["stats"]
         names = {"accepted": cs.S_ACCEPTED, "rejected": cs.S_REJECTED,
                  "rejected_implicit": cs.S_REJ_IMPLICIT, "rejected_nonfinite": cs.S_REJ_NONFINITE,
-                 "rejected_push": cs.S_REJ_PUSH,
+                 "rejected_push": cs.S_REJ_PUSH, "rejected_approach": cs.S_REJ_APPROACH,
                  "time": cs.S_TIME, "min_gap": cs.S_MIN_GAP, "penetrating": cs.S_PENETRATING,
                  "in_contact": cs.S_IN_CONTACT, "min_dt": cs.S_MIN_DT}
         out = {k: st[:, i].copy() for k, i in names.items()}

@@ -23,7 +23,7 @@ from fiber.scene import Ensemble, Scene
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies" / "contact"
 CASES = ("head_on_1e4", "head_on_1e5", "wrapping", "squeezing", "floppy_noisy",
-         "rounded_square")
+         "rounded_square", "vaulting")
 #: Ensemble fraction in quick mode.
 QUICK_FRACTION = 0.25
 
@@ -53,9 +53,13 @@ def frame_gaps(scene: Scene, x: np.ndarray) -> np.ndarray:
     return g.reshape(np.shape(x)[:-1])
 
 
-def run_case(name: str, quick: bool) -> dict:
-    """Run case ``name``; everything the checks and figures need (arrays as lists)."""
+def run_case(name: str, quick: bool, rule: str | None = None) -> dict:
+    """Run case ``name`` (optionally with another contact ``rule``); everything the checks and
+    figures need (arrays as lists)."""
     scene = case_scene(name, quick)
+    if rule is not None:
+        scene = dataclasses.replace(scene, obstacles=dataclasses.replace(scene.obstacles,
+                                                                         rule=rule))
     stepper = contact_stepper_for(scene)
     q0 = initial_states(scene)
     members = np.arange(scene.ensemble.size)
@@ -76,6 +80,7 @@ def run_case(name: str, quick: bool) -> dict:
         "accepted": int(acc), "rejected": int(rej),
         "rejected_implicit": int(st["rejected_implicit"].sum()),
         "rejected_push": int(st["rejected_push"].sum()),
+        "rejected_approach": int(st["rejected_approach"].sum()),
         "rejected_nonfinite": int(st["rejected_nonfinite"].sum()),
         "rejection_rate": float(rej / max(acc + rej, 1)),
         "penetrating_accepted": int(st["penetrating"].sum()),
@@ -90,7 +95,25 @@ def run_case(name: str, quick: bool) -> dict:
         "att_hist": st["att_hist"].sum(0).tolist(), "rej_hist": st["rej_hist"].sum(0).tolist(),
         "dt_edges": stepper.dt_edges().tolist(),
         "snap_x": traj.x[:, :, :, :].astype(np.float32), "snap_t": traj.time,
+        "rule": scene.obstacles.rule,
+        "member_in_contact": (st["in_contact"] / np.maximum(st["accepted"], 1)).tolist(),
+        "member_com_speed": ((traj.x[:, -1].mean(1) - traj.x[:, 0].mean(1))[:, 0]
+                             / traj.time[-1]).tolist(),
     }
+
+
+def compare_rules(a: dict, b: dict) -> dict:
+    """Per-member statistics of two runs of one case: mean and standard error of the contact
+    fraction and of the COM speed along x, and their differences in units of the combined error.
+    """
+    out = {}
+    for key in ("member_in_contact", "member_com_speed"):
+        va, vb = np.asarray(a[key]), np.asarray(b[key])
+        ma, mb = va.mean(), vb.mean()
+        ea, eb = va.std(ddof=1) / np.sqrt(len(va)), vb.std(ddof=1) / np.sqrt(len(vb))
+        out[key] = {a["rule"]: [ma, ea], b["rule"]: [mb, eb],
+                    "z": float((mb - ma) / max(np.hypot(ea, eb), 1e-300))}
+    return out
 
 
 def tangential_rate(shape: dict, center: tuple[float, float]) -> dict:

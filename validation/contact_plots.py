@@ -55,7 +55,7 @@ def _snapshots(cases: dict, path: Path) -> Figure:
     ree_w = _ree(xw) / wrap["L_over_a"]
     mw, kw = np.unravel_index(np.argmin(ree_w), ree_w.shape)
     best = None
-    for name in ("squeezing", "wrapping"):
+    for name in ("vaulting", "squeezing", "wrapping"):
         r = cases[name]
         x = np.asarray(r["snap_x"])
         ree = _ree(x).min(axis=1) / r["L_over_a"]
@@ -79,7 +79,7 @@ def _snapshots(cases: dict, path: Path) -> Figure:
     for k in range(0, len(x), max(len(x) // 12, 1)):
         ax.plot(x[k, :, 0], x[k, :, 1], "-", color=plt.cm.viridis(k / max(len(x) - 1, 1)), lw=1.2)
     vault = "vaulting" if ree_min >= VAULT_REE else "most nearly vaulting (criterion not met)"
-    ax.set_title(f"{name} member {m}: {vault}, min R_ee/L = {ree_min:.2f}", fontsize=8)
+    ax.set_title(f"{name} member {m}: {vault},\nmin R_ee/L = {ree_min:.2f}", fontsize=8)
     ax.set_aspect("equal")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
