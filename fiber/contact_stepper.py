@@ -8,6 +8,11 @@ takes as many accepted steps of its own adaptive size as it needs (physics.md se
 Counts (accepted, rejected, rejections attributed to the implicit part), step-size statistics,
 per-step minimum gap histograms and attempts/rejections binned by ``dt`` are in :attr:`stats`.
 Scenes without obstacles never reach this module.
+
+Reproducibility: a member's trajectory does not depend on the ensemble size, on the other
+members or on the thread count (its own random stream, keyed by its attempt counter). It does
+depend on where the spans end (``save_every``): the step that reaches a span's end is clipped
+there, which changes the later step sequence.
 """
 from __future__ import annotations
 

@@ -96,6 +96,7 @@ def _explicit_rule_run(name: str, quick: bool) -> dict:
     return {"name": name, "failure": failure, "accepted": int(st["accepted"].sum()),
             "rejected": int(st["rejected"].sum()),
             "rejected_implicit": int(st["rejected_implicit"].sum()),
+            "min_dt": float(st["min_dt"].min()), "min_gap": float(st["min_gap"].min()),
             "time_reached": st["time"].tolist(), "wall_s": time.perf_counter() - t0}
 
 
