@@ -49,7 +49,7 @@ def equilibrium_rows(quick: bool) -> list[dict]:
     members, t_end = (32, 0.05) if quick else (128, 0.2)
     exact = st.modes_discrete(1.0, 1.0, NODES)[0]
     for dt in ([1e-3, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]):
-        q, wall = _timed(sample, 1.0, 8.2103, members, t_end, dt)
+        (q, _), wall = _timed(sample, 1.0, 8.2103, members, t_end, dt, 0, False)  # plain step
         a1 = (st.mode_amplitudes(q, 1.0)[..., 0] ** 2).mean(axis=1)
         rows.append({"study": "<a_1^2> bias vs dt", "nodes": NODES, "dt": dt,
                      "rel_bias": float(a1.mean() / exact - 1),

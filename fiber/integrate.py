@@ -15,6 +15,7 @@ import numpy as np
 from flow.field import NoFlow, VelocityField
 
 from . import kernels
+from . import metropolis as mh
 from .geometry import bent_state, positions, state_from_positions
 from .scene import Filament, Scene
 
@@ -55,11 +56,16 @@ class Trajectory:
 
 
 class Stepper:
-    """Constants of one run and the kernel call: ``advance(q, members, step0, n_steps)``."""
+    """Constants of one run and the kernel call: ``advance(q, members, step0, n_steps)``.
+
+    ``metropolis=True`` (no flow, finite ``l_p`` only) advances by the Metropolis-adjusted step
+    of :mod:`fiber.metropolis`: exact Gibbs sampling at any ``dt``, counting ``proposed`` and
+    ``accepted``; rejections hold the state, so use it for equilibrium statistics, not dynamics.
+    """
 
     def __init__(self, filament: Filament, dt: float, flow: VelocityField | None = None,
                  mu_bar: float = 1.0, seed: int = 0, implicitness: float = 0.5,
-                 ito_drift: bool = True):
+                 ito_drift: bool = True, metropolis: bool = False):
         flow = NoFlow() if flow is None else flow
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
@@ -72,6 +78,15 @@ class Stepper:
         self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
                              implicitness, mu_bar, RFD_DELTA])
         self.flags = np.array([has_flow, noise, noise and ito_drift], dtype=np.int64)
+        self.metropolis = bool(metropolis)
+        if self.metropolis:
+            if has_flow or not noise:
+                raise ValueError("metropolis=True needs noise (finite lp_over_L) and no flow "
+                                 f"(got lp_over_L={filament.lp_over_L!r}, mu_bar={mu_bar!r}, "
+                                 f"flow={type(flow).__name__})")
+            self.flags[2] = 0  # the proposal is the step without the (random) RFD drift
+        #: Metropolis proposals made and accepted so far (``metropolis=True`` only).
+        self.proposed = self.accepted = 0
 
     def advance(self, q: np.ndarray, members: np.ndarray, step0: int, n_steps: int) -> None:
         """Advance ``q (M, N + 1)`` by ``n_steps`` from global step ``step0``, in place.
@@ -79,8 +94,16 @@ class Stepper:
         Raises :class:`NonFiniteError` (after advancing every other filament) if one blows up.
         """
         status = np.empty(len(q), dtype=np.int64)
-        kernels.advance(q, np.asarray(members, dtype=np.int64), self.seed, int(step0),
-                        int(n_steps), self.par, self.flags, self.fn, self.data, status)
+        members = np.asarray(members, dtype=np.int64)
+        if self.metropolis:
+            acc = np.empty(len(q), dtype=np.int64)
+            mh.advance_mh(q, members, self.seed, int(step0), int(n_steps), self.par,
+                          self.flags, self.fn, self.data, status, acc)
+            self.accepted += int(acc.sum())
+            self.proposed += int(np.where(status >= 0, status + 1, n_steps).sum())
+        else:
+            kernels.advance(q, members, self.seed, int(step0), int(n_steps), self.par,
+                            self.flags, self.fn, self.data, status)
         bad = np.flatnonzero(status >= 0)
         if bad.size:
             m = int(bad[0])

@@ -22,7 +22,12 @@ with the per-step drift ``dt kT d/dy P^{-1}`` (and ``R^{-1}`` instead is far off
 exceeds the relaxation time of the grid-scale modes). For resistance couplings between modes of
 different ``dt lambda`` the same first-order balance leaves terms that ``div P^{-1}`` does not
 cancel (a mobility frozen at ``q^n``); that is the measured residual at ``l_p/L = 1``
-(``validation/equilibrium.py``).
+(``validation/equilibrium.py``). Without flow, :mod:`fiber.metropolis` makes this step (without
+the random drift) the proposal of a Metropolis-Hastings chain that samples the Gibbs measure
+exactly at any ``dt`` (opt-in, ``Stepper(metropolis=True)``); its acceptance rate, measured at
+``N = 32``, falls with ``L/l_p`` and is lowest where ``dt`` is between the relaxation times of
+the slowest and the fastest modes (about 0.65 at ``l_p/L = 20`` and 0.1 at ``l_p/L = 1`` for
+``dt = 1e-4``), the same mechanism: the grid-scale modes, re-drawn each step, change ``R``.
 
 The linear system is solved in node variables as the saddle-point problem ``(K + alpha dt D^T A D) v + C^T lam = F``, ``C v = 0`` (``C`` the rod
 constraints, ``lam`` the line tension, ``D v = n_j . (v_{j+1} - v_j)/ds``), banded with

@@ -94,3 +94,44 @@ def advance_reference(q, members, seed, step0, n_steps, par, flags, fn, data, st
                 status[m] = k
                 break
             q[m] = new
+
+
+def _log_proposal(qa, qb, par):
+    """Dense ``log p(qa -> qb)`` of the Metropolis proposal (:mod:`fiber.metropolis`)."""
+    ell, ds, c, kT, dt, alpha = par[:6]
+    J, K, _, _, A = _matrices(qa[2:], ell, ds, c)
+    R = J.T @ K @ J
+    P = R.copy()
+    P[2:, 2:] += alpha * dt * A
+    v = R @ (qb - qa)
+    v[2:] += dt * A @ (qa[2:] + alpha * (qb[2:] - qa[2:]))
+    return (np.linalg.slogdet(P)[1] - 0.5 * np.linalg.slogdet(R)[1]
+            - v @ np.linalg.solve(R, v) / (4 * kT * dt))
+
+
+def log_acceptance_reference(q, qn, par):
+    """Reference of :func:`fiber.metropolis.log_acceptance`."""
+    ds, kT = par[1], par[3]
+    de = (np.sum(np.diff(qn[2:]) ** 2) - np.sum(np.diff(q[2:]) ** 2)) / (2 * ds)
+    return _log_proposal(qn, q, par) - _log_proposal(q, qn, par) - de / kT
+
+
+def advance_metropolis_reference(q, members, seed, step0, n_steps, par, flags, fn, data, status,
+                                 accepted):
+    """Reference of :func:`fiber.metropolis.advance_mh` (same arguments and contract)."""
+    from scipy.special import ndtr
+
+    nn = 3 * (q.shape[1] - 1) - 1
+    n2 = 2 * (q.shape[1] - 1)
+    for m in range(len(q)):
+        status[m], accepted[m] = -1, 0
+        for k in range(n_steps):
+            z = normals_reference(seed, int(members[m]), step0 + k, nn)
+            new = _step(q[m], z, par, flags, fn, data)
+            if not np.all(np.isfinite(new)):
+                status[m] = k
+                break
+            log_a = log_acceptance_reference(q[m], new, par)
+            if np.log(ndtr(z[n2])) < log_a:
+                q[m] = new
+                accepted[m] += 1

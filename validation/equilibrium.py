@@ -11,12 +11,13 @@ statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete ch
 :mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
 ``N = 32``), and ``|value / continuum - 1| <= 3 %``.
 
-Known state (measured, not hidden by tolerances): at ``l_p/L = 20`` every check passes; at
-``l_p/L = 1`` the mode variances come out 3-6 % high and ``<R^2>`` 0.5 % low, the same for both
-``c``, so the remaining error is the time discretisation of the geometric (not the anisotropic)
-part of the Ito drift when ``dt`` exceeds the relaxation time of the grid-scale modes. It falls
-as ``dt -> 0`` only once ``dt`` resolves the fastest modes (``~1e-9 tau`` at ``N = 32``), and it is
-smaller at larger ``dt`` (``benchmarks/filament_work_precision.py``).
+Sampler: the Metropolis-adjusted step of :mod:`fiber.metropolis` (``Stepper(metropolis=True)``),
+exact for the flat-in-``q`` Gibbs measure at any ``dt``; the acceptance rate is reported. Without
+it (the plain step with the RFD drift of :mod:`fiber.kernels`, ``dt = 1e-4``, 512 members) the
+``l_p/L = 20`` checks pass but at ``l_p/L = 1`` the mode variances come out 3-6 % high
+(``<a_1^2>`` +5.4 %, z = 14) and ``<R^2>`` 0.6 % low, the same for both ``c``: the time
+discretisation of the configuration dependence of ``R = J^T K J`` when ``dt`` exceeds the
+relaxation time of the grid-scale modes (``benchmarks/filament_work_precision.py``).
 """
 from __future__ import annotations
 
@@ -53,21 +54,24 @@ def _quantities(q: np.ndarray, L: float, lp: float) -> dict[str, tuple[np.ndarra
 
 
 def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = DT,
-           seed: int = 0) -> np.ndarray:
-    """Saved states ``(members, frames, N + 1)`` of an equilibrium run (frame 0 dropped)."""
+           seed: int = 0, metropolis: bool = True) -> tuple[np.ndarray, float]:
+    """Saved states ``(members, frames, N + 1)`` of an equilibrium run (frame 0 dropped) and the
+    Metropolis acceptance rate (nan without ``metropolis``)."""
     fil = Filament(nodes=NODES, lp_over_L=lp_over_L, c=c)
     L = fil.L_over_a
     q0 = st.equilibrium_states(members, NODES, L, lp_over_L * L, np.random.default_rng(seed))
     n_steps = round(t_end / dt)
     save = max(1, round(2e-4 / dt))
-    traj = run_states(Stepper(fil, dt, seed=seed + 1), q0, np.arange(members), n_steps, save)
-    return traj.q[:, 1:]
+    stepper = Stepper(fil, dt, seed=seed + 1, metropolis=metropolis)
+    traj = run_states(stepper, q0, np.arange(members), n_steps, save)
+    rate = stepper.accepted / stepper.proposed if metropolis else float("nan")
+    return traj.q[:, 1:], rate
 
 
 def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
     members, t_end = (128, 0.2) if quick else (512, 0.5)
     t0 = time.perf_counter()
-    q = sample(lp_over_L, c, members, t_end)
+    q, acceptance = sample(lp_over_L, c, members, t_end)
     wall = time.perf_counter() - t0
     L = 1.0
     checks, rows = [], []
@@ -78,14 +82,15 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
         ess = float(vals.var() / se**2)
         tag = f"equilibrium.lp{lp_over_L:g}.c{c:g}.{name}"
         common = dict(lp_over_L=lp_over_L, c=c, nodes=NODES, dt=DT, members=members,
-                      t_end=t_end, stderr=se, ess=ess, exact_discrete=exact, continuum=cont)
+                      t_end=t_end, stderr=se, ess=ess, exact_discrete=exact, continuum=cont,
+                      acceptance=acceptance)
         checks.append(compare(tag + ".z", f"(<{name}> - exact discrete) / stderr",
                               (mean - exact) / se, 0.0, SRC + "; discrete Gibbs value",
                               Z_TOL, wall, mode="abs", value_mean=mean, **common))
         checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC, REL_TOL,
                               wall, **common))
         rows.append({"quantity": name, "mean": mean, "stderr": se, "ess": ess,
-                     "exact_discrete": exact, "continuum": cont})
+                     "exact_discrete": exact, "continuum": cont, "acceptance": acceptance})
     data[(lp_over_L, c)] = rows
     return checks
 
@@ -112,7 +117,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [Figure(path, "Measured cosine-mode variances over the continuum value, with "
-                         "standard errors (N = 32, dt = 1e-4 tau).")]
+                         "standard errors (N = 32, dt = 1e-4 tau, Metropolis-adjusted step).")]
 
 
 @register("equilibrium", "Filament equilibrium statistics (no flow)",

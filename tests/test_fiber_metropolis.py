@@ -1,0 +1,98 @@
+"""The Metropolis-adjusted step (fiber.metropolis) against dense NumPy algebra and the Gibbs law."""
+import numpy as np
+import pytest
+
+from fiber import kernels
+from fiber import metropolis as mh
+from fiber import statistics as st
+from fiber.integrate import Stepper
+from fiber.reference import _matrices, advance_metropolis_reference, log_acceptance_reference
+from fiber.scene import Filament
+from flow.field import Shear
+
+
+def _frames(q):
+    w = np.zeros((kernels.N_WORK_ROWS, len(q) - 1))
+    kernels.node_frames(q[2:], w[kernels._CS], w[kernels._SN], w[kernels._TX], w[kernels._TY])
+    return w
+
+
+@pytest.mark.parametrize("n, c", [(8, 2.0), (12, 4.0), (17, 8.2103)])
+def test_dense_resistance_is_jt_k_j(n, c):
+    f = Filament(nodes=n, lp_over_L=1.0, c=c, L_over_a=0.7)
+    st_ = Stepper(f, 1e-4)
+    q = st.equilibrium_states(1, n, f.L_over_a, f.L_over_a, np.random.default_rng(n))[0]
+    w = _frames(q)
+    R = np.zeros((n + 1, n + 1))
+    mh.resistance_dense(q[2:], st_.par, w[kernels._TX], w[kernels._TY], np.zeros((n, 3)), R)
+    J, K, _, _, _ = _matrices(q[2:], f.L_over_a, f.ds, f.c)
+    ref = J.T @ K @ J
+    assert np.abs(R - ref).max() < 1e-12 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("dt", [1e-6, 1e-4, 1e-2])
+def test_log_acceptance_matches_dense_reference(dt):
+    n = 12
+    f = Filament(nodes=n, lp_over_L=1.0, c=4.0)
+    par = Stepper(f, dt, metropolis=True).par
+    rng = np.random.default_rng(2)
+    q = st.equilibrium_states(2, n, 1.0, 1.0, rng)
+    a, b = q[0], q[1].copy()
+    b[2:] = a[2:] + 0.05 * rng.standard_normal(n - 1)
+    work = (_frames(a), np.zeros((n, 3)), np.zeros((n + 1, n + 1)), np.zeros((n + 1, n + 1)),
+            np.zeros(n + 1), np.zeros(n + 1))
+    got = mh.log_acceptance(a, b, par, *work)
+    ref = log_acceptance_reference(a, b, par)
+    assert abs(got - ref) < 1e-8 * max(1.0, abs(ref))
+    assert abs(got + mh.log_acceptance(b, a, par, *work)) < 1e-8 * max(1.0, abs(ref))
+
+
+def test_kernel_matches_numpy_reference():
+    n, m, steps = 12, 3, 40
+    f = Filament(nodes=n, lp_over_L=1.0, c=4.0)
+    s = Stepper(f, 1e-4, seed=5, metropolis=True)
+    q = st.equilibrium_states(m, n, 1.0, 1.0, np.random.default_rng(0))
+    q1, q2 = q.copy(), q.copy()
+    status, a1, a2 = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64)
+    members = np.array([4, 0, 9])
+    mh.advance_mh(q1, members, 5, 7, steps, s.par, s.flags, s.fn, s.data, status, a1)
+    advance_metropolis_reference(q2, members, 5, 7, steps, s.par, s.flags, s.fn, s.data, status,
+                                 a2)
+    assert np.array_equal(a1, a2)
+    assert 0 < a1.sum() < m * steps  # both accepted and rejected moves were exercised
+    assert np.abs(q1 - q2).max() < 1e-10
+
+
+@pytest.mark.parametrize("lp, flow", [(np.inf, None), (1.0, Shear(1.0))])
+def test_metropolis_refuses_flow_and_deterministic_runs(lp, flow):
+    with pytest.raises(ValueError, match="metropolis"):
+        Stepper(Filament(nodes=10, lp_over_L=lp), 1e-4, flow, 10.0, metropolis=True)
+
+
+def _a2_from_straight(metropolis):
+    """<a_n^2> (n = 1, 2) after burn-in from straight rods: (mean, stderr) per mode, acceptance."""
+    n, m, lp = 8, 256, 1.0
+    f = Filament(nodes=n, lp_over_L=lp, c=8.2103)
+    s = Stepper(f, 1e-3, seed=3, metropolis=metropolis)
+    q = np.zeros((m, n + 1))
+    q[:, 2:] = np.random.default_rng(0).uniform(0, 2 * np.pi, (m, 1))
+    s.advance(q, np.arange(m), 0, 200)  # burn-in: > 10 mode-1 relaxation times
+    frames = []
+    for k in range(40):
+        s.advance(q, np.arange(m), 200 + 10 * k, 10)
+        frames.append(st.mode_amplitudes(q, 1.0, 2) ** 2)
+    per_member = np.mean(frames, axis=0)
+    mean, se = per_member.mean(axis=0), per_member.std(axis=0, ddof=1) / np.sqrt(m)
+    acc = s.accepted / s.proposed if metropolis else np.nan
+    return mean, se, st.modes_discrete(1.0, lp, n, 2), acc
+
+
+def test_metropolis_reaches_the_gibbs_law_from_straight_rods():
+    """From straight rods, N = 8, l_p/L = 1, dt = 1e-3 tau: after burn-in the Metropolis chain
+    has the discrete Gibbs variances of modes 1, 2 (|z| < 4, about 1.5 % stderr). (The plain
+    step is biased by +2-4 % here, measured with 1024 members: too small to resolve in a fast
+    test; ``validation/equilibrium.py`` resolves it at N = 32.)"""
+    mean, se, exact, acc = _a2_from_straight(True)
+    assert np.all(np.abs(mean - exact) < 4 * se), (mean, se, exact)
+    assert np.all(se < 0.03 * exact)
+    assert 0.05 < acc < 1.0
