@@ -172,3 +172,35 @@ def test_resume_of_obstacle_run_is_refused(tmp_path):
     st = stepper_for(scene)
     with pytest.raises(ValueError, match="resuming obstacle scenes is not supported"):
         st.advance(initial_states(scene), np.arange(1), 50, 50)
+
+
+def _bent_onto_pillar(rule: str, push_limit: float):
+    """No flow, no noise: a mode-1 bent filament (L/a = 2, ends up) under a pillar whose
+    straightening drives its middle up into the pillar -- the implicit bending force alone."""
+    from fiber.geometry import bent_state
+
+    fil = Filament(L_over_a=2.0, nodes=16, mode=1, amplitude=0.2, center=(0.0, -0.4))
+    q = bent_state(16, 2.0, 0.0, 1, 0.2, (0.0, -0.4))[None].copy()
+    st = ContactStepper(fil, 1e-4, ObstacleParams(spacing=math.inf, push_limit=push_limit,
+                                                  rule=rule))
+    return st, q
+
+
+def test_bending_alone_defeats_the_reference_rule_and_is_measured():
+    """With no explicit velocity the reference rule has nothing to act on: every rejection is
+    classified as caused by the implicit part, and dt collapses."""
+    st, q = _bent_onto_pillar("explicit", 0.0)
+    with pytest.raises(RuntimeError, match="step size fell below"):
+        st.advance(q, np.arange(1), 0, 100)
+    s = st.stats
+    assert s["rejected"][0] > 10 and s["rejected_implicit"][0] == s["rejected"][0]
+    assert s["min_gap"][0] > 0
+
+
+@pytest.mark.parametrize("push_limit", [0.0, 0.5])
+def test_constrained_rule_holds_the_bending_case(push_limit):
+    st, q = _bent_onto_pillar("constrained", push_limit)
+    st.advance(q, np.arange(1), 0, 100)
+    s = st.stats
+    assert s["in_contact"][0] > 0 and s["min_gap"][0] > 0
+    assert s["time"][0] == pytest.approx(100 * 1e-4, rel=1e-12)
