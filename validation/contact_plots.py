@@ -113,6 +113,34 @@ def _rejection_vs_dt(cases: dict, path: Path) -> Figure:
                         "an accepted step, up to dt_max.")
 
 
+def _rule_comparison(data: dict, path: Path) -> Figure:
+    import matplotlib.pyplot as plt
+
+    comp = {k: v for k, v in data.get("rule_comparison", {}).items() if "failure" not in v}
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for ax, key, label in ((axes[0], "member_in_contact", "fraction of steps in contact"),
+                           (axes[1], "member_com_speed", "COM speed along x (a / tau)")):
+        for k, (name, c) in enumerate(comp.items()):
+            for j, rule in enumerate(("explicit", "constrained")):
+                m, e = c[key][rule]
+                ax.errorbar(k + 0.15 * (2 * j - 1), m, yerr=e, fmt="os"[j], color=f"C{j}",
+                            label=rule if k == 0 else None)
+            ax.annotate(f"z = {c[key]['z']:.1f}", (k, 1.0), xycoords=("data", "axes fraction"),
+                        fontsize=7, ha="center", va="bottom")
+        ax.set_xticks(range(len(comp)), list(comp), fontsize=7)
+        ax.set_ylabel(label, fontsize=8)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    collapse = "; ".join(f"{n}: " + (r["failure"] or f"completed, smallest dt {r['min_dt']:.2g} tau")
+                         for n, r in data.get("explicit_rule", {}).items())
+    return Figure(path, "Constrained rule against the reference (explicit) rule where the "
+                        "reference works: ensemble means with standard errors, z = difference "
+                        "in combined standard errors (|z| > 2: the statistics differ). The "
+                        "reference rule on the lattice cases: " + collapse + ".")
+
+
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     import matplotlib
 
@@ -122,4 +150,5 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     cases = outcome.data["cases"]
     return [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
             _snapshots(cases, outdir / "contact_snapshots.png"),
-            _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png")]
+            _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png"),
+            _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png")]
