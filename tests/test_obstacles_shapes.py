@@ -147,7 +147,7 @@ def test_new_shapes_mesh(shape):
 def test_rounded_square_fem_solve():
     """The FEM cell solve runs; the 4-fold y-driven solve is the rotated x-driven one."""
     sol = fem.solve(Lattice(2.0, RoundedSquare()), 0.1)
-    mx, my = (f.mean_velocity for f in sol.fields)
+    mx, my = (f.mean_velocity for f in sol.unit_fields())
     assert np.isfinite(sol.drag) and sol.drag > 0
     assert my == pytest.approx([-mx[1], mx[0]], abs=1e-12)
     assert abs(mx[1]) < 1e-6 * mx[0]
