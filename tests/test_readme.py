@@ -1,0 +1,21 @@
+"""The README's scene example is a valid scene (examples are asserted, style.md rule 7)."""
+import re
+from pathlib import Path
+
+from fiber import Scene
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_readme_scene_parses(tmp_path):
+    block = re.search(r"```toml\n(.*?)```", README.read_text(), re.S).group(1)
+    path = tmp_path / "scene.toml"
+    path.write_text(block)
+    scene = Scene.load(path)
+    assert scene.flow.kind == "lattice" and scene.obstacles is not None
+    assert scene.filament.L_over_a == 0.7 and scene.ensemble.size == 10
+
+
+def test_readme_opens_with_the_two_commands():
+    lines = [ln for ln in README.read_text().splitlines() if ln.startswith("python3 tasks.py")]
+    assert [ln.split("#")[0].split()[2] for ln in lines[:2]] == ["report", "test"]
