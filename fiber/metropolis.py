@@ -18,7 +18,18 @@ else ``q`` is kept. ``R = J^T K J`` is built densely in ``O(N^2)`` from suffix s
 resistances ``K_i`` (``J`` has the columns ``(e_x, e_y)`` and ``ds n_j`` below segment ``j``) and
 factored by Cholesky (``O(N^3/3)``). The uniform variate is ``Phi(z_{2N})``, the first of the
 step's RFD normals (unused by this step), so the random streams of :mod:`fiber.rng` are unchanged.
-With flow the dynamics is not reversible and this step does not apply.
+The state's terms (``R(q)``, its factor, the log determinants) are kept from the step before, so a
+step builds and factors at the proposal only. With flow the dynamics is not reversible and this
+step does not apply.
+
+Measured (``N = 32``, ``c = 8.2103``, 64 members): acceptance 0.65 at ``l_p/L = 20`` and 0.10 at
+``l_p/L = 1`` for ``dt = 1e-4`` (0.02 at ``1e-5``, 0.25 at ``1e-3``), about 35 us per filament-step
+against 14 for the plain step. The rejections come from the grid-scale modes that the
+Crank-Nicolson step re-draws (flips) every step when ``dt`` exceeds their relaxation time: ``R``
+changes with them, so the forward and backward noise metrics differ; the log-ratio variance grows
+like ``L/l_p``. Adding the exact drift ``kT div P^{-1}`` (finite differences, ``O(N^3)``) to the
+proposal raised the acceptance at ``l_p/L = 1``, ``dt = 1e-4`` to 0.44 but cost 0.4 ms per step
+(not kept).
 """
 from __future__ import annotations
 
@@ -107,13 +118,31 @@ def bending_energy(q, ds):
 
 
 @njit(cache=True)
-def log_proposal(qa, qb, par, w, t_sum, R, P, v, y):
-    """``log p(qa -> qb)`` of the proposal, up to a constant (see the module docstring)."""
+def prepare(qa, par, w, t_sum, R, low, P):
+    """At state ``qa``: ``R = R(qa)``, ``low`` its Cholesky factor (``P``: work); returns
+    ``log det P(qa) - log det R(qa) / 2``, the state's part of ``log p(qa -> .)``."""
+    ds, dt, alpha = par[1], par[4], par[5]
+    ns = qa.shape[0] - 2
+    fk.node_frames(qa[2:], w[fk._CS], w[fk._SN], w[fk._TX], w[fk._TY])
+    resistance_dense(qa[2:], par, w[fk._TX], w[fk._TY], t_sum, R)
+    P[:, :] = R
+    low[:, :] = R
+    d = alpha * dt / ds
+    for j in range(ns):
+        P[2 + j, 2 + j] += d * (2.0 if 0 < j < ns - 1 else 1.0)
+        if j > 0:
+            P[2 + j, 1 + j] -= d
+            P[1 + j, 2 + j] -= d
+    return cholesky(P) - 0.5 * cholesky(low)
+
+
+@njit(cache=True)
+def log_density(qa, qb, par, R, low, base, v, y):
+    """``log p(qa -> qb)`` from :func:`prepare`'s ``R, low, base`` at ``qa``:
+    ``base - v^T R^{-1} v / (4 kT dt)``, ``v = R (qb - qa) + dt A theta_alpha``."""
     ds, kT, dt, alpha = par[1], par[3], par[4], par[5]
     nq = qa.shape[0]
     ns = nq - 2
-    fk.node_frames(qa[2:], w[fk._CS], w[fk._SN], w[fk._TX], w[fk._TY])
-    resistance_dense(qa[2:], par, w[fk._TX], w[fk._TY], t_sum, R)
     for i in range(nq):
         s = 0.0
         for k in range(nq):
@@ -128,40 +157,43 @@ def log_proposal(qa, qb, par, w, t_sum, R, P, v, y):
         if j < ns - 1:
             lap += y[j] - y[j + 1]
         v[2 + j] += dt * lap / ds
-    P[:, :] = R
-    for j in range(ns):
-        d = alpha * dt / ds
-        P[2 + j, 2 + j] += d * (2.0 if 0 < j < ns - 1 else 1.0)
-        if j > 0:
-            P[2 + j, 1 + j] -= d
-            P[1 + j, 2 + j] -= d
-    ld_p = cholesky(P)
-    ld_r = cholesky(R)
-    return ld_p - 0.5 * ld_r - inverse_quadratic(R, v, y) / (4.0 * kT * dt)
+    return base - inverse_quadratic(low, v, y) / (4.0 * kT * dt)
 
 
 @njit(cache=True)
-def log_acceptance(q, qn, par, w, t_sum, R, P, v, y):
-    """``log`` of the Metropolis-Hastings ratio of the move ``q -> qn``."""
+def log_acceptance(q, qn, par, w, t_sum, R, low, P, v, y):
+    """``log`` of the Metropolis-Hastings ratio of the move ``q -> qn`` (from scratch)."""
     ds, kT = par[1], par[3]
     de = (bending_energy(qn, ds) - bending_energy(q, ds)) / kT
-    back = log_proposal(qn, q, par, w, t_sum, R, P, v, y)
-    fwd = log_proposal(q, qn, par, w, t_sum, R, P, v, y)
+    back = log_density(qn, q, par, R, low, prepare(qn, par, w, t_sum, R, low, P), v, y)
+    fwd = log_density(q, qn, par, R, low, prepare(q, par, w, t_sum, R, low, P), v, y)
     return back - fwd - de
 
 
 @njit(cache=True)
-def mh_step(q, qn, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate, t_sum, R, P, v, y):
-    """Propose ``qn`` by :func:`fiber.kernels.step` (``flags``: drift must be off) and accept it
-    into ``q`` or not; returns 1 if accepted, 0 if rejected, -1 if the proposal is not finite."""
+def mh_step(q, qn, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate, t_sum, mats, base, v, y):
+    """Propose ``qn`` by :func:`fiber.kernels.step` (``flags``: drift off) and accept it into
+    ``q`` or not; returns 1 if accepted, 0 if rejected, -1 if the proposal is not finite.
+
+    ``mats (5, N+1, N+1)``: ``R, low`` of ``q`` (cached, valid if ``base[0]`` is finite), then
+    those of ``qn``, then work; ``base[0]``, ``base[1]``: :func:`prepare` of ``q`` and ``qn``.
+    """
     qn[:] = q
     fk.step(qn, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate)
     if not np.all(np.isfinite(qn)):
         return -1
-    log_a = log_acceptance(q, qn, par, w, t_sum, R, P, v, y)
+    if not np.isfinite(base[0]):
+        base[0] = prepare(q, par, w, t_sum, mats[0], mats[1], mats[4])
+    base[1] = prepare(qn, par, w, t_sum, mats[2], mats[3], mats[4])
+    de = (bending_energy(qn, par[1]) - bending_energy(q, par[1])) / par[3]
+    log_a = (log_density(qn, q, par, mats[2], mats[3], base[1], v, y)
+             - log_density(q, qn, par, mats[0], mats[1], base[0], v, y) - de)
     u = 0.5 * math.erfc(-z[2 * (q.shape[0] - 1)] / math.sqrt(2.0))
     if log_a >= 0.0 or (u > 0.0 and np.log(u) < log_a):
         q[:] = qn
+        mats[0, :, :] = mats[2]
+        mats[1, :, :] = mats[3]
+        base[0] = base[1]
         return 1
     return 0
 
@@ -183,15 +215,16 @@ def advance_mh(q, members, seed, step0, n_steps, par, flags, fn, data, status, a
         gw = np.zeros((5, nq))
         qs, rate, qn, v, y = np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq)
         t_sum = np.zeros((ns + 1, 3))
-        R, P = np.zeros((nq, nq)), np.zeros((nq, nq))
+        mats = np.zeros((5, nq, nq))
+        base = np.full(2, np.nan)
         z = np.zeros(3 * (ns + 1) - 1)
         key = stream_key(seed, members[m])
         status[m] = -1
         accepted[m] = 0
         for k in range(n_steps):
             fill_normals(key, step0 + k, z)
-            r = mh_step(q[m], qn, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate, t_sum, R,
-                        P, v, y)
+            r = mh_step(q[m], qn, z, par, flags, fn, data, w, ab, rhs, gw, qs, rate, t_sum, mats,
+                        base, v, y)
             if r < 0:
                 status[m] = k
                 break

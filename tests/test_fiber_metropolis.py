@@ -39,8 +39,9 @@ def test_log_acceptance_matches_dense_reference(dt):
     q = st.equilibrium_states(2, n, 1.0, 1.0, rng)
     a, b = q[0], q[1].copy()
     b[2:] = a[2:] + 0.05 * rng.standard_normal(n - 1)
-    work = (_frames(a), np.zeros((n, 3)), np.zeros((n + 1, n + 1)), np.zeros((n + 1, n + 1)),
-            np.zeros(n + 1), np.zeros(n + 1))
+    mats = np.zeros((3, n + 1, n + 1))
+    work = (_frames(a), np.zeros((n, 3)), mats[0], mats[1], mats[2], np.zeros(n + 1),
+            np.zeros(n + 1))
     got = mh.log_acceptance(a, b, par, *work)
     ref = log_acceptance_reference(a, b, par)
     assert abs(got - ref) < 1e-8 * max(1.0, abs(ref))

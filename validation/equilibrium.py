@@ -17,7 +17,13 @@ it (the plain step with the RFD drift of :mod:`fiber.kernels`, ``dt = 1e-4``, 51
 ``l_p/L = 20`` checks pass but at ``l_p/L = 1`` the mode variances come out 3-6 % high
 (``<a_1^2>`` +5.4 %, z = 14) and ``<R^2>`` 0.6 % low, the same for both ``c``: the time
 discretisation of the configuration dependence of ``R = J^T K J`` when ``dt`` exceeds the
-relaxation time of the grid-scale modes (``benchmarks/filament_work_precision.py``).
+relaxation time of the grid-scale modes (``benchmarks/filament_work_precision.py``). Measured at
+``N = 12``, ``l_p/L = 1``, 1024 members, ``dt = 1e-4``: ``<a_1^2>`` +6 % also with isotropic drag
+(``c = 2``, ``Mhat = 2 I``: the configuration dependence of ``J``, not the anisotropy), +190 %
+without the drift, -30 % with ``alpha = 1``; +9 % at ``dt = 1e-5``, +2 % at ``1e-3``; with the
+Metropolis step +0.9 % (z = 0.4, acceptance 0.17). The price of the rejections is mixing: at
+``l_p/L = 1`` (acceptance 0.1) the full run's effective sample size of ``<a_1^2>`` is about 8e3
+(stderr 1.6 %), and in quick mode the stderr (4-6 %) exceeds the 3 % tolerance.
 """
 from __future__ import annotations
 
