@@ -23,7 +23,7 @@ step builds and factors at the proposal only. With flow the dynamics is not reve
 step does not apply.
 
 Measured (``N = 32``, ``c = 8.2103``, 64 members): acceptance 0.65 at ``l_p/L = 20`` and 0.10 at
-``l_p/L = 1`` for ``dt = 1e-4`` (0.02 at ``1e-5``, 0.25 at ``1e-3``), about 35 us per filament-step
+``l_p/L = 1`` for ``dt = 1e-4`` (0.02 at ``1e-5``, 0.25 at ``1e-3``), 25 us per filament-step
 against 14 for the plain step. The rejections come from the grid-scale modes that the
 Crank-Nicolson step re-draws (flips) every step when ``dt`` exceeds their relaxation time: ``R``
 changes with them, so the forward and backward noise metrics differ; the log-ratio variance grows
