@@ -23,7 +23,8 @@ relaxation time of the grid-scale modes (``benchmarks/filament_work_precision.py
 without the drift, -30 % with ``alpha = 1``; +9 % at ``dt = 1e-5``, +2 % at ``1e-3``; with the
 Metropolis step +0.9 % (z = 0.4, acceptance 0.17). The price of the rejections is mixing: at
 ``l_p/L = 1`` (acceptance 0.1) the full run's effective sample size of ``<a_1^2>`` is about 8e3
-(stderr 1.6 %), and in quick mode the stderr (4-6 %) exceeds the 3 % tolerance.
+(stderr 1.6 %); with the quick ensemble (128 members, 0.2 tau) the stderr (4-6 %) would exceed
+the 3 % tolerance, so quick mode runs the full ensemble at ``l_p/L = 1``.
 """
 from __future__ import annotations
 
@@ -75,7 +76,9 @@ def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = D
 
 
 def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
-    members, t_end = (128, 0.2) if quick else (512, 0.5)
+    # the Metropolis chain mixes ~10x slower at l_p/L = 1 (acceptance 0.1): the quick run's
+    # stderr there (4-6 %) would exceed the 3 % tolerance, so quick mode keeps the full ensemble
+    members, t_end = (128, 0.2) if quick and lp_over_L >= 10 else (512, 0.5)
     t0 = time.perf_counter()
     q, acceptance = sample(lp_over_L, c, members, t_end)
     wall = time.perf_counter() - t0
