@@ -97,3 +97,15 @@ def test_metropolis_reaches_the_gibbs_law_from_straight_rods():
     assert np.all(np.abs(mean - exact) < 4 * se), (mean, se, exact)
     assert np.all(se < 0.03 * exact)
     assert 0.05 < acc < 1.0
+
+
+def test_member_result_independent_of_ensemble():
+    n = 10
+    s = Stepper(Filament(nodes=n, lp_over_L=1.0), 1e-4, seed=2, metropolis=True)
+    q = st.equilibrium_states(5, n, 1.0, 1.0, np.random.default_rng(4))
+    big = q.copy()
+    s.advance(big, np.arange(5), 0, 30)
+    small = q[[3, 1]].copy()
+    s.advance(small, np.array([3, 1]), 0, 30)
+    assert np.array_equal(small, big[[3, 1]])
+    assert s.proposed == 7 * 30 and 0 < s.accepted < s.proposed
