@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .plotting import save_figure
 from .registry import Figure, Outcome
 
 #: Vaulting criterion of physics.md section 5: end-to-end distance within 12 % of L.
@@ -23,10 +24,7 @@ def _gap_histograms(cases: dict, path: Path) -> Figure:
     ax.set_xlabel("minimum gap of an accepted step, g / a")
     ax.set_ylabel("fraction of accepted steps")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Per-step minimum node gap over all accepted steps of each case "
+    return save_figure(fig, path, "Per-step minimum node gap over all accepted steps of each case "
                         "(log bins; the lowest bin also holds gaps below 1e-8 a). No mass at or "
                         "below 0: no accepted step ends inside a pillar.")
 
@@ -81,10 +79,7 @@ def _snapshots(cases: dict, path: Path) -> Figure:
     vault = "vaulting" if ree_min >= VAULT_REE else "most nearly vaulting (criterion not met)"
     ax.set_title(f"{name} member {m}: {vault},\nmin R_ee/L = {ree_min:.2f}", fontsize=8)
     ax.set_aspect("equal")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Left: the most wrapped saved frame of the wrapping case (smallest "
+    return save_figure(fig, path, "Left: the most wrapped saved frame of the wrapping case (smallest "
                         "end-to-end distance) with its neighbouring frames. Right: the member of "
                         "the lattice cases whose end-to-end distance stays largest (vaulting: "
                         "R_ee within 12 % of L throughout), every few saved frames; colour = "
@@ -105,10 +100,7 @@ def _rejection_vs_dt(cases: dict, path: Path) -> Figure:
     ax.set_xlabel("attempted dt (tau), bins of a factor 2 below dt_max")
     ax.set_ylabel("rejected fraction of attempts")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Figure(path, "Rejection rate versus attempted step size (bins with >= 20 attempts); "
+    return save_figure(fig, path, "Rejection rate versus attempted step size (bins with >= 20 attempts); "
                         "the controller halves dt after a rejection and grows it by 1.25 after "
                         "an accepted step, up to dt_max.")
 

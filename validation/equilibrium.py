@@ -38,6 +38,7 @@ from fiber.integrate import Stepper, run_states
 from fiber.scene import Filament
 
 from .check import compare
+from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 NODES = 32
@@ -105,10 +106,7 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
 
 
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for (lp, c), rows in outcome.data.items():
@@ -121,11 +119,8 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     ax.set_xlabel("mode n")
     ax.set_ylabel("<a_n^2> / (L^2 / (l_p n^2 pi^2))")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     path = outdir / "equilibrium_modes.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [Figure(path, "Measured cosine-mode variances over the continuum value, with "
+    return [save_figure(fig, path, "Measured cosine-mode variances over the continuum value, with "
                          "standard errors (N = 32, dt = 1e-4 tau, Metropolis-adjusted step).")]
 
 

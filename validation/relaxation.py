@@ -28,6 +28,7 @@ from fiber.statistics import equilibrium_states
 from flow.field import Shear
 
 from .check import compare
+from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 RATE_TOL = 5e-3
@@ -129,10 +130,7 @@ def _stability_checks(quick: bool, data: dict) -> list:
 
 
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     d = outcome.data
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
@@ -143,11 +141,8 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         a.set_xlabel(lab)
         a.set_ylabel("relative rate error")
         a.legend()
-    fig.tight_layout()
     path = outdir / "relaxation_orders.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [Figure(path, "Mode-1 decay-rate error against N (continuum reference) and dt "
+    return [save_figure(fig, path, "Mode-1 decay-rate error against N (continuum reference) and dt "
                          "(fine-dt reference at the same N).")]
 
 
