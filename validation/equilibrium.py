@@ -126,7 +126,10 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
 
 @register("equilibrium", "Filament equilibrium statistics (no flow)",
           "Mode variances <a_n^2>, <R^2> and the tangent correlation of Brownian filaments "
-          "against the 2D worm-like-chain closed forms, l_p/L in {20, 1}, c in {4, 8.2103}.",
+          "against the 2D worm-like-chain closed forms, l_p/L in {20, 1}, c in {4, 8.2103}. "
+          "Sampled with the Metropolis-adjusted step (Stepper(metropolis=True)); the plain "
+          "dynamic step used in flows is biased by +3 to +5 % in the mode variances at "
+          "l_p/L = 1 (unbiased within error at l_p/L = 20): see the module docstring.",
           plot=plot)
 def run(quick: bool) -> Outcome:
     data: dict = {}
