@@ -9,14 +9,16 @@ Usage: ``python benchmarks/fem_work_precision.py --out DIR [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from flow import Lattice, fem
+from validation.plotting import pyplot, save_figure
 from validation.references import DRAG_HIGH_PRECISION
+from validation.registry import Figure
+from validation.report import write_benchmark_result
 
 
 def measure(c: float, h: float, repeat: int) -> dict:
@@ -26,16 +28,14 @@ def measure(c: float, h: float, repeat: int) -> dict:
         t0 = time.perf_counter()
         sol = fem.solve(lat, h)
         times.append(time.perf_counter() - t0)
-    return {"c": c, "h": h, "dofs": sol.dofs, "rel_error": abs(sol.drag / DRAG_HIGH_PRECISION[c] - 1),
+    err = abs(sol.drag / DRAG_HIGH_PRECISION[c] - 1)
+    return {"c": c, "h": h, "dofs": sol.dofs, "rel_error": err,
             "wall_s_median": float(np.median(times)), "wall_s_min": min(times),
             "wall_s_max": max(times), "repeat": repeat}
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(rows: list[dict], path: Path) -> Figure:
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 4))
     for c in sorted({r["c"] for r in rows}):
@@ -49,9 +49,7 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set(xscale="log", yscale="log", xlabel="wall time per solve [s] (mesh + assembly + LU)",
            ylabel="relative drag error")
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return save_figure(fig, path, "FEM drag error versus wall time.")
 
 
 def main() -> None:
@@ -65,15 +63,11 @@ def main() -> None:
     repeat = args.repeat or (2 if args.quick else 3)
     fem.solve(Lattice(1.2), 0.3)  # warm imports and gmsh before timing
     rows = [measure(c, h, repeat) for c in (0.1, 0.6) for h in hs]
-    plot(rows, args.out / "fem_work_precision.png")
-    result = {"title": "Benchmark: FEM work-precision",
-              "description": "Relative drag error against wall time per solve (median of "
-                             f"{repeat}, bars min-max) for self-similar mesh families; "
-                             "2-core machine, other load possible.",
-              "table": rows,
-              "figures": [{"path": "fem_work_precision.png",
-                           "caption": "FEM drag error versus wall time."}]}
-    (args.out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    figure = plot(rows, args.out / "fem_work_precision.png")
+    write_benchmark_result(args.out, "Benchmark: FEM work-precision",
+                           "Relative drag error against wall time per solve (median of "
+                           f"{repeat}, bars min-max) for self-similar mesh families; "
+                           "2-core machine, other load possible.", rows, [figure])
     for r in rows:
         print(f"c={r['c']:<5} h={r['h']:<6} dofs={r['dofs']:<7} err={r['rel_error']:.2e} "
               f"t={r['wall_s_median']:.3f}s [{r['wall_s_min']:.3f}, {r['wall_s_max']:.3f}]")

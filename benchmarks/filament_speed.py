@@ -11,7 +11,6 @@ Usage: ``python benchmarks/filament_speed.py --out DIR [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from fiber.integrate import Stepper
 from fiber.reference import advance_reference
 from fiber.scene import Filament
 from flow.field import Shear
+from validation.report import write_benchmark_result
 
 MU_BAR, DT = 1e3, 1e-5
 
@@ -94,14 +94,12 @@ def main() -> None:
                           f"{row['us_max']:.2f}]  numpy ref {ref_us:9.1f} us "
                           f"(x{row['reference_over_kernel']:.0f})")
     numba.set_num_threads(threads_max)
-    result = {"title": "Benchmark: filament integrator speed",
-              "description": "Microseconds per filament-step in shear (mu_bar = 1e3, dt = 1e-5)"
-                             f", median of {repeat} (min-max in us_min/us_max), compile time "
-                             "excluded; numpy_reference_us is the dense NumPy reference step on "
-                             "one filament in the same run. Target: <= 10 us at N = 32, one "
-                             "thread, Brownian. Shared 2-core machine: other load possible.",
-              "table": rows, "figures": []}
-    (args.out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_benchmark_result(args.out, "Benchmark: filament integrator speed",
+                           "Microseconds per filament-step in shear (mu_bar = 1e3, dt = 1e-5)"
+                           f", median of {repeat} (min-max in us_min/us_max), compile time "
+                           "excluded; numpy_reference_us is the dense NumPy reference step on "
+                           "one filament in the same run. Target: <= 10 us at N = 32, one "
+                           "thread, Brownian. Shared 2-core machine: other load possible.", rows)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ Usage: ``python benchmarks/filament_work_precision.py --out DIR [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -20,6 +19,9 @@ import numpy as np
 from fiber import statistics as st
 from fiber.relaxation import measured_rate, rate_reference
 from validation.equilibrium import NODES, sample
+from validation.plotting import pyplot, save_figure
+from validation.registry import Figure
+from validation.report import write_benchmark_result
 
 
 def _timed(fn, *a):
@@ -58,11 +60,8 @@ def equilibrium_rows(quick: bool) -> list[dict]:
     return rows
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(rows: list[dict], path: Path) -> Figure:
+    plt = pyplot()
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.8))
     for study in ("rate vs N", "rate vs dt"):
@@ -78,9 +77,8 @@ def plot(rows: list[dict], path: Path) -> None:
         ax[1].annotate(f"dt={r['dt']:g}", (r["wall_s_per_tau_per_filament"], abs(r["rel_bias"])))
     ax[1].set(xscale="log", xlabel="wall s per tau per filament",
               ylabel="|<a_1^2> bias| (l_p/L = 1)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return save_figure(fig, path, "Left: relaxation-rate error vs wall time (over N and dt). "
+                                  "Right: <a_1^2> bias (l_p/L = 1) vs cost over dt.", dpi=110)
 
 
 def main() -> None:
@@ -90,15 +88,10 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows = relaxation_rows(args.quick) + equilibrium_rows(args.quick)
-    plot(rows, args.out / "filament_work_precision.png")
-    result = {"title": "Benchmark: filament work-precision",
-              "description": "Mode-1 decay-rate error and the equilibrium <a_1^2> bias against "
-                             "cost, over N and dt. Shared 2-core machine.",
-              "table": rows,
-              "figures": [{"path": "filament_work_precision.png",
-                           "caption": "Left: relaxation-rate error vs wall time (over N and "
-                                      "dt). Right: <a_1^2> bias (l_p/L = 1) vs cost over dt."}]}
-    (args.out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    figure = plot(rows, args.out / "filament_work_precision.png")
+    write_benchmark_result(args.out, "Benchmark: filament work-precision",
+                           "Mode-1 decay-rate error and the equilibrium <a_1^2> bias against "
+                           "cost, over N and dt. Shared 2-core machine.", rows, [figure])
     for r in rows:
         print(r)
 

@@ -21,7 +21,10 @@ from flow import Lattice, bem
 from flow.table import LatticeFlow, build
 from validation.flow_crosscheck import deliberately_coarse, sample_points
 from validation.flow_crosscheck_timing import time_lookup
+from validation.plotting import pyplot, save_figure
 from validation.references import DRAG_HIGH_PRECISION
+from validation.registry import Figure
+from validation.report import write_benchmark_result
 
 
 def measure_bem(c: float, n: int, repeat: int) -> dict:
@@ -53,11 +56,8 @@ def measure_tables(grids: list[int]) -> list[dict]:
     return rows
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(rows: list[dict], path: Path) -> Figure:
+    plt = pyplot()
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     for c in sorted({r["c"] for r in rows if r["kind"] == "bem"}):
@@ -77,9 +77,8 @@ def plot(rows: list[dict], path: Path) -> None:
     a2.set(xlabel="table build time [s]", ylabel="max |u_table - u_BEM| / U",
            title="lambda/a = 1.2 (labels: grid, lookup cost)")
     a2.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return save_figure(fig, path, "BEM drag error vs wall time (left); table max error vs "
+                                  "build time, labelled with grid and lookup cost (right).")
 
 
 def main() -> None:
@@ -95,17 +94,12 @@ def main() -> None:
         bem.solve(Lattice(1.2), bem.BEMSettings(n_boundary=32))
     rows = [measure_bem(c, n, repeat) for c in (0.1, 0.6) for n in ns]
     rows += measure_tables([64, 256] if args.quick else [64, 128, 256, 512])
-    plot(rows, args.out / "flow_work_precision.png")
-    result = {"title": "Benchmark: BEM and flow-table work-precision",
-              "description": "BEM drag error against wall time per solve (median of "
-                             f"{repeat}) over boundary nodes; flow-table error against build time "
-                             "and lookup cost over grid and interpolation. 2-core machine, other "
-                             "load possible.",
-              "table": rows,
-              "figures": [{"path": "flow_work_precision.png",
-                           "caption": "BEM drag error vs wall time (left); table max error vs "
-                                      "build time, labelled with grid and lookup cost (right)."}]}
-    (args.out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    figure = plot(rows, args.out / "flow_work_precision.png")
+    write_benchmark_result(args.out, "Benchmark: BEM and flow-table work-precision",
+                           "BEM drag error against wall time per solve (median of "
+                           f"{repeat}) over boundary nodes; flow-table error against build time "
+                           "and lookup cost over grid and interpolation. 2-core machine, other "
+                           "load possible.", rows, [figure])
     for r in rows:
         print(json.dumps(r))
 

@@ -77,3 +77,23 @@ def test_report_writes_html_and_summary(fake_validations, tmp_path):
     assert "boom" in raised["error"]
     html = (tmp_path / "index.html").read_text()
     assert "ok.png" in html and "boom" in html
+
+
+def test_benchmark_result_round_trip(tmp_path):
+    """A script writing through write_benchmark_result is read back by run_benchmark."""
+    from validation.report import run_benchmark
+
+    script = tmp_path / "bench_toy.py"
+    script.write_text(
+        "import argparse\nfrom pathlib import Path\nimport numpy as np\n"
+        "from validation.plotting import pyplot, save_figure\n"
+        "from validation.report import write_benchmark_result\n"
+        "ap = argparse.ArgumentParser(); ap.add_argument('--out', type=Path)\n"
+        "ap.add_argument('--quick', action='store_true'); a = ap.parse_args()\n"
+        "fig, _ = pyplot().subplots()\n"
+        "f = save_figure(fig, a.out / 'toy.png', 'a toy')\n"
+        "write_benchmark_result(a.out, 'Toy', 'desc', [{'t': np.float64(1.5)}], [f])\n")
+    sec = run_benchmark(str(script), quick=True, outdir=tmp_path / "report")
+    assert sec.error is None, sec.error
+    assert (sec.title, sec.table) == ("Toy", [{"t": 1.5}])
+    assert [f.caption for f in sec.figures] == ["a toy"] and sec.figures[0].path.exists()

@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parent.parent
 #: Benchmark scripts run by the report (``python SCRIPT --out DIR [--quick]``), each writing
 #: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
-#: "caption"}]}``.
+#: "caption"}]}`` through :func:`write_benchmark_result`.
 BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py",
               "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py"]
 
@@ -80,6 +80,17 @@ def run_benchmark(script: str, quick: bool, outdir: Path) -> Section:
     return sec
 
 
+def write_benchmark_result(outdir: Path, title: str, description: str,
+                           table: list[dict[str, Any]], figures: list[Figure] = ()) -> Path:
+    """Write ``outdir/result.json``, the form :func:`run_benchmark` reads (numpy-safe)."""
+    result = {"title": title, "description": description, "table": table,
+              "figures": [{"path": str(Path(f.path).relative_to(outdir)), "caption": f.caption}
+                          for f in figures]}
+    path = Path(outdir) / "result.json"
+    path.write_text(json.dumps(_jsonable(result), indent=2) + "\n")
+    return path
+
+
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
                  benchmarks: bool = True, progress=print) -> list[Section]:
     """Run validations (and benchmarks) and write ``index.html`` and ``summary.json``."""
@@ -90,7 +101,8 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     for i, name in enumerate(names, 1):
         progress(f"[{i}/{len(names)}] validation {name} ...")
         sections.append(run_section(name, quick, outdir))
-        progress(f"    {'passed' if sections[-1].passed else 'FAILED'} in {sections[-1].wall_s:.1f}s")
+        sec = sections[-1]
+        progress(f"    {'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
     for script in BENCHMARKS if benchmarks else []:
         progress(f"benchmark {script} ...")
         sections.append(run_benchmark(script, quick, outdir))
