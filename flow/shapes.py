@@ -90,6 +90,13 @@ class Shape(ABC):
         g = np.hypot(r[0], r[1]) * np.sign(np.sum(r * normal, axis=0))
         return g, normal.T
 
+    def _reference_distance(self, reference: Callable, points: np.ndarray):
+        """:meth:`signed_distance` from the NumPy reference of :meth:`distance_kernel` (a
+        closed form: the reference takes arrays)."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        g, nx, ny = reference(self.distance_kernel()[1], pts[:, 0], pts[:, 1])
+        return g, np.column_stack([nx, ny])
+
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         """Add the boundary to a gmsh OCC model centred at ``(x0, y0)``; return the curve loop.
 
@@ -130,11 +137,7 @@ class Circle(Shape):
         return math.pi * self.diameter**2 / 4
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        rho = np.hypot(pts[:, 0], pts[:, 1])
-        safe = np.where(rho > 0, rho, 1.0)
-        normal = np.where(rho[:, None] > 0, pts / safe[:, None], np.array([1.0, 0.0]))
-        return rho - self.diameter / 2, normal
+        return self._reference_distance(ok.circle_gap_reference, points)
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         return occ.addCurveLoop([occ.addCircle(x0, y0, 0.0, self.diameter / 2)])
@@ -242,9 +245,7 @@ class RoundedSquare(Shape):
         return (2 * self.half_side) ** 2 - (4 - math.pi) * self.corner_radius**2
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        g, nx, ny = ok.rounded_square_gap_reference(self.distance_kernel()[1], pts[:, 0], pts[:, 1])
-        return g, np.column_stack([nx, ny])
+        return self._reference_distance(ok.rounded_square_gap_reference, points)
 
     def distance_kernel(self) -> tuple[Callable, np.ndarray]:
         return ok.rounded_square_gap, np.array([self.half_side, self.corner_radius])
@@ -351,9 +352,7 @@ class Polygon(Shape):
         return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        g, nx, ny = ok.polygon_gap_reference(self.distance_kernel()[1], pts[:, 0], pts[:, 1])
-        return g, np.column_stack([nx, ny])
+        return self._reference_distance(ok.polygon_gap_reference, points)
 
     def distance_kernel(self) -> tuple[Callable, np.ndarray]:
         return ok.polygon_gap, np.concatenate([[len(self.vertices)], self._v.ravel()])
