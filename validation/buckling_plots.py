@@ -34,9 +34,10 @@ def _rates_extension(data: dict, outdir: Path) -> Figure:
            ylim=(-6, 4))
     ax.legend(fontsize=7)
     path = outdir / "buckling_rate_extension.png"
-    return save_figure(fig, path, "Planar extension, filament on the compressional axis: growth rate of "
-                        "the first three bending modes (Legendre-Galerkin) versus eta; symbols "
-                        "are rates measured with the suite's integrator.")
+    return save_figure(fig, path,
+                       "Planar extension, filament on the compressional axis: growth rate of the "
+                       "first three bending modes (Legendre-Galerkin) versus eta; symbols are "
+                       "rates measured with the suite's integrator.")
 
 
 def _shapes(data: dict, outdir: Path) -> Figure:
@@ -49,7 +50,8 @@ def _shapes(data: dict, outdir: Path) -> Figure:
     ax.set(xlabel="s / L", ylabel="h (max 1)", title=f"c = {data['c_default']:.4g}")
     ax.legend(fontsize=8)
     path = outdir / "buckling_linear_shapes.png"
-    return save_figure(fig, path, "Eigenfunctions of the linear problem at their thresholds (default c).")
+    return save_figure(fig, path,
+                       "Eigenfunctions of the linear problem at their thresholds (default c).")
 
 
 def _convergence(data: dict, outdir: Path) -> Figure:
@@ -60,8 +62,9 @@ def _convergence(data: dict, outdir: Path) -> Figure:
     ax.set(xlabel="Legendre polynomials per parity", ylabel="relative error of growth rate",
            title=f"{cv['gain']:.2f} decades per mode")
     path = outdir / "buckling_convergence.png"
-    return save_figure(fig, path, "Spectral convergence of the mode-1 growth rate at eta = 500 in the "
-                        "number of Legendre modes.")
+    return save_figure(fig, path,
+                       "Spectral convergence of the mode-1 growth rate at eta = 500 in the number "
+                       "of Legendre modes.")
 
 
 def _rates_shear(data: dict, outdir: Path) -> Figure:
@@ -86,9 +89,10 @@ def _rates_shear(data: dict, outdir: Path) -> Figure:
             title=f"start {np.degrees(sh['start']):.0f} deg, c = {data['c_default']:.4g}")
     ax2.legend(fontsize=7)
     path = outdir / "buckling_rate_shear.png"
-    return save_figure(fig, path, "Shear: (left) growth rate of a filament frozen on the compressional "
-                        "axis; (right) log-amplification of the mode-1 amplitude over one flip, "
-                        "simulation against the quasi-static linear theory.")
+    return save_figure(fig, path,
+                       "Shear: (left) growth rate of a filament frozen on the compressional axis; "
+                       "(right) log-amplification of the mode-1 amplitude over one flip, "
+                       "simulation against the quasi-static linear theory.")
 
 
 def _flip_energy(data: dict, outdir: Path) -> Figure:
@@ -105,10 +109,11 @@ def _flip_energy(data: dict, outdir: Path) -> Figure:
     ax.set(xlabel="eta / eta_c (shear)", ylabel="max bending energy per flip / initial")
     ax.legend(fontsize=7)
     path = outdir / "buckling_flip_energy.png"
-    return save_figure(fig, path, "Maximum bending energy over one flip in shear (deterministic, initial "
-                        "mode-1 end deflection 1e-6 L) versus eta; it leaves the rigid-rod value "
-                        "where the quasi-static linear gain turns positive (above eta_c: the "
-                        "amplitude first decays while the compression is weak).")
+    return save_figure(fig, path,
+                       "Maximum bending energy over one flip in shear (deterministic, initial "
+                       "mode-1 end deflection 1e-6 L) versus eta; it leaves the rigid-rod value "
+                       "where the quasi-static linear gain turns positive (above eta_c: the "
+                       "amplitude first decays while the compression is weak).")
 
 
 def _chord_frame(xk: np.ndarray):
@@ -141,10 +146,11 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
     ax3.set(xlabel="rate t", ylabel="|mode-1 amplitude|",
             title=f"extension, eta = {hist['eta']:.0f} (3 eta_c)")
     path = outdir / "buckling_snapshots.png"
-    return save_figure(fig, path, "Left, middle: shapes during a shear flip at 5 eta_c from the start to "
-                        "maximum bending energy (deflection from the chord rescaled): a C while "
-                        "the filament turns through the compressional quadrant. Right: "
-                        "exponential growth of the mode-1 amplitude in extension.")
+    return save_figure(fig, path,
+                       "Left, middle: shapes during a shear flip at 5 eta_c from the start to "
+                       "maximum bending energy (deflection from the chord rescaled): a C while the "
+                       "filament turns through the compressional quadrant. Right: exponential "
+                       "growth of the mode-1 amplitude in extension.")
 
 
 def _factor_ticks(ax, factors) -> None:
@@ -177,10 +183,11 @@ def _noise(data: dict, outdir: Path) -> Figure:
     for ax in (ax1, ax2):
         _factor_ticks(ax, f)
     path = outdir / "buckling_noise_fraction.png"
-    return save_figure(fig, path, "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
-                        "(binomial error bars) and the peak C amplitude of every flip, versus "
-                        "eta. The transition is smoothed and lies above the quasi-static "
-                        "threshold: a flip starts near alignment, where bending decays.")
+    return save_figure(fig, path,
+                       "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
+                       "(binomial error bars) and the peak C amplitude of every flip, versus eta. "
+                       "The transition is smoothed and lies above the quasi-static threshold: a "
+                       "flip starts near alignment, where bending decays.")
 
 
 def plot_all(data: dict, outdir: Path) -> list[Figure]:

@@ -34,9 +34,10 @@ def _maps(d: dict, outdir: Path) -> Figure:
         fig.colorbar(im, ax=ax, shrink=0.85)
     fig.suptitle("lambda/a = 1.2, Theta = 0.3: speed and field differences")
     p = outdir / "flow_crosscheck_maps.png"
-    return save_figure(fig, p, "Speed of the BEM flow in the paper's dense lattice (left); difference of the "
-                  "finest FEM solve from BEM (middle) and of the default flow table from direct "
-                  "BEM evaluation (right), normalised by the superficial velocity.")
+    return save_figure(fig, p,
+                       "Speed of the BEM flow in the paper's dense lattice (left); difference of "
+                       "the finest FEM solve from BEM (middle) and of the default flow table from "
+                       "direct BEM evaluation (right), normalised by the superficial velocity.")
 
 
 def _work_precision(d: dict, outdir: Path) -> Figure:
@@ -62,9 +63,10 @@ def _work_precision(d: dict, outdir: Path) -> Figure:
         a.legend(fontsize=7)
         a.grid(True, which="both", alpha=0.3)
     p = outdir / "flow_crosscheck_work_precision.png"
-    return save_figure(fig, p, "Work-precision at lambda/a = 1.2: error versus wall time for BEM (boundary "
-                  "nodes), FEM (mesh size) and the flow table (grid size x interpolation; time = "
-                  "build time, lookups cost well under a microsecond each).")
+    return save_figure(fig, p,
+                       "Work-precision at lambda/a = 1.2: error versus wall time for BEM (boundary "
+                       "nodes), FEM (mesh size) and the flow table (grid size x interpolation; "
+                       "time = build time, lookups cost well under a microsecond each).")
 
 
 def _table_grids(d: dict, outdir: Path) -> Figure:
@@ -84,8 +86,9 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
     np.atleast_1d(axes)[0].set_ylabel("max |u_table - u_BEM| / U")
     np.atleast_1d(axes)[0].legend(fontsize=6)
     p = outdir / "flow_crosscheck_table_error.png"
-    return save_figure(fig, p, "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
-                  "the pillar and in the narrowest gap; the grey line is the 1e-4 target.")
+    return save_figure(fig, p,
+                       "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
+                       "the pillar and in the narrowest gap; the grey line is the 1e-4 target.")
 
 
 def _close(d: dict, outdir: Path) -> Figure:
@@ -101,5 +104,6 @@ def _close(d: dict, outdir: Path) -> Figure:
            title="plain trapezoid evaluation, N = 256")
     ax.legend(fontsize=7)
     p = outdir / "flow_crosscheck_close_evaluation.png"
-    return save_figure(fig, p, "What plain trapezoid evaluation of the layer potential loses near the wall "
-                  "(against the upsampled close evaluation used everywhere else).")
+    return save_figure(fig, p,
+                       "What plain trapezoid evaluation of the layer potential loses near the wall "
+                       "(against the upsampled close evaluation used everywhere else).")
