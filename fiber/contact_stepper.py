@@ -130,10 +130,7 @@ def obstacle_flow(scene: Scene) -> VelocityField | None:
     if not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
         raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing = "
                          f"{ob.spacing!r} for a lattice flow")
-    from flow.table import LatticeFlow
-    from flow.table_store import cached_table
-
-    return LatticeFlow(cached_table(ob.lattice()), fl.theta)
+    return fl.field(ob.lattice())
 
 
 def contact_stepper_for(scene: Scene) -> ContactStepper:

@@ -94,21 +94,25 @@ class Flow:
     def active(self) -> bool:
         return self.kind != "none" and self.mu_bar > 0
 
-    def field(self) -> VelocityField:
-        """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations)."""
-        if self.kind == "lattice":  # built (BEM) on first use, then read from the cache
-            return _lattice_field(self)
+    def field(self, lattice=None) -> VelocityField:
+        """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations).
+
+        A ``lattice`` flow is tabulated for ``lattice`` (a :class:`flow.Lattice`; default:
+        circular pillars at ``spacing``), built by BEM on first use, then read from the cache.
+        """
+        if self.kind == "lattice":
+            return _lattice_field(self, lattice)
         return {"none": NoFlow(), "uniform": Uniform(1.0, self.theta), "shear": Shear(1.0),
                 "extension": Extension(1.0)}[self.kind]
 
 
-def _lattice_field(flow: Flow) -> VelocityField:
-    """Tabulated flow through the circular-pillar lattice of ``flow.spacing`` (cached table)."""
+def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
+    """Tabulated flow through ``lattice`` (default: circular pillars at ``flow.spacing``)."""
     from flow import Lattice
     from flow.table import LatticeFlow
     from flow.table_store import cached_table
 
-    return LatticeFlow(cached_table(Lattice(flow.spacing)), flow.theta)
+    return LatticeFlow(cached_table(lattice or Lattice(flow.spacing)), flow.theta)
 
 
 @dataclass(frozen=True)
