@@ -22,11 +22,13 @@ members=None, implicitness=0.5, ito_drift=True) -> Trajectory``
 n_steps)``
     Lower level: advance states ``q = (X0, Y0, theta_0..theta_{N-2})`` in place.
 
-Scenes with an ``[obstacles]`` section run on :class:`fiber.contact_stepper.ContactStepper`
-(same ``advance``; reject-and-retry steps among pillars, :mod:`fiber.contact_step`).
+Scenes with obstacles (an ``[obstacles]`` section, or a ``lattice`` flow) run on
+:class:`fiber.contact.stepper.ContactStepper` (same ``advance``; hard contact solved inside the
+implicit step, or the paper's rule, with a per-member adaptive ``dt``; :mod:`fiber.contact`).
 """
 from .geometry import beam_beta, beam_mode, bent_state, positions, state_from_positions
-from .integrate import NonFiniteError, Stepper, Trajectory, integrate, simulate
+from .integrate import NonFiniteError, Stepper, Trajectory, integrate
+from .run import simulate
 from .scene import Ensemble, Filament, Flow, Integrator, Scene
 
 __all__ = [

@@ -1,8 +1,8 @@
 """Advance ensembles of filaments: the Python face of :mod:`fiber.kernels`.
 
 :class:`Stepper` holds one scene's constants and advances states ``q (M, N + 1)`` in place;
-:func:`integrate` runs from node positions and returns saved frames; :func:`simulate` runs a
-:class:`~fiber.scene.Scene`.
+:func:`integrate` runs from node positions and returns saved frames (a scene runs through
+:mod:`fiber.run`).
 """
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from flow.field import NoFlow, VelocityField
 
 from . import kernels
 from . import metropolis as mh
-from .geometry import bent_state, positions, state_from_positions
-from .scene import Filament, Scene
+from .geometry import positions, state_from_positions
+from .scene import Filament
 
 log = logging.getLogger(__name__)
 
@@ -168,29 +168,3 @@ def run_states(stepper: Stepper, q: np.ndarray, members: np.ndarray, n_steps: in
         times.append(b * stepper.dt)
     qs = np.stack(frames, axis=1)
     return Trajectory(np.array(times), positions(qs, stepper.filament.ds), qs)
-
-
-def initial_states(scene: Scene) -> np.ndarray:
-    """Initial states ``(size, N + 1)`` of a scene (all members start from the same shape)."""
-    f = scene.filament
-    q = bent_state(f.nodes, f.L_over_a, f.angle, f.mode, f.amplitude, f.center)
-    return np.repeat(q[None], scene.ensemble.size, axis=0)
-
-
-def stepper_for(scene: Scene) -> Stepper:
-    """The :class:`Stepper` of a scene (with ``[obstacles]``: a
-    :class:`fiber.contact_stepper.ContactStepper`, same interface)."""
-    if scene.obstacles is not None:
-        from .contact_stepper import contact_stepper_for
-
-        return contact_stepper_for(scene)
-    i, fl = scene.integrator, scene.flow
-    return Stepper(scene.filament, i.dt, fl.field() if fl.active else None, fl.mu_bar, i.seed,
-                   i.implicitness, i.ito_drift)
-
-
-def simulate(scene: Scene) -> Trajectory:
-    """Run a scene in memory (no file): frames every ``integrator.save_every`` steps."""
-    i = scene.integrator
-    members = np.arange(scene.ensemble.size)
-    return run_states(stepper_for(scene), initial_states(scene), members, i.n_steps, i.save_every)

@@ -7,7 +7,7 @@ as ``section.key`` and the code version. The ``time`` dimension is unlimited and
 frame per save, so an interrupted run keeps every saved frame and ``resume`` continues from the
 last one with the same random streams (results identical to an uninterrupted run). Obstacle
 scenes also save, per frame, the adaptive step state (``state_<name> (member, time, ...)``,
-:meth:`fiber.contact_stepper.ContactStepper.checkpoint`) that their resume restores.
+:meth:`fiber.contact.stepper.ContactStepper.checkpoint`) that their resume restores.
 """
 from __future__ import annotations
 
@@ -19,9 +19,10 @@ from pathlib import Path
 import h5netcdf
 import numpy as np
 
-from .contact_stepper import STATE_DIMS, ContactStepper, write_stats
+from .contact.stepper import STATE_DIMS, ContactStepper, write_stats
 from .geometry import positions
-from .integrate import Stepper, initial_states, stepper_for
+from .integrate import Stepper
+from .run import initial_states, stepper_for
 from .scene import Scene
 
 log = logging.getLogger(__name__)

@@ -1,8 +1,11 @@
 """A scene: what to simulate, as a frozen dataclass tree that round-trips to TOML.
 
 Sections ``[filament]``, ``[flow]``, ``[integrator]``, ``[ensemble]`` (one field of :class:`Scene`
-each) and the optional ``[obstacles]`` (:class:`fiber.contact.ObstacleParams`; absent = no
-pillars, no contact work, and the TOML of such a scene is unchanged). Units are those of
+each) and ``[obstacles]`` (:class:`fiber.contact.ObstacleParams`). Without an ``[obstacles]``
+section a scene has no pillars and does no contact work, except a ``lattice`` flow: its own
+pillars are hard obstacles by default (circles at ``flow.spacing``); running through them
+without contact must be asked for (``[obstacles] rule = "none"``) and is written into the
+scene's TOML and so into its run file. Units are those of
 ``physics.md`` section 3: lengths in pillar diameters ``a``, time in ``tau = 8 pi mu L^4/(B c)``.
 Unknown keys and out-of-range values raise ``ValueError`` naming the key.
 """
@@ -16,9 +19,11 @@ from typing import Any
 
 from flow.field import Extension, NoFlow, Shear, Uniform, VelocityField
 
-from .contact import ObstacleParams
+from .contact.params import ObstacleParams
 
 FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
+#: ``[filament] initial``: the given shape, or a draw from the Gibbs measure (:mod:`fiber.initial`).
+INITIAL_KINDS = ("shape", "equilibrium")
 
 
 def _check(ok: bool, key: str, rule: str, value: Any) -> None:
@@ -46,6 +51,10 @@ class Filament:
     amplitude: float = 0.0
     #: Initial centre of mass, units of ``a``.
     center: tuple[float, float] = (0.0, 0.0)
+    #: ``shape``: every member starts from the shape above; ``equilibrium``: each member drawn
+    #: from the discrete chain's Gibbs measure (among pillars: restricted to outside them, centre
+    #: of mass uniform over one cell), :mod:`fiber.initial`.
+    initial: str = "shape"
 
     def __post_init__(self):
         object.__setattr__(self, "lp_over_L", float(self.lp_over_L))
@@ -60,6 +69,8 @@ class Filament:
         _check(abs(self.amplitude) <= 0.2, "filament.amplitude", "in [-0.2, 0.2] (small)",
                self.amplitude)
         _check(len(self.center) == 2, "filament.center", "a pair [x, y]", self.center)
+        _check(self.initial in INITIAL_KINDS, "filament.initial", f"one of {INITIAL_KINDS}",
+               self.initial)
 
     @property
     def ds(self) -> float:
@@ -167,8 +178,12 @@ class Scene:
     flow: Flow = field(default_factory=Flow)
     integrator: Integrator = field(default_factory=Integrator)
     ensemble: Ensemble = field(default_factory=Ensemble)
-    #: Pillars as obstacles (``None``: none).
+    #: Pillars as obstacles (``None``: none; a lattice flow gets its own pillars, hard).
     obstacles: ObstacleParams | None = None
+
+    def __post_init__(self):
+        if self.obstacles is None and self.flow.kind == "lattice":
+            object.__setattr__(self, "obstacles", ObstacleParams(spacing=self.flow.spacing))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scene:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fiber import contact_step as cs
+from fiber.contact import loop as cs
 
 EPS = 0.01
 

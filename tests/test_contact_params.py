@@ -5,7 +5,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from fiber.contact import AdaptiveStep, ObstacleLattice, ObstacleParams
+from fiber.contact.params import AdaptiveStep, ObstacleLattice, ObstacleParams
 from flow.shapes import Circle, Polygon
 
 

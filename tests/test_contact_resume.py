@@ -29,10 +29,14 @@ def _read(path):
         return {k: np.array(f[k][...]) for k in f.variables}
 
 
-def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
-    scene = Scene.from_dict(SCENE)
+@pytest.mark.parametrize("rule", ["hard", "evans"])
+def test_interrupted_and_resumed_equals_uninterrupted(tmp_path, rule):
+    scene = Scene.from_dict({**SCENE, "obstacles": {**SCENE["obstacles"], "rule": rule}})
     whole = _read(run_to_file(scene, tmp_path / "whole.nc"))
-    assert whole["contact_rejected"].sum() > 0  # the adaptive state matters
+    if rule == "evans":
+        assert whole["contact_rejected"].sum() > 0  # the adaptive state matters
+    else:
+        assert whole["contact_active_steps"].sum() > 0  # pressed: contact forces act
 
     frames = []
 

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from fiber import contact_kernels as ck
-from fiber.contact import ObstacleLattice, ObstacleParams
+from fiber.contact import evans as ck
+from fiber.contact.params import ObstacleLattice, ObstacleParams
 from flow import obstacle_kernels as ok
 
 EPS = 0.005

@@ -7,8 +7,8 @@ import tomllib
 import h5netcdf
 import pytest
 
-from fiber.contact_stepper import ContactStepper
-from fiber.integrate import stepper_for
+from fiber.contact.stepper import ContactStepper
+from fiber.run import stepper_for
 from fiber.scene import Scene
 from validation.cli import main
 from validation.contact_cases import CASES, STUDIES, case_scene
@@ -60,12 +60,29 @@ def test_bad_obstacles_name_the_key(obstacles, word):
         Scene.from_dict({**BASE, "obstacles": obstacles})
 
 
-@pytest.mark.parametrize("rule", ["constrained", "explicit"])
-def test_rule_key_is_refused_with_the_reason(rule):
-    """The constrained rule was withdrawn (it does not keep the reference rule's statistics);
-    the reference rule is the only one, so the key itself is refused."""
-    with pytest.raises(ValueError, match="'constrained' was withdrawn.*remove the key"):
-        Scene.from_dict({**BASE, "obstacles": {"rule": rule}})
+@pytest.mark.parametrize("obstacles, word", [
+    ({"rule": "constrained"}, "obstacles.rule must be one of"),
+    ({"delta": 0.0}, "delta"),
+    ({"delta": 0.5}, "delta"),
+    ({"search_radius": -1.0}, "search_radius"),
+])
+def test_bad_contact_rule_keys_name_the_key(obstacles, word):
+    with pytest.raises(ValueError, match=word):
+        Scene.from_dict({**BASE, "obstacles": obstacles})
+
+
+def test_lattice_flow_gets_its_pillars_as_hard_obstacles():
+    """A lattice scene without [obstacles] has hard circular pillars at the flow's spacing; the
+    TOML (and so the run file) says so; running without contact needs rule = "none"."""
+    d = {**BASE, "flow": {"kind": "lattice", "mu_bar": 10.0, "spacing": 1.3}}
+    scene = Scene.from_dict(d)
+    ob = scene.obstacles
+    assert (ob.rule, ob.shape, ob.spacing) == ("hard", "circle", 1.3)
+    assert 'rule = "hard"' in scene.to_toml()
+    assert Scene.from_dict(tomllib.loads(scene.to_toml())) == scene
+    none = Scene.from_dict({**d, "obstacles": {"spacing": 1.3, "rule": "none"}})
+    assert 'rule = "none"' in none.to_toml()
+    assert Scene.from_dict({**BASE}).obstacles is None  # no lattice, no pillars
 
 
 def test_lattice_flow_spacing_must_match_and_start_outside():
@@ -76,7 +93,7 @@ def test_lattice_flow_spacing_must_match_and_start_outside():
     inside = Scene.from_dict({**BASE, "filament": {**BASE["filament"], "center": [0.0, 0.0]},
                               "obstacles": {"spacing": math.inf}})
     with pytest.raises(ValueError, match="filament.center"):
-        from fiber.integrate import simulate
+        from fiber.run import simulate
 
         simulate(inside)
     with pytest.raises(ValueError, match=r"\[obstacles\] must be a table"):
@@ -103,4 +120,4 @@ def test_postarray_run_writes_contact_statistics(tmp_path, capsys):
             assert key in f.variables
         assert f["contact_min_gap"][0] > 0
         assert f["contact_in_contact"][0] > 0  # it reached the pillar
-        assert 0 < f.attrs["contact_mean_accepted_dt"] <= 2e-7
+        assert 0 < f.attrs["contact_mean_accepted_dt"] <= 2e-7 * (1 + 1e-12)  # time / steps

@@ -1,5 +1,5 @@
-"""The contact-aware step (fiber.contact_step): dense reference, non-penetration, reproducibility,
-and no-obstacle scenes untouched."""
+"""The paper's contact rule as a step (fiber.contact.evans_step): dense reference,
+non-penetration, reproducibility, and no-obstacle scenes untouched."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,23 +9,19 @@ import numba
 import numpy as np
 import pytest
 
-from fiber import contact_step as cs
 from fiber import kernels
-from fiber.contact import ObstacleParams
-from fiber.contact_reference import (
+from fiber.contact import evans_step as es
+from fiber.contact import geometry as cg
+from fiber.contact import loop as cs
+from fiber.contact.params import ObstacleParams
+from fiber.contact.reference import (
     _constraints,
-    contact_step_reference,
+    evans_step_reference,
     explicit_velocity_reference,
 )
-from fiber.contact_stepper import ContactStepper
-from fiber.integrate import (
-    PAR_RESERVED,
-    Stepper,
-    initial_states,
-    resolve_implicitness,
-    simulate,
-    stepper_for,
-)
+from fiber.contact.stepper import ContactStepper
+from fiber.integrate import PAR_RESERVED, Stepper, resolve_implicitness
+from fiber.run import initial_states, simulate, stepper_for
 from fiber.kernels import BAND, N_WORK_ROWS, normals_per_step
 from fiber.reference import _matrices
 from fiber.rng import normals_reference
@@ -39,24 +35,24 @@ HEAD_ON = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 16,
            "flow": {"kind": "uniform", "mu_bar": 1e5},
            "integrator": {"dt": 2e-8, "t_end": 6e-6, "save_every": 50, "seed": 7},
            "ensemble": {"size": 3},
-           "obstacles": {"shape": "circle", "spacing": math.inf}}
+           "obstacles": {"shape": "circle", "spacing": math.inf, "rule": "evans"}}
 
 
-def _kernel_step(q, z, stepper: ContactStepper, constrained: bool):
+def _kernel_step(q, z, stepper: ContactStepper):
     n = len(q) - 1
     nq = len(q)
     nr = 3 * n - 1
     x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-    cs.node_positions(q, stepper.par[1], x)
-    cs.node_gaps(stepper.ofn, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
+    cg.node_positions(q, stepper.par[1], x)
+    cg.node_gaps(stepper.ofn, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
     qn = q.copy()
-    out = cs.contact_step(
+    out = es.evans_step(
         qn, q.copy(), z, stepper.par, stepper.flags, stepper.fn, stepper.data, stepper.ofn,
         stepper.oparams, stepper.spacing, stepper.reach, stepper.ctl[cs.C_EPS], 4.0,
         np.zeros((N_WORK_ROWS, nq)), np.zeros((nr, 2 * BAND + 1)), np.zeros(nr),
         np.zeros((nr, 2 * BAND + 1)), np.zeros(nr), np.empty_like(stepper.par),
-        np.zeros((cs.N_GW_ROWS, nq)), np.zeros(nq), x, g, p, np.empty((n, 2)),
-        np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty((n, 2)), constrained)
+        np.zeros((es.N_GW_ROWS, nq)), np.zeros(nq), x, g, p, np.empty((n, 2)),
+        np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty((n, 2)))
     return qn, out
 
 
@@ -65,7 +61,8 @@ def _pressed(lp, mu_bar, drift=True):
     by uniform flow (and noise for finite ``lp``)."""
     fil = Filament(L_over_a=1.0, lp_over_L=lp, nodes=12, angle=math.pi / 2,
                    center=(-0.5 - 0.002, 0.013))
-    st = ContactStepper(fil, 1e-7, ObstacleParams(spacing=math.inf), Uniform(1.0, 0.3),
+    st = ContactStepper(fil, 1e-7, ObstacleParams(spacing=math.inf, rule="evans"),
+                        Uniform(1.0, 0.3),
                         mu_bar=mu_bar, seed=3, ito_drift=drift)
     q = initial_states(Scene(filament=fil))[0]
     q[2:] += 0.01 * np.sin(np.arange(fil.nodes - 1))  # bent: the explicit bending force is on
@@ -73,17 +70,15 @@ def _pressed(lp, mu_bar, drift=True):
     return st, q, 0.02 * normals_reference(3, 0, 5, normals_per_step(fil.nodes))
 
 
-@pytest.mark.parametrize("constrained", [False, True])
 @pytest.mark.parametrize("lp", [math.inf, 0.5])
-def test_step_agrees_with_dense_reference(constrained, lp):
+def test_step_agrees_with_dense_reference(lp):
     """Kernel step (banded saddle points + correction) = dense NumPy step. The Ito drift is off:
     it is the plain step's (fiber.kernels vs fiber.reference), not the contact step's."""
     st, q, z = _pressed(lp, 1e3, drift=False)
-    qk, (gk, pk) = _kernel_step(q, z, st, constrained)
+    qk, (gk, pk) = _kernel_step(q, z, st)
     ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
-    qr, gr, pr = contact_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
-                                        st.oparams, st.spacing, st.reach, st.ctl[cs.C_EPS], 4.0,
-                                        constrained)
+    qr, gr, pr = evans_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
+                                      st.oparams, st.spacing, st.reach, st.ctl[cs.C_EPS], 4.0)
     assert pk > 0  # the rule acted
     np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
     assert gk == pytest.approx(gr, rel=1e-7, abs=1e-13)
@@ -96,7 +91,7 @@ def _kernel_explicit_velocity(st, q, z):
     w = np.zeros((N_WORK_ROWS, nq))
     kernels.node_frames(q[2:], w[kernels._CS], w[kernels._SN], w[kernels._TX], w[kernels._TY])
     F = np.empty((n, 2))
-    cs.explicit_velocity(q, z, st.par, st.flags, st.fn, st.data, w, np.zeros((nr, 2 * BAND + 1)),
+    es.explicit_velocity(q, z, st.par, st.flags, st.fn, st.data, w, np.zeros((nr, 2 * BAND + 1)),
                          np.zeros(nr), np.empty_like(st.par), np.zeros((3, nq)), F,
                          np.empty((n, 2)))
     return F
@@ -128,15 +123,15 @@ def test_node_positions_and_velocity_agree_with_reference():
     rng = np.random.default_rng(0)
     q = np.r_[0.3, -0.2, np.cumsum(rng.normal(0, 0.2, 9))]
     a, b = np.empty((10, 2)), np.empty((10, 2))
-    cs.node_positions(q, 0.1, a)
-    cs.node_positions_reference(q, 0.1, b)
+    cg.node_positions(q, 0.1, a)
+    cg.node_positions_reference(q, 0.1, b)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
     par = np.array([1.0, 0.1, 8.2103, 0.0, 1e-6, 0.5, 1.0, 1e-6])
     w = rng.normal(size=(N_WORK_ROWS, 11))
     t = rng.normal(size=(2, 11))
     w[0], w[1] = t / np.hypot(*t)
-    cs.nodal_velocity(par, w, a)
-    cs.nodal_velocity_reference(par, w, b)
+    es.nodal_velocity(par, w, a)
+    es.nodal_velocity_reference(par, w, b)
     np.testing.assert_allclose(a, b, rtol=1e-13)
 
 
@@ -198,8 +193,8 @@ def test_far_obstacle_matches_plain_stepper():
     the plain integrator, bit for bit."""
     fil = Filament(L_over_a=1.0, lp_over_L=5.0, nodes=16, center=(3.0, 0.0))
     plain = Stepper(fil, 1e-5, Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
-    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf), Uniform(1.0, 0.0),
-                            mu_bar=10.0, seed=4)
+    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf, rule="evans"),
+                            Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
     q0 = initial_states(Scene(filament=fil, ensemble=Ensemble(2)))
     qa, qb = q0.copy(), q0.copy()
     plain.advance(qa, np.arange(2), 0, 200)
@@ -242,15 +237,15 @@ def test_run_file_has_contact_statistics_and_out_of_order_advance_is_refused(tmp
         st.advance(initial_states(scene), np.arange(1), 50, 50)
 
 
-def _bent_onto_pillar(constrained: bool, push_limit: float):
+def _bent_onto_pillar(push_limit: float, rule: str = "evans"):
     """No flow, no noise: a mode-1 bent filament (L/a = 2, ends up) under a pillar whose
     straightening drives its middle up into the pillar -- the implicit bending force alone."""
     from fiber.geometry import bent_state
 
     fil = Filament(L_over_a=2.0, nodes=16, mode=1, amplitude=0.2, center=(0.0, -0.4))
     q = bent_state(16, 2.0, 0.0, 1, 0.2, (0.0, -0.4))[None].copy()
-    st = ContactStepper(fil, 1e-4, ObstacleParams(spacing=math.inf, push_limit=push_limit),
-                        constrained=constrained)
+    st = ContactStepper(fil, 1e-4, ObstacleParams(spacing=math.inf, push_limit=push_limit,
+                                                  rule=rule))
     return st, q
 
 
@@ -258,18 +253,9 @@ def test_bending_alone_defeats_the_reference_rule_and_is_measured():
     """Without flow and noise the explicit velocity is the line tension alone; the implicit
     bending force pushes the middle in past it: every rejection is classified as caused by the
     implicit part, and dt collapses."""
-    st, q = _bent_onto_pillar(False, 0.0)
+    st, q = _bent_onto_pillar(0.0)
     with pytest.raises(RuntimeError, match="step size fell below"):
         st.advance(q, np.arange(1), 0, 100)
     s = st.stats
     assert s["rejected"][0] > 10 and s["rejected_implicit"][0] == s["rejected"][0]
     assert s["min_gap"][0] > 0
-
-
-@pytest.mark.parametrize("push_limit", [0.0, 0.5])
-def test_withdrawn_constrained_rule_holds_the_bending_case(push_limit):
-    st, q = _bent_onto_pillar(True, push_limit)
-    st.advance(q, np.arange(1), 0, 100)
-    s = st.stats
-    assert s["in_contact"][0] > 0 and s["min_gap"][0] > 0
-    assert s["time"][0] == pytest.approx(100 * 1e-4, rel=1e-12)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from fiber import contact_kernels as ck
-from fiber.contact import AdaptiveStep, ObstacleLattice, ObstacleParams
+from fiber.contact import evans as ck
+from fiber.contact.params import AdaptiveStep, ObstacleLattice, ObstacleParams
 
 R = 0.5  # pillar radius (units of a)
 

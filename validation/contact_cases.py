@@ -17,25 +17,29 @@ from pathlib import Path
 
 import numpy as np
 
-from fiber.contact_stepper import contact_stepper_for
-from fiber.integrate import initial_states, run_states, stepper_for
+from fiber.contact.stepper import contact_stepper_for
+from fiber.integrate import run_states
+from fiber.run import initial_states, stepper_for
 from fiber.scene import Ensemble, Scene
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies" / "contact"
 CASES = ("head_on_1e4", "head_on_1e5", "wrapping", "squeezing", "floppy_noisy",
          "ellipse_squeezing", "vaulting")
-#: Ensemble fraction in quick mode.
-QUICK_FRACTION = 0.25
+#: Seeds (ensemble members) per case: full and quick mode.
+MEMBERS_FULL, MEMBERS_QUICK = 64, 8
 
 
-def case_scene(name: str, quick: bool = False) -> Scene:
-    """The scene of case ``name`` (quick: a quarter of the ensemble, at least 2 members)."""
+def case_scene(name: str, quick: bool = False, rule: str | None = None) -> Scene:
+    """The scene of case ``name`` with :data:`MEMBERS_FULL` members (quick:
+    :data:`MEMBERS_QUICK`); ``rule`` overrides ``[obstacles] rule`` (default: the file's)."""
     if name not in CASES:
         raise ValueError(f"case must be one of {CASES}, got {name!r}")
     scene = Scene.load(STUDIES / f"{name}.toml")
-    if quick:
-        size = max(2, round(scene.ensemble.size * QUICK_FRACTION))
-        scene = dataclasses.replace(scene, ensemble=Ensemble(size))
+    scene = dataclasses.replace(scene, ensemble=Ensemble(MEMBERS_QUICK if quick
+                                                         else MEMBERS_FULL))
+    if rule is not None:
+        scene = dataclasses.replace(scene, obstacles=dataclasses.replace(scene.obstacles,
+                                                                         rule=rule))
     return scene
 
 
@@ -77,16 +81,16 @@ def interactions(gap: np.ndarray, ends: np.ndarray, ell: float, eps_c: float) ->
     return out
 
 
-def run_case(name: str, quick: bool, constrained: bool = False) -> dict:
-    """Run case ``name`` with the reference rule (``constrained``: the withdrawn constrained
-    rule, to compare); everything the checks and figures need (arrays as lists)."""
-    scene = case_scene(name, quick)
-    stepper = contact_stepper_for(scene, constrained)
+def run_case(name: str, quick: bool, rule: str = "hard") -> dict:
+    """Run case ``name`` with contact rule ``rule`` (hard: the reference; evans: the paper's);
+    everything the checks and figures need (arrays as lists)."""
+    scene = case_scene(name, quick, rule)
+    stepper = contact_stepper_for(scene)
     q0 = initial_states(scene)
     members = np.arange(scene.ensemble.size)
     i = scene.integrator
     stepper.advance(q0[:, :].copy(), members, 0, 1)  # compile outside the timing
-    stepper = contact_stepper_for(scene, constrained)
+    stepper = contact_stepper_for(scene)
     t0 = time.perf_counter()
     traj = run_states(stepper, q0, members, i.n_steps, i.save_every)
     wall = time.perf_counter() - t0
@@ -106,6 +110,9 @@ def run_case(name: str, quick: bool, constrained: bool = False) -> dict:
         "rejected_push": int(st["rejected_push"].sum()),
         "rejected_approach": int(st["rejected_approach"].sum()),
         "rejected_nonfinite": int(st["rejected_nonfinite"].sum()),
+        "rejected_lcp": int(st["rejected_lcp"].sum()),
+        "repairs": int(st["repairs"].sum()), "repaired_steps": int(st["repaired_steps"].sum()),
+        "active_steps": int(st["active_steps"].sum()), "max_rows": int(st["max_rows"].max()),
         "rejection_rate": float(rej / max(acc + rej, 1)),
         "penetrating_accepted": int(st["penetrating"].sum()),
         "frames_penetrating": int(np.sum(fg <= 0.0)),
@@ -119,7 +126,7 @@ def run_case(name: str, quick: bool, constrained: bool = False) -> dict:
         "att_hist": st["att_hist"].sum(0).tolist(), "rej_hist": st["rej_hist"].sum(0).tolist(),
         "dt_edges": stepper.dt_edges().tolist(),
         "snap_x": traj.x[:, :, :, :].astype(np.float32), "snap_t": traj.time,
-        "rule": "constrained" if constrained else "reference",
+        "rule": rule,
         "interactions": len(inter), "vaulting_interactions": len(vaults),
         "turning_vault": max(vaults, key=lambda v: v["turn"], default=None),
         "member_in_contact": (st["in_contact"] / np.maximum(st["accepted"], 1)).tolist(),

@@ -118,27 +118,29 @@ def _rule_comparison(data: dict, path: Path) -> Figure:
               "member_com_speed": "COM speed along x (a / tau)"}
     for ax, key in zip(axes, COMPARED):
         for k, (name, c) in enumerate(comp.items()):
-            scale = c[key]["reference"][0]  # each case relative to its reference-rule mean
-            for j, rule in enumerate(("reference", "constrained")):
+            scale = c[key]["hard"][0]  # each case relative to its hard-contact mean
+            for j, rule in enumerate(("hard", "evans")):
                 m, e = c[key][rule]
                 ax.errorbar(k + 0.15 * (2 * j - 1), m / scale, yerr=e / scale, fmt="os"[j],
                             color=f"C{j}", label=rule if k == 0 else None)
             ax.annotate(f"z = {c[key]['z']:.1f}", (k, 1.0), xycoords=("data", "axes fraction"),
                         fontsize=7, ha="center", va="bottom")
         ax.set_xticks(range(len(comp)), list(comp), fontsize=6, rotation=20)
-        ax.set_ylabel(labels[key] + " / reference mean", fontsize=8)
+        ax.set_ylabel(labels[key] + " / hard-contact mean", fontsize=8)
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     notes = "; ".join(f"{n}: p = {c['episode_p']:.2g}, mean dt x"
-                      f"{c['mean_dt']['constrained'] / c['mean_dt']['reference']:.2f}"
+                      f"{c['mean_dt']['evans'] / c['mean_dt']['hard']:.2f}"
                       for n, c in comp.items())
-    return Figure(path, "Withdrawn constrained rule against the reference rule: ensemble means "
-                        "with standard errors, z = difference in combined standard errors "
-                        "(|z| > 2: the statistics differ). Chi-square homogeneity p-value of the "
-                        "contact-episode duration histograms and the constrained rule's mean "
-                        "accepted dt relative to the reference's: " + notes + ".")
+    return Figure(path, "The paper's rule (evans, eps_c = 0.005 L) against the hard contact on "
+                        "the cases where both complete: ensemble means with standard errors, "
+                        "z = difference in combined standard errors (|z| > 2: the statistics "
+                        "differ; the paper's layer repels within eps_c). Chi-square homogeneity "
+                        "p-value of the contact-episode duration histograms and the paper's "
+                        "rule's mean accepted dt relative to the hard contact's: " + notes
+                        + ".")
 
 
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:

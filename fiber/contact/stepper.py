@@ -1,4 +1,4 @@
-"""Stepper for scenes with ``[obstacles]``: the Python face of :mod:`fiber.contact_step`.
+"""Stepper for scenes with ``[obstacles]``: the Python face of :mod:`fiber.contact.loop`.
 
 :class:`ContactStepper` has the interface of :class:`fiber.integrate.Stepper`
 (``dt``, ``filament``, ``advance(q, members, step0, n_steps)``), so :func:`fiber.integrate.run_states`
@@ -26,11 +26,11 @@ import numpy as np
 
 from flow.field import VelocityField
 
-from . import contact_step as cs
-from . import kernels as fk
-from .contact import ObstacleLattice, ObstacleParams
-from .integrate import Stepper
-from .scene import Filament, Scene
+from .. import kernels as fk
+from ..integrate import Stepper
+from ..scene import Filament, Scene
+from . import loop as cs
+from .params import ObstacleLattice, ObstacleParams
 
 log = logging.getLogger(__name__)
 
@@ -49,19 +49,19 @@ class ContactStepper:
 
     def __init__(self, filament: Filament, dt: float, obstacles: ObstacleParams,
                  flow: VelocityField | None = None, mu_bar: float = 1.0, seed: int = 0,
-                 implicitness: float | str | None = "auto", ito_drift: bool = True,
-                 constrained: bool = False):
-        """``constrained``: measurement only (validation ``contact``, rule comparison) -- the
-        withdrawn constrained rule (:data:`fiber.contact.RULE_WITHDRAWN`); scenes cannot ask
-        for it."""
+                 implicitness: float | str | None = "auto", ito_drift: bool = True):
+        if obstacles.rule not in ("hard", "evans"):
+            raise ValueError(f"obstacles.rule = {obstacles.rule!r}: a contact stepper needs "
+                             "'hard' or 'evans' ('none' runs the plain stepper)")
         base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
         self.filament, self.dt, self.seed = filament, base.dt, base.seed
         self.par, self.flags, self.fn, self.data = base.par, base.flags, base.fn, base.data
         self.obstacles = ObstacleLattice(obstacles, filament.L_over_a)
         self.ofn, self.oparams, self.spacing, self.reach = self.obstacles.kernel_args
+        rule = cs.RULE_HARD if obstacles.rule == "hard" else cs.RULE_EVANS
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
-                             DT_MIN_FRACTION * self.dt, float(obstacles.push_limit),
-                             float(constrained)])
+                             DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
+                             float(obstacles.delta), float(obstacles.search_radius)])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
 
@@ -126,7 +126,9 @@ class ContactStepper:
         """Per-member arrays (``accepted``, ``rejected``, ``rejected_implicit``,
         ``rejected_nonfinite``, ``rejected_push``, ``rejected_approach``, ``time``, ``min_gap`` (units of ``a``), ``penetrating``,
         ``in_contact``, ``mean_dt``, ``min_dt``, ``time_in_contact``, ``episodes``,
-        ``episode_time``: completed contact episodes and their summed duration) and the
+        ``episode_time``: completed contact episodes and their summed duration; hard rule:
+        ``repairs``, ``repaired_steps``, ``active_contacts``, ``active_steps``,
+        ``rejected_lcp``, ``max_rows``, see :mod:`fiber.contact.loop`) and the
         histograms ``gap_hist`` (edges :func:`gap_edges`), ``att_hist``, ``rej_hist`` (edges
         :func:`dt_edges`), ``ep_hist`` (episode durations, edges :func:`episode_edges`)."""
         if self._state is None:
@@ -138,7 +140,10 @@ class ContactStepper:
                  "time": cs.S_TIME, "min_gap": cs.S_MIN_GAP, "penetrating": cs.S_PENETRATING,
                  "in_contact": cs.S_IN_CONTACT, "min_dt": cs.S_MIN_DT,
                  "time_in_contact": cs.S_T_CONTACT, "episodes": cs.S_EPISODES,
-                 "episode_time": cs.S_EPISODE_TIME}
+                 "episode_time": cs.S_EPISODE_TIME, "repairs": cs.S_REPAIRS,
+                 "repaired_steps": cs.S_REPAIRED, "active_contacts": cs.S_ACTIVE,
+                 "active_steps": cs.S_ACTIVE_STEPS, "rejected_lcp": cs.S_REJ_LCP,
+                 "max_rows": cs.S_MAX_ROWS}
         out = {k: st[:, i].copy() for k, i in names.items()}
         out["mean_dt"] = out["time"] / np.maximum(out["accepted"], 1)
         for k in ("gap_hist", "att_hist", "rej_hist", "ep_hist"):
@@ -171,14 +176,13 @@ def obstacle_flow(scene: Scene) -> VelocityField | None:
     return fl.field(ob.lattice())
 
 
-def contact_stepper_for(scene: Scene, constrained: bool = False) -> ContactStepper:
-    """The :class:`ContactStepper` of a scene with ``[obstacles]`` (``constrained``: see
-    :class:`ContactStepper`)."""
+def contact_stepper_for(scene: Scene) -> ContactStepper:
+    """The :class:`ContactStepper` of a scene with ``[obstacles]`` (rule hard or evans)."""
     if scene.obstacles is None:
         raise ValueError("scene has no [obstacles] section")
     i = scene.integrator
     return ContactStepper(scene.filament, i.dt, scene.obstacles, obstacle_flow(scene),
-                          scene.flow.mu_bar, i.seed, i.implicitness, i.ito_drift, constrained)
+                          scene.flow.mu_bar, i.seed, i.implicitness, i.ito_drift)
 
 
 def write_stats(stepper: ContactStepper, path) -> None:

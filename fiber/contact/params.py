@@ -1,21 +1,9 @@
 """Pillars as obstacles: the ``[obstacles]`` scene section, its lattice and step-size control.
 
-:class:`ObstacleParams` is the problem description (what a scene says); :class:`ObstacleLattice`
-binds it to the numba kernels of :mod:`fiber.contact_kernels` for one filament length;
-:class:`AdaptiveStep` is the reject-and-retry ``dt`` controller of physics.md section 4 (a step
-that leaves any node at ``g <= 0`` is rejected and retried with a smaller ``dt``; ``dt`` grows
-back after accepted steps; rejections are counted).
-
-One step of an integrator with obstacles (per member, inside its njit loop), with
-``args = ObstacleLattice(...).kernel_args`` and ``eps_c = ObstacleLattice.eps_c``:
-
-1. explicit nodal velocity ``F`` ``(N, 2)`` at the accepted state ``x`` (flow, noise, drift);
-2. ``contact_velocity(*args, x, F, eps_c, m, F, g, normal)`` (rule in place, ``g > 0`` holds);
-3. the implicit solve with ``F`` and the trial state ``x_new``;
-4. ``member_min_gap(*args, x_new[None], gap)``: reject if ``gap <= 0`` (optionally also if
-   ``dt * member_max_push(...) > push_limit * eps_c`` at ``x_new``), restore ``x``;
-5. ``dt = next_dt(dt, rejected, dt_max, shrink, grow)``; count rejections; a retry draws fresh
-   noise. Scenes without ``[obstacles]`` skip 2 and 4 entirely.
+:class:`ObstacleParams` is the problem description (what a scene says: shape, spacing, contact
+rule and its parameters); :class:`ObstacleLattice` binds it to the geometry kernels for one
+filament length; :class:`AdaptiveStep` is the reject-and-retry ``dt`` rule in Python form (the
+njit loop is :func:`fiber.contact.loop.advance_contact`).
 """
 from __future__ import annotations
 
@@ -31,22 +19,14 @@ from flow import obstacle_kernels as ok
 from flow.lattice import Lattice
 from flow.shapes import SHAPES, Shape, make_shape
 
-from . import contact_kernels as ck
+from . import evans as ck
 
 log = logging.getLogger(__name__)
 
-#: Why ``[obstacles] rule`` is refused: the one contact rule is the reference rule (physics.md
-#: s.4 on the explicit velocity, line tension included). The "constrained" rule (the rule also
-#: on the step's constrained velocity, :func:`fiber.contact_step.constrained_pass`) takes up to
-#: 2x larger steps in the lattice cases but does not reproduce the reference rule's
-#: contact-episode durations (validation ``contact``, rule comparison, full mode: mean episode
-#: 3.3, 3.2 and 4.1 combined standard errors shorter in squeezing, ellipse-lattice squeezing
-#: and vaulting; duration histograms differ at p = 0.009, 4e-5, 2e-17), so it is not offered;
-#: the validation still runs it to keep measuring that.
-RULE_WITHDRAWN = ("obstacles.rule is not a scene option: the reference contact rule is the only "
-                  "one ('constrained' was withdrawn, it does not reproduce the reference rule's "
-                  "contact-time statistics; see postarray validate contact, rule comparison); "
-                  "remove the key")
+#: Contact rules a scene may name (``[obstacles] rule``): the hard, frictionless contact of
+#: physics.md s.4a (the reference), the paper's rule of s.4b, or ``none`` (the pillars shape the
+#: flow but do not stop filaments; only on request, and written into the run file).
+RULES = ("hard", "evans", "none")
 
 
 def _freeze(value: Any) -> Any:
@@ -68,7 +48,10 @@ class ObstacleParams:
     """The ``[obstacles]`` section: pillar shape, lattice spacing and contact rule.
 
     Lengths in units of the pillar diameter ``a``, except the cut-off ``eps_c``, which is in
-    units of the filament length ``L`` (the key ``eps_c`` holds ``eps_c / L``). ``spacing = inf`` is a single isolated pillar at the origin (contact
+    units of the filament length ``L`` (the key ``eps_c`` holds ``eps_c / L``). ``rule``
+    picks the contact (:data:`RULES`); ``delta`` and ``search_radius`` belong to the hard rule,
+    ``m`` and ``push_limit`` to the paper's; ``eps_c`` is the paper's layer and, for both
+    rules, the gap below which a step counts as in contact (contact time, episodes). ``spacing = inf`` is a single isolated pillar at the origin (contact
     stress tests in uniform flow; a lattice flow needs a finite spacing).
     """
 
@@ -78,6 +61,18 @@ class ObstacleParams:
     shape_params: tuple[tuple[str, Any], ...] = ()
     #: Centre-to-centre spacing ``lambda / a`` (paper: 1.2); ``inf`` for one pillar.
     spacing: float = 1.2
+    #: Contact rule (:data:`RULES`): ``hard`` (physics.md s.4a), ``evans`` (the paper's, s.4b)
+    #: or ``none``.
+    rule: str = "hard"
+    #: Hard rule: target gap of the linearised complementarity, units of ``a``. Small beside
+    #: every gap the statistics resolve (its shift of the wall biases ``P(gap < 0.01 a)`` by
+    #: about ``delta / 0.01 a`` = 0.1 %), large beside round-off, and it absorbs most of the
+    #: second-order error of the angle update, so repairs stay rare (measured in
+    #: ``postarray validate contact``).
+    delta: float = 1e-5
+    #: Hard rule: nodes closer than this to a pillar (units of ``a``) get a contact row at the
+    #: start of a step; a node from farther away that would end inside gets one in a repair.
+    search_radius: float = 0.05
     #: Contact cut-off in units of ``L``, i.e. ``eps_c / L`` (paper: 0.005).
     eps_c: float = 0.005
     #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
@@ -103,6 +98,10 @@ class ObstacleParams:
         _finite("spacing", self.spacing, 0.0, math.inf, allow_inf=True)
         if math.isfinite(self.spacing):
             Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
+        if self.rule not in RULES:
+            raise ValueError(f"obstacles.rule must be one of {RULES}, got {self.rule!r}")
+        _finite("delta", self.delta, 0.0, 0.01)
+        _finite("search_radius", self.search_radius, 0.0, math.inf)
         _finite("eps_c", self.eps_c, 0.0, 1.0)
         _finite("m", self.m, 0.0, math.inf)
         if self.push_limit != 0:
@@ -123,13 +122,12 @@ class ObstacleParams:
         """Flat TOML table: ``shape``, its parameters and the other fields."""
         shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
         return {"shape": self.shape, **shape, "spacing": self.spacing,
+                "rule": self.rule, "delta": self.delta, "search_radius": self.search_radius,
                 "eps_c": self.eps_c, "m": self.m, "push_limit": self.push_limit}
 
     @classmethod
     def from_dict(cls, table: dict[str, Any]) -> ObstacleParams:
         """Inverse of :meth:`to_dict`; unknown keys are named with the allowed ones."""
-        if "rule" in table:
-            raise ValueError(RULE_WITHDRAWN)
         own = {f.name for f in fields(cls) if f.init and f.name != "shape_params"}
         kind = table.get("shape", cls.shape)
         if kind not in SHAPES:

@@ -1,4 +1,6 @@
-"""Plain NumPy reference of :func:`fiber.contact_step.contact_step` (dense algebra, for tests).
+"""Dense NumPy references of the contact steps (for tests): the paper's rule and the hard contact.
+
+The paper's rule (:func:`evans_step_reference`, of :func:`fiber.contact.evans_step.evans_step`).
 
 Built on :mod:`fiber.reference` (``J``, ``K``, ``D``, ``A`` as dense matrices and its plain step).
 The explicit nodal velocity is flow, noise and the line tension of the explicit state::
@@ -9,11 +11,10 @@ The explicit nodal velocity is flow, noise and the line tension of the explicit 
 at ``alpha = 1/2``), ``f_t = -C^T lam`` (node ``i``: ``t_i lam_i - t_{i-1} lam_{i-1}``) from the dense saddle point
 ``[[K, C^T], [C, 0]] (v, lam) = (K u + K^{1/2} W' - D^T A theta, 0)`` (``alpha = 0``; ``C`` the
 rod constraints ``t_j . (v_{j+1} - v_j)``). Where a node is within ``eps_c`` it gets the rule
-(:func:`fiber.contact_kernels.apply_contact_reference`, gaps from
+(:func:`fiber.contact.evans.apply_contact_reference`, gaps from
 :func:`flow.obstacle_kernels.lattice_gap_reference`) and the plain step of
-:mod:`fiber.reference` gains ``dt P^{-1} J^T K (rule(u_e) - u_e)``. With ``constrained`` the
-nodal velocity ``V = J (q_new - q) / dt`` gets the rule too and ``q_new`` gains
-``dt P^{-1} J^T K (rule(V) - V)``. No banded solver, no nodal split of the load, no numba.
+:mod:`fiber.reference` gains ``dt P^{-1} J^T K (rule(u_e) - u_e)``. No banded solver, no nodal split of the load, no
+numba.
 """
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ import numpy as np
 
 from flow.obstacle_kernels import lattice_gap_reference
 
-from .contact_kernels import apply_contact_reference
-from .reference import _matrices, _step, bending_noise_reference
+from ..reference import _matrices, _step, bending_noise_reference
+from .evans import apply_contact_reference
 
 
 def _gaps(ofn_ref, oparams, spacing, reach, x):
@@ -75,8 +76,8 @@ def _rule_pass(q_new, V, g, p, eps_c, m, J, K, P, dt):
     return q_new + dt * np.linalg.solve(P, J.T @ K @ (Vc - V).ravel()), push
 
 
-def contact_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, reach, eps_c,
-                           m, constrained=False):
+def evans_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, reach, eps_c,
+                         m):
     """One attempted step from ``q``: ``(q_new, min gap of q_new, largest dt |correction|)``."""
     ell, ds, c, _, dt, alpha = par[:6]
     n = len(q) - 1
@@ -89,11 +90,67 @@ def contact_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing
     if np.any(g < eps_c):
         ue = explicit_velocity_reference(q, z, par, flags, fn, data)
         q_new, push = _rule_pass(q_new, ue, g, p, eps_c, m, J, K, P, dt)
-        if constrained:
-            V = (J @ (q_new - q) / dt).reshape(n, 2)
-            q_new, push_v = _rule_pass(q_new, V, g, p, eps_c, m, J, K, P, dt)
-            push = max(push, push_v)
     if not np.all(np.isfinite(q_new)):
         return q_new, np.nan, push
     gn, _ = _gaps(ofn_ref, oparams, spacing, reach, _nodes(q_new, ds))
     return q_new, float(gn.min()), float(push)
+
+
+def _lcp_nnls(Mm, b):
+    """``w = b + Mm lam >= 0, lam >= 0, lam . w = 0`` for symmetric positive definite ``Mm`` as
+    the non-negative least-squares problem ``min |L^T lam + L^{-1} b|`` (``Mm = L L^T``;
+    Lawson-Hanson, :func:`scipy.optimize.nnls`) -- not the kernel's principal pivoting."""
+    from scipy.optimize import nnls
+
+    L = np.linalg.cholesky(Mm)
+    lam, _ = nnls(L.T, -np.linalg.solve(L, b))
+    return lam
+
+
+def hard_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, reach, delta,
+                        radius, max_repairs=None):
+    """Dense reference of :func:`fiber.contact.hard.hard_step`: ``(q_new, min gap, lam, rows)``.
+
+    The unconstrained step is :func:`fiber.reference._step`; the chain mobility
+    ``J P^{-1} J^T`` is dense, the Delassus matrix ``G^T J P^{-1} J^T G`` (``G`` the row normals
+    on their nodes) and the LCP is solved as an NNLS problem (:func:`_lcp_nnls`). The repair
+    passes follow the same definition as the kernel. ``lam`` in the kernel's scaled force units
+    (``ell^4 / ds`` times physical).
+    """
+    from .hard import MAX_REPAIRS, SAME_PILLAR_COS
+
+    max_repairs = MAX_REPAIRS if max_repairs is None else max_repairs
+    ell, ds, c, _, dt, alpha = par[:6]
+    n = len(q) - 1
+    J, K, _, _, A = _matrices(q[2:], ell, ds, c)
+    P = J.T @ K @ J
+    P[2:, 2:] += alpha * dt * A
+    rate0 = (_step(q, z, par, flags, fn, data) - q) / dt
+    v0 = (J @ rate0).reshape(n, 2)
+    x = _nodes(q, ds)
+    g, p = _gaps(ofn_ref, oparams, spacing, reach, x)
+    rows = [(i, p[i], g[i], delta) for i in range(n) if g[i] < radius]
+    mob = J @ np.linalg.solve(P, J.T) * ds / ell**4  # scaled force -> nodal velocity
+    q_new, lam = q + dt * rate0, np.zeros(0)
+    for repair in range(max_repairs + 1):
+        if rows:
+            G = np.zeros((2 * n, len(rows)))
+            for r, (i, pr, _, _) in enumerate(rows):
+                G[2 * i:2 * i + 2, r] = pr
+            b = np.array([h + dt * pr @ v0[i] - t for i, pr, h, t in rows])
+            lam = _lcp_nnls(dt * G.T @ mob @ G, b)
+            dv = mob @ G @ lam
+            q_new = q + dt * (rate0 + np.linalg.lstsq(J, dv, rcond=None)[0])
+        xn = _nodes(q_new, ds)
+        gn, pn = _gaps(ofn_ref, oparams, spacing, reach, xn)
+        if gn.min() >= 0.5 * delta or repair == max_repairs:
+            break
+        for i in np.flatnonzero(gn < 0.5 * delta):
+            hit = [r for r, (j, pr, _, _) in enumerate(rows)
+                   if j == i and pr @ pn[i] > SAME_PILLAR_COS]
+            if hit:
+                j, pr, h, t = rows[hit[-1]]
+                rows[hit[-1]] = (j, pr, h, t + delta - gn[i])
+            else:
+                rows.append((i, pn[i], gn[i] + pn[i] @ (x[i] - xn[i]), delta))
+    return q_new, float(gn.min()), lam, rows

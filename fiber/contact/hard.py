@@ -1,0 +1,251 @@
+"""Hard, frictionless contact solved inside the implicit step (numba; physics.md section 4a).
+
+One attempted step from an accepted state ``q0`` (every node outside every pillar):
+
+1. :func:`fiber.kernels.step` gives the unconstrained rate ``r0`` (flow, implicit bending,
+   tension, Ito drift, noise) and leaves the factors of the saddle point of
+   ``P = R + alpha dt A`` at ``q0`` in ``ab``; ``V0 = J r0`` are its nodal velocities.
+2. Contact rows: every node with gap ``g < search_radius`` gives a row ``(i, p, h)``: node
+   ``i``, unit outward normal ``p`` and gap ``h`` of the pillar's supporting line at the
+   nearest surface point (for a convex pillar the half-plane ``h + p . dx >= 0`` lies outside
+   it, so the linearised condition is conservative).
+3. Contact forces ``f = sum_r lam_r p_r e_{i_r}`` (``lam >= 0``): nodal velocities
+   ``V = V0 + sum_r lam_r V^r``, ``V^r`` the constrained-chain response to a unit force ``p_r``
+   on node ``i_r`` (one back-substitution with the same factors). With the Delassus matrix
+   ``W_rs = p_r . V^s_{i_r}`` (``p^T J P^{-1} J^T p``, symmetric positive definite) the
+   complementarity conditions ``h_r + dt p_r . V_{i_r} >= delta_r``, ``lam_r >= 0``,
+   ``lam_r (h_r + dt p_r . V_{i_r} - delta_r) = 0`` are the LCP
+   ``w = b + dt W lam >= 0, lam >= 0, lam . w = 0`` with ``b_r = h_r + dt p_r . V0_{i_r} -
+   delta_r``, solved exactly by principal pivoting (Murty's least-index rule, finite for a
+   P-matrix; :func:`solve_lcp`). This is the projection of the whole step onto the linearised
+   admissible set in the metric ``P`` (the Brownian step's inverse covariance), so with noise
+   it discretises reflected diffusion (Yan, Zhang & Shelley, J. Chem. Phys. 150, 064109, 2019).
+4. ``q = q0 + dt (r0 + J^+ sum_r lam_r V^r)`` (angles updated exactly, so nodes move on arcs).
+   The arcs and a non-convex surface make the true gap differ from the linearised one at
+   second order; where a node ends at ``g < delta / 2`` the step is *repaired*: a node with a
+   row on the same pillar gets its target raised by the shortfall ``delta - g``, any other
+   gets a new row (supporting line of the pillar it entered), and the LCP is solved again with
+   the same factors (up to :data:`MAX_REPAIRS` times). A step still leaving a node at
+   ``g <= 0`` is rejected by the caller (:mod:`fiber.contact.loop`) and retried with a
+   smaller ``dt``; every repair and rejection is counted with its cause.
+
+Without a node within ``search_radius`` and without a node ending inside, nothing of 2-4 runs
+and the step is :func:`fiber.kernels.step` bit for bit.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import kernels as fk
+from .geometry import node_gaps, node_positions
+
+#: Repair passes of one step before it is left to the caller's reject-and-retry.
+MAX_REPAIRS = 4
+#: LCP outcome codes.
+LCP_OK, LCP_FAILED = 0, 1
+#: A row on the same pillar: normals within this cosine.
+SAME_PILLAR_COS = 0.9
+
+
+@njit(cache=True)
+def unit_response(ab, rhs, i, px, py, n, out):
+    """Nodal velocities ``out (n, 2)`` of the chain under a unit force ``(px, py)`` on node
+    ``i`` (scaled units), from the factors in ``ab``."""
+    rhs[:] = 0.0
+    rhs[3 * i], rhs[3 * i + 1] = px, py
+    fk.band_back(ab, rhs, fk.BAND)
+    for k in range(n):
+        out[k, 0], out[k, 1] = rhs[3 * k], rhs[3 * k + 1]
+
+
+@njit(cache=True)
+def _cholesky_solve(a, b, m, out):
+    """Solve ``a[:m, :m] out = b[:m]`` (SPD) in place of a copy; ``False`` if not SPD."""
+    L = np.zeros((m, m))
+    for j in range(m):
+        s = a[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 1e-300:
+            return False
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, m):
+            t = a[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / L[j, j]
+    for i in range(m):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * out[k]
+        out[i] = t / L[i, i]
+    for i in range(m - 1, -1, -1):
+        t = out[i]
+        for k in range(i + 1, m):
+            t -= L[k, i] * out[k]
+        out[i] = t / L[i, i]
+    return True
+
+
+@njit(cache=True)
+def solve_lcp(M, b, k, lam, max_iter):
+    """Solve ``w = b + M lam >= 0, lam >= 0, lam . w = 0`` for the first ``k`` rows.
+
+    Principal pivoting with Murty's least-index rule (finite for P-matrices; ``M`` here is
+    ``dt W``, symmetric positive definite), started from the rows with ``b < 0``. The final
+    active set is solved exactly, so ``w = 0`` there to round-off. Returns ``LCP_OK`` or
+    ``LCP_FAILED`` (no convergence or a singular active block).
+    """
+    active = np.zeros(k, dtype=np.bool_)
+    idx = np.empty(k, dtype=np.int64)
+    sub = np.empty((k, k))
+    rhs = np.empty(k)
+    sol = np.empty(k)
+    scale = 0.0
+    for r in range(k):
+        active[r] = b[r] < 0.0
+        scale = max(scale, abs(b[r]))
+    tol = 1e-12 * scale
+    for _ in range(max_iter):
+        m = 0
+        for r in range(k):
+            if active[r]:
+                idx[m] = r
+                m += 1
+        for u in range(m):
+            rhs[u] = -b[idx[u]]
+            for v in range(m):
+                sub[u, v] = M[idx[u], idx[v]]
+        lam[:k] = 0.0
+        if m > 0:
+            if not _cholesky_solve(sub, rhs, m, sol):
+                return LCP_FAILED
+            for u in range(m):
+                lam[idx[u]] = sol[u]
+        flip = -1
+        for r in range(k):
+            if active[r]:
+                if lam[r] < 0.0:
+                    flip = r
+                    break
+            else:
+                wr = b[r]
+                for u in range(m):
+                    wr += M[r, idx[u]] * lam[idx[u]]
+                if wr < -tol:
+                    flip = r
+                    break
+        if flip < 0:
+            return LCP_OK
+        active[flip] = not active[flip]
+    return LCP_FAILED
+
+
+@njit(cache=True)
+def _add_row(i, px, py, h, ri, rp, rh, rt, delta, k, ab, rhs, n, V, W):
+    """Append row ``k`` (node ``i``, normal, gap ``h``, target ``delta``) with its response and
+    its Delassus entries; returns ``k + 1`` (unchanged when the row capacity is full)."""
+    if k >= ri.shape[0]:
+        return k
+    ri[k], rp[k, 0], rp[k, 1], rh[k], rt[k] = i, px, py, h, delta
+    unit_response(ab, rhs, i, px, py, n, V[k])
+    for s in range(k + 1):
+        wv = rp[s, 0] * V[k, ri[s], 0] + rp[s, 1] * V[k, ri[s], 1]
+        W[s, k] = wv
+        W[k, s] = wv
+    return k + 1
+
+
+@njit(cache=True)
+def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
+    """``q = keep + dt (rate + J^+ sum_r lam_r V^r)``; ``dV`` (n, 2) work."""
+    n = dV.shape[0]
+    dV[:, :] = 0.0
+    for r in range(k):
+        if lam[r] != 0.0:
+            for i in range(n):
+                dV[i, 0] += lam[r] * V[r, i, 0]
+                dV[i, 1] += lam[r] * V[r, i, 1]
+    q[0] = keep[0] + dt * (rate[0] + dV[0, 0])
+    q[1] = keep[1] + dt * (rate[1] + dV[0, 1])
+    for j in range(n - 1):
+        dth = (-sn[j] * (dV[j + 1, 0] - dV[j, 0]) + cs[j] * (dV[j + 1, 1] - dV[j, 1])) / ds
+        q[2 + j] = keep[2 + j] + dt * (rate[2 + j] + dth)
+
+
+@njit(cache=True)
+def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, delta, radius,
+              w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0):
+    """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
+    ``p``: nodes, gaps, normals of ``keep``).
+
+    Returns ``(gmin, rows, active, repairs, lcp)``: the smallest gap of the result (nodes
+    ``xn``, gaps ``gn``, normals ``pn``; ``nan`` if not finite), the contact rows used, those
+    with ``lam > 0``, the repair passes, and ``LCP_OK``/``LCP_FAILED``. ``lam[:rows]`` holds
+    the multipliers (scaled force units). Row work: ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``,
+    ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``, ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least
+    ``(4, N + 1)``.
+    """
+    ds, dt = par[1], par[4]
+    n = x.shape[0]
+    fk.step(q, z, par, flags, fn, data, w, ab, rhs, gw[:4], rate)
+    cs, sn = w[fk._CS], w[fk._SN]
+    k = 0
+    for i in range(n):
+        if g[i] < radius:
+            k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W)
+    vx, vy = rate[0], rate[1]  # nodal velocities of the unconstrained step, V0 = J rate
+    for i in range(n):
+        if i > 0:
+            vx -= ds * rate[1 + i] * sn[i - 1]
+            vy += ds * rate[1 + i] * cs[i - 1]
+        v0[i, 0], v0[i, 1] = vx, vy
+    repairs, status, solved = 0, LCP_OK, False
+    lam[:] = 0.0
+    while True:
+        if k > 0:
+            for r in range(k):
+                i = ri[r]
+                b[r] = rh[r] + dt * (rp[r, 0] * v0[i, 0] + rp[r, 1] * v0[i, 1]) - rt[r]
+                for s in range(k):
+                    M[r, s] = dt * W[r, s]
+            status = solve_lcp(M, b, k, lam, 50 + 10 * k)
+            if status != LCP_OK:
+                return np.nan, k, 0, repairs, status
+            _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV)
+            solved = True
+        for j in range(q.shape[0]):
+            if not math.isfinite(q[j]):
+                return np.nan, k, 0, repairs, status
+        node_positions(q, ds, xn)
+        gmin = node_gaps(ofn, oparams, spacing, reach, xn, gn, pn)
+        if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
+            break
+        repairs += 1
+        for i in range(n):
+            if gn[i] >= 0.5 * delta:
+                continue
+            hit = -1
+            for r in range(k):
+                if ri[r] == i and rp[r, 0] * pn[i, 0] + rp[r, 1] * pn[i, 1] > SAME_PILLAR_COS:
+                    hit = r
+            if hit >= 0:
+                rt[hit] += delta - gn[i]
+            else:  # supporting line of the pillar entered, as seen from the old position
+                h = gn[i] + pn[i, 0] * (x[i, 0] - xn[i, 0]) + pn[i, 1] * (x[i, 1] - xn[i, 1])
+                k = _add_row(i, pn[i, 0], pn[i, 1], h, ri, rp, rh, rt, delta, k, ab, rhs, n,
+                             V, W)
+    active = 0
+    if solved:
+        for r in range(k):
+            if lam[r] > 0.0:
+                active += 1
+    return gmin, k, active, repairs, status
+
+
+def rows_capacity(n_nodes: int) -> int:
+    """Contact rows one member can hold: two per node (a node between two pillars)."""
+    return 2 * n_nodes

@@ -1,0 +1,219 @@
+"""Adaptive ensemble loop among pillars (numba): per-member ``dt``, reject and retry.
+
+:func:`advance_contact` runs each member for a span of simulated time with its own step size
+(``shrink`` after a rejection, ``grow`` after an acceptance at the full step, capped at
+``dt_max``; the last step is clipped to end on the span), each attempt made by the scene's
+rule: ``RULE_HARD`` (:func:`fiber.contact.hard.hard_step`, the reference) or ``RULE_EVANS``
+(:func:`fiber.contact.evans_step.evans_step`, the paper's rule). Member ``m``'s attempt ``k``
+draws the normals of counter ``counters[m] + k`` of its own stream, so results per member do
+not depend on the ensemble size, the thread count or other members' rejections.
+
+A step is accepted when every node ends outside every pillar (gap ``g > 0``; with the paper's
+rule also within its push and approach limits). Every rejection is counted with its cause, and
+the hard rule's repair passes (:mod:`fiber.contact.hard`) are counted too.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .. import kernels as fk
+from ..rng import fill_normals, stream_key
+from . import hard
+from .evans_step import N_GW_ROWS, approach_ok, evans_step, explicit_penetrates
+from .geometry import node_gaps, node_positions
+
+#: Columns of the per-member statistics array.
+#: ``S_T_CONTACT``: simulated time of accepted steps that end in contact (``g < eps_c``);
+#: ``S_EPISODES``, ``S_EPISODE_TIME``: completed contact episodes (runs of accepted steps ending
+#: in contact) and their summed duration; ``S_EP_START``: clock (``S_TIME``) when the current
+#: episode began, -1 out of contact.
+S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_CONTACT, \
+    S_MIN_DT, S_REJ_NONFINITE, S_REJ_PUSH, S_REJ_APPROACH, S_T_CONTACT, S_EPISODES, \
+    S_EPISODE_TIME, S_EP_START = range(15)
+#: Hard rule: ``S_REPAIRS`` repair passes, ``S_REPAIRED`` accepted steps that needed one,
+#: ``S_ACTIVE`` active contacts summed over accepted steps, ``S_ACTIVE_STEPS`` accepted steps
+#: with one, ``S_REJ_LCP`` attempts whose LCP failed, ``S_MAX_ROWS`` most contact rows in a step.
+S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS = range(15, 21)
+N_STATS = 21
+#: Contact-episode durations: bins of log10(duration / tau) from EP_LO to EP_HI.
+EP_LO, EP_HI, N_EP_BINS = -9.0, 0.0, 54
+#: Per-accepted-step minimum gap histogram: bins of log10(g / a) from GAP_LO to GAP_HI.
+GAP_LO, GAP_HI, N_GAP_BINS = -8.0, 0.0, 64
+#: Attempts and rejections binned by log2(dt_max / dt).
+N_DT_BINS = 48
+#: Entries of the control array ``ctl``.
+C_EPS, C_M, C_DT_MAX, C_SHRINK, C_GROW, C_DT_MIN, C_PUSH, C_RULE, C_DELTA, C_RADIUS = range(10)
+N_CTL = 10
+#: Values of ``ctl[C_RULE]``.
+RULE_EVANS, RULE_HARD = 0, 1
+
+
+@njit(cache=True)
+def _record_episode(st, eh, gmin, dt, eps_c):
+    """Contact time and episodes after an accepted step of ``dt`` ending at gap ``gmin``."""
+    if gmin < eps_c:
+        st[S_T_CONTACT] += dt
+        if st[S_EP_START] < 0.0:
+            st[S_EP_START] = st[S_TIME] - dt
+    elif st[S_EP_START] >= 0.0:
+        d = st[S_TIME] - dt - st[S_EP_START]
+        st[S_EPISODES] += 1
+        st[S_EPISODE_TIME] += d
+        st[S_EP_START] = -1.0
+        lg = math.log10(d) if d > 0.0 else EP_LO
+        b = int((lg - EP_LO) / (EP_HI - EP_LO) * N_EP_BINS)
+        eh[min(max(b, 0), N_EP_BINS - 1)] += 1
+
+
+@njit(cache=True)
+def _record_accept(st, gh, eh, gmin, dt, eps_c, clipped):
+    st[S_ACCEPTED] += 1
+    st[S_TIME] += dt
+    _record_episode(st, eh, gmin, dt, eps_c)
+    st[S_MIN_GAP] = min(st[S_MIN_GAP], gmin)
+    if not clipped:  # a step clipped to end a span is not the controller's choice
+        st[S_MIN_DT] = min(st[S_MIN_DT], dt)
+    if gmin <= 0.0:
+        st[S_PENETRATING] += 1
+    if gmin < eps_c:
+        st[S_IN_CONTACT] += 1
+    lg = math.log10(gmin) if gmin > 0.0 else GAP_LO
+    b = int((lg - GAP_LO) / (GAP_HI - GAP_LO) * N_GAP_BINS)
+    gh[min(max(b, 0), N_GAP_BINS - 1)] += 1
+
+
+
+@njit(cache=True)
+def _record_hard(st, rows, active, repairs, accepted):
+    """Hard-rule counts of one attempt (repairs always; contacts of accepted steps)."""
+    st[S_REPAIRS] += repairs
+    st[S_MAX_ROWS] = max(st[S_MAX_ROWS], rows)
+    if accepted:
+        st[S_ACTIVE] += active
+        if repairs > 0:
+            st[S_REPAIRED] += 1.0
+        if active > 0:
+            st[S_ACTIVE_STEPS] += 1.0
+
+
+@njit(cache=True)
+def _reject_cause(st, gmin, push, close, push_max):
+    """Count a rejected attempt of the paper's rule by cause (penetration is classified by the
+    caller, which needs the explicit-only displacement)."""
+    if math.isnan(gmin):
+        st[S_REJ_NONFINITE] += 1
+        return False
+    if close and push <= push_max:
+        st[S_REJ_APPROACH] += 1
+        return False
+    if gmin > 0.0:
+        st[S_REJ_PUSH] += 1
+        return False
+    return True
+
+
+@njit(cache=True, parallel=True)
+def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams, spacing, reach,
+                    ctl, n_normals, dts, counters, stats, gap_hist, att_hist, rej_hist, ep_hist,
+                    status):
+    """Advance every member ``q[m]`` by simulated time ``t_span`` with reject-and-retry steps.
+
+    ``ctl`` (:data:`N_CTL` entries): ``eps_c`` (the paper's layer, and for both rules the gap
+    below which a step counts as in contact), ``m``, ``dt_max``, ``shrink``, ``grow``,
+    ``dt_min``, ``push_limit`` (paper's rule), ``rule``, ``delta`` and ``search_radius`` (hard
+    rule; units of ``a``). ``n_normals``: normals per attempt,
+    :func:`fiber.kernels.normals_per_step`; ``dts[m]`` (step size) and ``counters[m]``
+    (attempts so far) carry over between calls; ``stats (M, N_STATS)``, ``gap_hist
+    (M, N_GAP_BINS)``, ``att_hist``/``rej_hist (M, N_DT_BINS)``, ``ep_hist (M, N_EP_BINS)``
+    (contact-episode durations) accumulate; ``stats[:, S_EP_START]`` starts at -1.
+    ``status[m]``: -1 done, 1 ``dt`` fell below ``dt_min``, 2 the state penetrates at the start.
+    """
+    m_count, nq = q.shape
+    ns = nq - 2
+    n = ns + 1
+    nr = 3 * n - 1
+    eps_c, mexp, dt_max, shrink, grow, dt_min = ctl[0], ctl[1], ctl[2], ctl[3], ctl[4], ctl[5]
+    push_max = ctl[6] * eps_c if ctl[6] > 0.0 else np.inf
+    is_hard = ctl[C_RULE] == RULE_HARD
+    delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
+    cap = 2 * n
+    for mm in prange(m_count):
+        w = np.zeros((fk.N_WORK_ROWS, ns + 2))
+        ab = np.zeros((nr, 2 * fk.BAND + 1))
+        rhs = np.zeros(nr)
+        gw = np.zeros((N_GW_ROWS, nq))
+        ab0, rhs0, par0 = np.zeros((nr, 2 * fk.BAND + 1)), np.zeros(nr), np.empty_like(par)
+        rate, keep = np.zeros(nq), np.empty(nq)
+        z = np.zeros(n_normals)
+        x, p, F, Fc = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+        xn, pn, g, gn = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n)
+        ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap)
+        V, W, M = np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap))
+        bb, lam = np.empty(cap), np.zeros(cap)
+        parm = par.copy()
+        key = stream_key(seed, members[mm])
+        st = stats[mm]
+        status[mm] = -1
+        node_positions(q[mm], par[1], x)
+        if not node_gaps(ofn, oparams, spacing, reach, x, g, p) > 0.0:
+            status[mm] = 2
+            continue
+        t = 0.0
+        while t < t_span:
+            dt, rem = dts[mm], t_span - t
+            ends = dt >= rem - 1e-6 * dt  # the last step ends on the span (no sliver left)
+            # a full step that ends on the span up to round-off keeps dt exactly
+            clipped = ends and abs(rem - dt) > 1e-9 * dt
+            if clipped:
+                dt = rem
+            parm[4] = dt
+            keep[:] = q[mm]
+            if flags[1] != 0:
+                fill_normals(key, counters[mm], z)
+            counters[mm] += 1
+            b = min(int(math.log2(dt_max / dt) + 1e-9), N_DT_BINS - 1)
+            att_hist[mm, b] += 1
+            if is_hard:
+                gmin, rows, active, repairs, lcp = hard.hard_step(
+                    q[mm], keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, delta,
+                    radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
+                    bb, lam, F, Fc)
+                accept = gmin > 0.0
+                _record_hard(st, rows, active, repairs, accept)
+                close, push = False, 0.0
+            else:
+                gmin, push = evans_step(q[mm], keep, z, parm, flags, fn, data, ofn, oparams,
+                                        spacing, reach, eps_c, mexp, w, ab, rhs, ab0, rhs0, par0,
+                                        gw, rate, x, g, p, F, Fc, xn, gn, pn)
+                close = push_max < np.inf and gmin > 0.0 and not approach_ok(g, gn, eps_c)
+                accept = gmin > 0.0 and push <= push_max and not close
+            if accept:
+                _record_accept(st, gap_hist[mm], ep_hist[mm], gmin, dt, eps_c, clipped)
+                x[:, :] = xn
+                g[:] = gn
+                p[:, :] = pn
+                t = t_span if ends else t + dt
+                if not clipped:
+                    dts[mm] = min(dt * grow, dt_max)
+                continue
+            q[mm] = keep
+            rej_hist[mm, b] += 1
+            st[S_REJECTED] += 1
+            if is_hard:
+                if lcp != hard.LCP_OK:
+                    st[S_REJ_LCP] += 1
+                elif math.isnan(gmin):
+                    st[S_REJ_NONFINITE] += 1
+                # else: a node still inside after the repairs (rejected - the other causes)
+            elif _reject_cause(st, gmin, push, close, push_max):
+                if not explicit_penetrates(keep, z, parm, flags, fn, data, ofn, oparams, spacing,
+                                           reach, w, ab0, rhs0, par0, gw[7:], x, g, p, eps_c,
+                                           mexp, F, Fc, gn, pn):
+                    st[S_REJ_IMPLICIT] += 1
+            dts[mm] = dt * shrink
+            if dts[mm] < dt_min:
+                status[mm] = 1
+                break

@@ -1,0 +1,33 @@
+"""Run a :class:`~fiber.scene.Scene`: its stepper (plain, or among pillars) and its frames.
+
+The one place that picks the stepper, so neither :mod:`fiber.integrate` nor
+:mod:`fiber.contact` imports the other's caller.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .contact.stepper import ContactStepper, contact_stepper_for, obstacle_flow
+from .initial import initial_states
+from .integrate import Stepper, Trajectory, run_states
+from .scene import Scene
+
+
+def stepper_for(scene: Scene) -> Stepper | ContactStepper:
+    """The stepper of a scene: :class:`~fiber.contact.stepper.ContactStepper` among obstacles
+    (rule ``hard`` or ``evans``), else :class:`~fiber.integrate.Stepper` (same interface)."""
+    i, fl, ob = scene.integrator, scene.flow, scene.obstacles
+    if ob is not None and ob.rule != "none":
+        return contact_stepper_for(scene)
+    flow = obstacle_flow(scene) if ob is not None else (fl.field() if fl.active else None)
+    return Stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness, i.ito_drift)
+
+
+def simulate(scene: Scene) -> Trajectory:
+    """Run a scene in memory (no file): frames every ``integrator.save_every`` steps."""
+    i = scene.integrator
+    members = np.arange(scene.ensemble.size)
+    return run_states(stepper_for(scene), initial_states(scene), members, i.n_steps, i.save_every)
+
+
+__all__ = ["initial_states", "simulate", "stepper_for"]

@@ -1,0 +1,188 @@
+"""Hard contact (fiber.contact.hard): LCP, dense reference, complementarity, the cases the paper's
+rule cannot hold, bit-identity away from pillars, equilibrium starts."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fiber.contact import geometry as cg
+from fiber.contact import hard
+from fiber.contact.params import ObstacleParams
+from fiber.contact.reference import _lcp_nnls, hard_step_reference
+from fiber.contact.stepper import ContactStepper
+from fiber.geometry import bent_state, positions
+from fiber.initial import initial_states
+from fiber.integrate import Stepper, run_states
+from fiber.kernels import BAND, N_WORK_ROWS, normals_per_step
+from fiber.rng import normals_reference
+from fiber.run import stepper_for
+from fiber.scene import Ensemble, Filament, Scene
+from flow import obstacle_kernels as ok
+from flow.field import Uniform
+from validation.contact_cases import frame_gaps
+
+
+def test_lcp_matches_nnls_and_is_complementary():
+    rng = np.random.default_rng(1)
+    for k in (1, 3, 8, 20):
+        a = rng.normal(size=(k, k))
+        M = a @ a.T + 0.1 * np.eye(k)
+        b = rng.normal(size=k)
+        lam = np.zeros(k)
+        assert hard.solve_lcp(M, b, k, lam, 50 + 10 * k) == hard.LCP_OK
+        w = b + M @ lam
+        assert lam.min() >= 0 and w.min() > -1e-12 * np.abs(b).max()
+        assert np.abs(lam * w).max() < 1e-12 * np.abs(b).max() * (1 + lam.max())
+        np.testing.assert_allclose(lam, _lcp_nnls(M, b), rtol=1e-8, atol=1e-10)
+
+
+def _pressed(lp=0.5, mu_bar=1e3, dt=1e-5, delta=1e-5):
+    """Vertical filament just beside a circle (middle nodes 2e-3 a away), flow into it."""
+    fil = Filament(L_over_a=1.0, lp_over_L=lp, nodes=12, angle=math.pi / 2,
+                   center=(-0.5 - 0.002, 0.013))
+    st = ContactStepper(fil, dt, ObstacleParams(spacing=math.inf, delta=delta),
+                        Uniform(1.0, 0.3), mu_bar=mu_bar, seed=3, ito_drift=False)
+    q = initial_states(Scene(filament=fil))[0]
+    q[2:] += 0.01 * np.sin(np.arange(fil.nodes - 1))
+    return st, q, normals_reference(3, 0, 5, normals_per_step(fil.nodes))
+
+
+def _kernel_step(st, q, z):
+    n, nq = len(q) - 1, len(q)
+    nr, cap = 3 * n - 1, 2 * n
+    x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    cg.node_positions(q, st.par[1], x)
+    cg.node_gaps(st.ofn, st.oparams, st.spacing, st.reach, x, g, p)
+    qn, lam = q.copy(), np.zeros(cap)
+    xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+    rows = (np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap))
+    out = hard.hard_step(
+        qn, q.copy(), z, st.par, st.flags, st.fn, st.data, st.ofn, st.oparams, st.spacing,
+        st.reach, st.ctl[8], st.ctl[9], np.zeros((N_WORK_ROWS, nq)),
+        np.zeros((nr, 2 * BAND + 1)), np.zeros(nr), np.zeros((10, nq)), np.zeros(nq), x, g, p,
+        xn, gn, pn, *rows, np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)),
+        np.empty(cap), lam, np.empty((n, 2)), np.empty((n, 2)))
+    return qn, out, lam, rows, x, xn
+
+
+@pytest.mark.parametrize("lp", [math.inf, 0.5])
+def test_hard_step_agrees_with_dense_reference(lp):
+    """Banded saddle point + principal pivoting = dense mobility + NNLS, contacts active."""
+    st, q, z = _pressed(lp)
+    qk, (gk, rows, active, repairs, lcp), lam, _, _, _ = _kernel_step(st, q, z)
+    assert lcp == hard.LCP_OK and active > 0
+    ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
+    qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
+                                         st.oparams, st.spacing, st.reach, st.ctl[8], st.ctl[9])
+    assert len(rr) == rows
+    np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(lam[:rows], lr, rtol=1e-7, atol=1e-9 * lr.max())
+    assert gk == pytest.approx(gr, rel=1e-6, abs=1e-12)
+
+
+def test_active_contacts_meet_the_target_gap_to_round_off():
+    """Linearised complementarity after the step: active rows end at exactly delta, inactive
+    rows at delta or more; the nonlinear gap is within the second-order error of delta."""
+    st, q, z = _pressed(math.inf, mu_bar=1e4, dt=1e-6)
+    qk, (gk, rows, active, repairs, _), lam, (ri, rp, rh, rt), x, xn = _kernel_step(st, q, z)
+    assert active > 0  # targets rt include any repair shift
+    dx = xn - x  # actual displacement; the linear one is dt J rate
+    ds = st.par[1]
+    lin = np.empty_like(x)
+    cg.node_positions(q, ds, lin)
+    rate = (qk - q)
+    vx = np.r_[rate[0], rate[0] - ds * np.cumsum(rate[2:] * np.sin(q[2:]))]
+    vy = np.r_[rate[1], rate[1] + ds * np.cumsum(rate[2:] * np.cos(q[2:]))]
+    for r in range(rows):
+        i = ri[r]
+        h_lin = rh[r] + rp[r, 0] * vx[i] + rp[r, 1] * vy[i]
+        if lam[r] > 0:
+            assert h_lin == pytest.approx(rt[r], abs=1e-15 + 1e-12 * abs(rh[r]))
+        else:
+            assert h_lin >= rt[r] - 1e-15
+    assert np.abs(dx).max() > 1e-4  # the step moved the nodes
+
+
+def _bent_onto_pillar(rule):
+    fil = Filament(L_over_a=2.0, nodes=16, mode=1, amplitude=0.2, center=(0.0, -0.4))
+    q = bent_state(16, 2.0, 0.0, 1, 0.2, (0.0, -0.4))[None].copy()
+    return ContactStepper(fil, 1e-4, ObstacleParams(spacing=math.inf, rule=rule)), q
+
+
+def test_hard_contact_holds_the_case_that_defeats_the_papers_rule():
+    """Bending alone drives the middle into the pillar (the paper's rule collapses dt there,
+    tests/test_contact_step.py): the hard contact holds it at the full dt, no rejection."""
+    st, q = _bent_onto_pillar("hard")
+    st.advance(q, np.arange(1), 0, 100)
+    s = st.stats
+    assert s["rejected"][0] == 0 and s["active_steps"][0] > 50
+    assert s["min_gap"][0] > 0 and s["min_dt"][0] == pytest.approx(1e-4)
+    g = frame_gaps(Scene(filament=st.filament, obstacles=ObstacleParams(spacing=math.inf)),
+                   positions(q, st.filament.ds))
+    assert 0 < g.min() < 1e-3  # resting on the pillar
+
+
+def test_head_on_1e5_completes_at_the_scene_dt():
+    d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 16, "angle": math.pi / 2,
+                      "center": [-0.52, 0.0]},
+         "flow": {"kind": "uniform", "mu_bar": 1e5},
+         "integrator": {"dt": 2e-8, "t_end": 6e-6, "save_every": 50, "seed": 7},
+         "ensemble": {"size": 3}, "obstacles": {"shape": "circle", "spacing": math.inf}}
+    scene = Scene.from_dict(d)
+    st = stepper_for(scene)
+    tr = run_states(st, initial_states(scene), np.arange(3), scene.integrator.n_steps, 50)
+    s = st.stats
+    assert s["active_steps"].sum() > 0.5 * s["accepted"].sum()
+    assert s["min_dt"].min() >= scene.integrator.dt / 100
+    assert frame_gaps(scene, tr.x).min() > 0
+    np.testing.assert_allclose(s["time"], scene.integrator.t_end, rtol=1e-12)
+
+
+def test_far_obstacle_is_bit_identical_to_the_plain_stepper():
+    fil = Filament(L_over_a=1.0, lp_over_L=5.0, nodes=16, center=(3.0, 0.0))
+    plain = Stepper(fil, 1e-5, Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
+    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf), Uniform(1.0, 0.0),
+                            mu_bar=10.0, seed=4)
+    q0 = initial_states(Scene(filament=fil, ensemble=Ensemble(2)))
+    qa, qb = q0.copy(), q0.copy()
+    plain.advance(qa, np.arange(2), 0, 200)
+    walled.advance(qb, np.arange(2), 0, 200)
+    assert walled.stats["max_rows"].sum() == 0 and walled.stats["repairs"].sum() == 0
+    np.testing.assert_array_equal(qb, qa)
+
+
+EQ = {"filament": {"L_over_a": 1.7, "lp_over_L": 5.0, "nodes": 24, "initial": "equilibrium"},
+      "integrator": {"dt": 1e-5, "t_end": 1e-4, "seed": 5},
+      "ensemble": {"size": 6},
+      "obstacles": {"spacing": 1.2}}
+
+
+def test_equilibrium_start_is_outside_reproducible_and_per_member():
+    scene = Scene.from_dict(EQ)
+    q = initial_states(scene)
+    x = positions(q, scene.filament.ds)
+    assert frame_gaps(scene, x).min() > 0
+    com = x.mean(axis=1)
+    assert np.all((com >= 0) & (com < 1.2))
+    np.testing.assert_array_equal(q, initial_states(scene))
+    small = dataclasses.replace(scene, ensemble=Ensemble(2))
+    np.testing.assert_array_equal(initial_states(small), q[:2])
+    other = dataclasses.replace(scene, integrator=dataclasses.replace(scene.integrator, seed=6))
+    assert not np.allclose(initial_states(other), q)
+
+
+def test_equilibrium_start_refuses_an_impossible_lattice():
+    d = {**EQ, "filament": {**EQ["filament"], "L_over_a": 50.0, "nodes": 24},
+         "obstacles": {"spacing": 1.05}}
+    with pytest.raises(ValueError, match="no admissible draw"):
+        import fiber.initial as fi
+
+        old = fi.MAX_TRIES
+        fi.MAX_TRIES = 2048
+        try:
+            initial_states(Scene.from_dict(d))
+        finally:
+            fi.MAX_TRIES = old
