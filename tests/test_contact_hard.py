@@ -186,3 +186,17 @@ def test_equilibrium_start_refuses_an_impossible_lattice():
             initial_states(Scene.from_dict(d))
         finally:
             fi.MAX_TRIES = old
+
+
+def test_reflection_doubles_the_projection_unless_it_crosses_another_row():
+    M = np.array([[2.0, -1.5], [-1.5, 2.0]])
+    lam = np.array([0.5, 0.0])
+    b = np.array([-1.0, 0.1])  # row 1: the mirror image would cross it (0.1 - 1.5 < 0)
+    hard._reflect(M, b, 2, lam)
+    np.testing.assert_array_equal(lam, [0.5, 0.0])
+    b = np.array([-1.0, 2.0])
+    hard._reflect(M, b, 2, lam)
+    np.testing.assert_array_equal(lam, [1.0, 0.0])
+    ob = ObstacleParams(spacing=math.inf)
+    assert ob.reflects(True) and not ob.reflects(False)
+    assert ObstacleParams(spacing=math.inf, scheme="projection").reflects(True) is False

@@ -65,6 +65,7 @@ def test_bad_obstacles_name_the_key(obstacles, word):
     ({"delta": 0.0}, "delta"),
     ({"delta": 0.5}, "delta"),
     ({"search_radius": -1.0}, "search_radius"),
+    ({"scheme": "bounce"}, "obstacles.scheme must be one of"),
 ])
 def test_bad_contact_rule_keys_name_the_key(obstacles, word):
     with pytest.raises(ValueError, match=word):

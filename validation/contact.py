@@ -1,44 +1,40 @@
-"""Validation ``contact``: pillars as obstacles, no node ever ends an accepted step inside.
+"""Validation ``contact``: hard contact never lets a filament in, never stalls, keeps equilibrium.
 
-Cases (scenes in ``studies/contact/``; :mod:`validation.contact_cases`), all with the reference
-rule of physics.md s.4 on the explicit velocity (flow, noise and the line tension of the
-explicit state, :mod:`fiber.contact_step`): head-on onto one pillar in uniform flow at
-``mu_bar = 1e4`` and ``1e5``; the paper's wrapping case (``L/a = 1.7``, ``lambda/a = 1.2``
-lattice flow, ``Theta = pi/6``, ``mu_bar = 4e3``, ``l_p/L = 20``); squeezing (``L/a = 0.7``,
-``Theta = 0``, ``mu_bar = 8e3``); floppy and noisy (``l_p/L = 0.5``, ``L/a = 1`` onto one
-pillar); the squeezing case in a lattice of elliptical pillars (semi-axes 0.5 a, 0.35 a) with
-the lattice flow through them; vaulting (the paper's sorting filament ``L/a = 0.7``,
-``l_p/L = 20``, ``mu_bar = 120``, ``Theta = pi/6``). Full mode: >= 1e5 accepted steps per case
-summed over the ensemble; quick mode: a quarter of the ensemble.
+Cases (scenes in ``studies/contact/``; :mod:`validation.contact_cases`), all with the hard,
+frictionless contact of physics.md s.4a (:mod:`fiber.contact.hard`): head-on onto one pillar in
+uniform flow at ``mu_bar = 1e4`` and ``1e5``; the paper's wrapping case (``L/a = 1.7``,
+``lambda/a = 1.2`` lattice flow, ``Theta = pi/6``, ``mu_bar = 4e3``, ``l_p/L = 20``);
+squeezing (``L/a = 0.7``, ``Theta = 0``, ``mu_bar = 8e3``); floppy and noisy (``l_p/L = 0.5``,
+``L/a = 1`` onto one pillar); squeezing in a lattice of elliptical pillars; vaulting (``L/a =
+0.7``, ``mu_bar = 120``, ``Theta = pi/6``). 64 seeds per case (quick: 8).
 
 Checks per case:
 
-- ``contact.<case>.penetrations``: accepted steps with a node at ``g <= 0`` (counted in the
-  kernel at every accepted step) plus saved-frame nodes at ``g <= 0`` by the independent NumPy
-  signed distance of :mod:`flow.shapes`; reference 0, mode ``abs``, tolerance 0.
-- ``contact.<case>.min_gap``: the smallest gap over all nodes and accepted steps (units of
-  ``a``); mode ``lower`` with reference 0: passes when the gap is >= 0 (penetration is g <= 0,
-  so together with the count above the gap is strictly positive).
+- ``contact.<case>.completed``: every member reached ``t_end`` (1/0);
+- ``contact.<case>.penetrations``: accepted steps with a node at ``g <= 0`` (kernel count) plus
+  saved-frame nodes at ``g <= 0`` by the independent NumPy signed distance of
+  :mod:`flow.shapes`; reference 0, tolerance 0;
+- ``contact.<case>.min_gap``: the smallest gap over nodes and accepted steps, ``>= 0``;
+- ``contact.<case>.min_dt``: the smallest accepted step over ``dt``, at least 1/100 (the step
+  may shrink rarely, never collapse).
 
-``contact.vaulting.vaults``: pillar interactions of the vaulting case (contact episodes of the
-saved frames) in which ``R_ee`` stays within 12 % of ``L`` (physics.md s.5); mode ``lower``,
-reference 1 (at least one).
+``contact.vaulting.vaults``: pillar interactions of the vaulting case in which ``R_ee`` stays
+within 12 % of ``L`` (physics.md s.5); at least one.
 
-And ``contact.tangential.flat.rate`` / ``.circle.rate``: a rigid straight filament
-(``l_p = inf``, ``mu_bar = 10``, ``L/a = 0.5``) starting inside the contact layer (gap
-``eps_c / 2``) of a rounded square's flat face / over a circle's top, in uniform flow along the
-surface, moves at the speed of the same scene without the obstacle, within 1 % (the rule keeps
-the tangential part; over the circle the off-tangent nodes see an inward flow component and get
-pushed, so the ratio there is not exactly 1).
+``contact.tangential.flat.rate`` / ``.circle.rate``: a rigid straight filament sliding along a
+rounded square's flat face / over a circle's top in uniform flow along the surface moves at the
+speed of the same scene without the obstacle, within 1 % (frictionless: tangential motion is
+untouched).
 
-Data (report): per case the rejection rate and its causes (penetration attributed to the
-implicit part alone -- bending, Ito drift -- when the explicit-only displacement stays outside;
-the contact push limit; the approach limit; non-finite), mean and smallest accepted ``dt``,
-cost per unit simulated time, contact time and contact-episode durations. Rule comparison: the
-withdrawn constrained rule (:data:`fiber.contact.RULE_WITHDRAWN`) on the same cases, its
-time-in-contact fraction, mean contact-episode duration and COM speed against the reference
-rule's (means, standard errors over the ensemble, differences in combined standard errors) and
-the chi-square homogeneity p-value of the episode-duration histograms.
+``contact.equilibrium.<case>.<quantity>``: no flow, ``lambda/a = 1.2``, the stationary law of
+the hard contact with noise against an exact rejection sampler of the restricted Gibbs measure
+(:mod:`validation.contact_equilibrium`).
+
+Data (report): per case the retry rate and its causes (LCP failure, still inside after the
+repairs, non-finite), the repair passes, the steps with an active contact, mean and smallest
+accepted ``dt``, cost per unit simulated time; and the paper's rule on the same cases (its
+completion, retry rate, cost, contact time and contact-episode durations against the hard
+contact's: a measurement, not a check).
 """
 from __future__ import annotations
 
@@ -46,24 +42,24 @@ import time
 
 from .check import compare
 from .contact_cases import CASES, compare_rules, run_case, tangential_rate
+from .contact_equilibrium import run_equilibrium
 from .contact_plots import plot
 from .registry import Outcome, register
 
-SRC_PEN = "physics.md s.4: a step leaving a node at g <= 0 is rejected (count must be 0)"
+SRC_PEN = "physics.md s.4a: no node ever inside a pillar (count must be 0)"
 SRC_GAP = "g > 0 outside the pillars (signed distance of the shape)"
 SRC_TAN = "same scene without the obstacle (rule keeps the tangential part)"
 TANGENTIAL_TOL = 0.01
-#: Cases rerun with the withdrawn constrained rule to compare its statistics with the reference
-#: rule's (not head-on 1e5: the costliest, and the constrained rule takes no larger steps there).
-RULE_COMPARISON_CASES = ("head_on_1e4", "floppy_noisy", "wrapping", "squeezing",
-                         "ellipse_squeezing", "vaulting")
-SRC_DONE = ("reject-and-retry (physics.md s.4): dt may shrink but must stay above dt_min = "
-            "1e-10 dt_max")
+#: Smallest accepted step over the scene's dt that a case may reach.
+MIN_DT_FRACTION = 0.01
+SRC_DONE = "hard contact (physics.md s.4a): every member completes (dt never collapses)"
+SRC_MIN_DT = "issue 10: the step may shrink only rarely and never below dt / 100"
 SRC_VAULT = "physics.md s.5: vaulting if R_ee stays within 12 % of L (paper Fig. 10a regime)"
 
 
 def _case_checks(r: dict) -> list:
     common = {"scene": r["scene"], "members": r["members"], "accepted": r["accepted"],
+              "rule": r["rule"],
               "rejected": r["rejected"], "rejection_rate": r["rejection_rate"],
               "rejected_implicit": r["rejected_implicit"], "rejected_push": r["rejected_push"],
               "rejected_approach": r["rejected_approach"],
@@ -78,6 +74,11 @@ def _case_checks(r: dict) -> list:
         compare(f"contact.{r['name']}.min_gap", "minimum gap over nodes and accepted steps (a)",
                 r["min_gap"], 0.0, SRC_GAP, 0.0, r["wall_s"], mode="lower",
                 eps_c_a=r["eps_c_a"], frames_min_gap=r["frames_min_gap"], **common),
+        compare(f"contact.{r['name']}.min_dt", "smallest accepted dt / scene dt",
+                r["min_dt"] / r["dt_max"], MIN_DT_FRACTION, SRC_MIN_DT, 0.0, r["wall_s"],
+                mode="lower", repairs=r["repairs"], repaired_steps=r["repaired_steps"],
+                active_steps=r["active_steps"], rejected_lcp=r["rejected_lcp"],
+                max_rows=r["max_rows"], **common),
     ]
 
 
@@ -105,45 +106,53 @@ def _tangential(data: dict) -> list:
                                        ("circle", round_, wall_c, "circle, over its top"))]
 
 
-@register("contact", "Pillars as obstacles: contact never lets a filament in",
-          description=__doc__.split("\n\n")[0], plot=plot)
-def run(quick: bool) -> Outcome:
-    t0 = time.perf_counter()
-    checks, data = [], {"cases": {}, "rule_comparison": {}, "failures": {}}
+def _run_cases(quick: bool, rule: str, data: dict) -> list:
+    """Every case with ``rule``: checks (hard) or data only (evans); results into ``data``."""
+    checks = []
     for name in CASES:
         t_case = time.perf_counter()
         try:
-            r = run_case(name, quick)
+            r = run_case(name, quick, rule)
             done, detail = 1.0, {"min_dt": r["min_dt"]}
         except RuntimeError as exc:  # a member's dt collapsed: a failed check, not a crash
             r, done, detail = None, 0.0, {"failure": str(exc)}
-            data["failures"][name] = str(exc)
+            data["failures" if rule == "hard" else "evans_failures"][name] = str(exc)
         checks.append(compare(f"contact.{name}.completed", "every member reached t_end (1/0)",
                               done, 1.0, SRC_DONE, 0.0, time.perf_counter() - t_case,
-                              mode="abs", **detail))
+                              mode="abs", rule=rule, **detail))
         if r is not None:
-            data["cases"][name] = r
+            data["cases" if rule == "hard" else "evans"][name] = r
             checks += _case_checks(r)
+    return checks
+
+
+@register("contact", "Pillars as obstacles: hard contact never lets a filament in",
+          description=__doc__.split("\n\n")[0], plot=plot)
+def run(quick: bool) -> Outcome:
+    t0 = time.perf_counter()
+    data = {"cases": {}, "evans": {}, "rule_comparison": {}, "failures": {},
+            "evans_failures": {}}
+    checks = _run_cases(quick, "hard", data)
     if "vaulting" in data["cases"]:
         checks.append(_vault_check(data["cases"]["vaulting"]))
-    for name in RULE_COMPARISON_CASES:  # the withdrawn rule: does it keep the statistics?
-        if name not in data["cases"]:
-            continue
-        try:
-            other = run_case(name, quick, constrained=True)
-        except RuntimeError as exc:  # dt collapse of the constrained rule: data, not a crash
-            data["rule_comparison"][name] = {"failure": str(exc)}
-            continue
-        data["rule_comparison"][name] = compare_rules(data["cases"][name], other)
+    _run_cases(quick, "evans", data)  # the paper's rule: a measurement beside the reference
+    for name, other in data["evans"].items():
+        if name in data["cases"]:
+            data["rule_comparison"][name] = compare_rules(data["cases"][name], other)
     checks += _tangential(data)
-    data["table"] = [{k: r[k] for k in ("name", "members", "accepted", "rejected",
-                                        "rejection_rate", "rejected_implicit", "rejected_push",
-                                        "rejected_approach", "interactions",
-                                        "vaulting_interactions",
-                                        "min_gap", "in_contact_fraction", "mean_dt", "min_dt",
-                                        "cost_s_per_tau", "us_per_accepted_step", "wall_s")}
-                     for r in data["cases"].values()]
+    eq_checks, data["equilibrium"] = run_equilibrium(quick)
+    checks += eq_checks
+    data["table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["cases"].values()]
+    data["evans_table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["evans"].values()]
     return Outcome(checks, data, time.perf_counter() - t0)
+
+
+#: Columns of the per-case table in the report.
+TABLE_KEYS = ("name", "rule", "members", "accepted", "rejected", "rejection_rate", "repairs",
+              "repaired_steps", "active_steps", "rejected_lcp", "rejected_implicit",
+              "rejected_push", "rejected_approach", "interactions", "vaulting_interactions",
+              "min_gap", "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
+              "us_per_accepted_step", "wall_s")
 
 
 __all__ = ["run"]

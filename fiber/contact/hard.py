@@ -20,6 +20,10 @@ One attempted step from an accepted state ``q0`` (every node outside every pilla
    P-matrix; :func:`solve_lcp`). This is the projection of the whole step onto the linearised
    admissible set in the metric ``P`` (the Brownian step's inverse covariance), so with noise
    it discretises reflected diffusion (Yan, Zhang & Shelley, J. Chem. Phys. 150, 064109, 2019).
+   With ``reflect`` the correction is doubled (:func:`_reflect`): the step's overshoot is
+   mirrored instead of projected onto the boundary (symmetric reflection, Bossy, Gobet & Talay
+   2004): projection puts an atom of probability on the wall and has weak order 1/2 there,
+   which the equilibrium-among-pillars validation measures as an excess of near-wall states.
 4. ``q = q0 + dt (r0 + J^+ sum_r lam_r V^r)`` (angles updated exactly, so nodes move on arcs).
    The arcs and a non-convex surface make the true gap differ from the linearised one at
    second order; where a node ends at ``g < delta / 2`` the step is *repaired*: a node with a
@@ -177,8 +181,27 @@ def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
 
 
 @njit(cache=True)
+def _reflect(M, b, k, lam):
+    """``lam -> 2 lam`` (the mirror image of the unconstrained step in the admissible set's
+    linearised boundary, metric ``P``) when that leaves every row admissible; else keep the
+    projection (a corner where the mirror image would cross another row)."""
+    scale = 0.0
+    for r in range(k):
+        scale = max(scale, abs(b[r]))
+    for r in range(k):
+        wr = b[r]
+        for s in range(k):
+            wr += 2.0 * M[r, s] * lam[s]
+        if wr < -1e-12 * scale:
+            return
+    for r in range(k):
+        lam[r] *= 2.0
+
+
+@njit(cache=True)
 def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, delta, radius,
-              w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0):
+              w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0,
+              reflect=False):
     """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
     ``p``: nodes, gaps, normals of ``keep``).
 
@@ -215,6 +238,8 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
             status = solve_lcp(M, b, k, lam, 50 + 10 * k)
             if status != LCP_OK:
                 return np.nan, k, 0, repairs, status
+            if reflect:
+                _reflect(M, b, k, lam)
             _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV)
             solved = True
         for j in range(q.shape[0]):

@@ -45,8 +45,9 @@ GAP_LO, GAP_HI, N_GAP_BINS = -8.0, 0.0, 64
 #: Attempts and rejections binned by log2(dt_max / dt).
 N_DT_BINS = 48
 #: Entries of the control array ``ctl``.
-C_EPS, C_M, C_DT_MAX, C_SHRINK, C_GROW, C_DT_MIN, C_PUSH, C_RULE, C_DELTA, C_RADIUS = range(10)
-N_CTL = 10
+C_EPS, C_M, C_DT_MAX, C_SHRINK, C_GROW, C_DT_MIN, C_PUSH, C_RULE, C_DELTA, C_RADIUS, \
+    C_REFLECT = range(11)
+N_CTL = 11
 #: Values of ``ctl[C_RULE]``.
 RULE_EVANS, RULE_HARD = 0, 1
 
@@ -124,7 +125,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     ``ctl`` (:data:`N_CTL` entries): ``eps_c`` (the paper's layer, and for both rules the gap
     below which a step counts as in contact), ``m``, ``dt_max``, ``shrink``, ``grow``,
     ``dt_min``, ``push_limit`` (paper's rule), ``rule``, ``delta`` and ``search_radius`` (hard
-    rule; units of ``a``). ``n_normals``: normals per attempt,
+    rule; units of ``a``), ``reflect`` (hard rule: 1 mirrors the overshoot, 0 projects). ``n_normals``: normals per attempt,
     :func:`fiber.kernels.normals_per_step`; ``dts[m]`` (step size) and ``counters[m]``
     (attempts so far) carry over between calls; ``stats (M, N_STATS)``, ``gap_hist
     (M, N_GAP_BINS)``, ``att_hist``/``rej_hist (M, N_DT_BINS)``, ``ep_hist (M, N_EP_BINS)``
@@ -138,7 +139,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     eps_c, mexp, dt_max, shrink, grow, dt_min = ctl[0], ctl[1], ctl[2], ctl[3], ctl[4], ctl[5]
     push_max = ctl[6] * eps_c if ctl[6] > 0.0 else np.inf
     is_hard = ctl[C_RULE] == RULE_HARD
-    delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
+    delta, radius, reflect = ctl[C_DELTA], ctl[C_RADIUS], ctl[C_REFLECT] != 0.0
     cap = 2 * n
     for mm in prange(m_count):
         w = np.zeros((fk.N_WORK_ROWS, ns + 2))
@@ -180,7 +181,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                 gmin, rows, active, repairs, lcp = hard.hard_step(
                     q[mm], keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, delta,
                     radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
-                    bb, lam, F, Fc)
+                    bb, lam, F, Fc, reflect)
                 accept = gmin > 0.0
                 _record_hard(st, rows, active, repairs, accept)
                 close, push = False, 0.0

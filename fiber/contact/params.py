@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 #: physics.md s.4a (the reference), the paper's rule of s.4b, or ``none`` (the pillars shape the
 #: flow but do not stop filaments; only on request, and written into the run file).
 RULES = ("hard", "evans", "none")
+#: Hard-rule schemes (``[obstacles] scheme``).
+SCHEMES = ("auto", "projection", "reflection")
 
 
 def _freeze(value: Any) -> Any:
@@ -73,6 +75,11 @@ class ObstacleParams:
     #: Hard rule: nodes closer than this to a pillar (units of ``a``) get a contact row at the
     #: start of a step; a node from farther away that would end inside gets one in a repair.
     search_radius: float = 0.05
+    #: Hard rule: ``projection`` (the overshoot onto the boundary), ``reflection`` (mirrored:
+    #: symmetric reflection, weak order 1 for reflected diffusion) or ``auto`` (reflection with
+    #: noise, projection without: a pressed deterministic filament then slides at zero normal
+    #: velocity).
+    scheme: str = "auto"
     #: Contact cut-off in units of ``L``, i.e. ``eps_c / L`` (paper: 0.005).
     eps_c: float = 0.005
     #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
@@ -100,12 +107,18 @@ class ObstacleParams:
             Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
         if self.rule not in RULES:
             raise ValueError(f"obstacles.rule must be one of {RULES}, got {self.rule!r}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"obstacles.scheme must be one of {SCHEMES}, got {self.scheme!r}")
         _finite("delta", self.delta, 0.0, 0.01)
         _finite("search_radius", self.search_radius, 0.0, math.inf)
         _finite("eps_c", self.eps_c, 0.0, 1.0)
         _finite("m", self.m, 0.0, math.inf)
         if self.push_limit != 0:
             _finite("push_limit", self.push_limit, 0.0, math.inf)
+
+    def reflects(self, noise: bool) -> bool:
+        """Whether the hard rule mirrors the overshoot (``scheme``; ``auto``: with noise)."""
+        return self.scheme == "reflection" or (self.scheme == "auto" and noise)
 
     @property
     def obstacle(self) -> Shape:
@@ -123,6 +136,7 @@ class ObstacleParams:
         shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
         return {"shape": self.shape, **shape, "spacing": self.spacing,
                 "rule": self.rule, "delta": self.delta, "search_radius": self.search_radius,
+                "scheme": self.scheme,
                 "eps_c": self.eps_c, "m": self.m, "push_limit": self.push_limit}
 
     @classmethod

@@ -61,7 +61,8 @@ class ContactStepper:
         rule = cs.RULE_HARD if obstacles.rule == "hard" else cs.RULE_EVANS
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
-                             float(obstacles.delta), float(obstacles.search_radius)])
+                             float(obstacles.delta), float(obstacles.search_radius),
+                             float(obstacles.reflects(filament.kT > 0))])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
 
