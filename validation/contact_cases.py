@@ -84,7 +84,12 @@ def interactions(gap: np.ndarray, ends: np.ndarray, ell: float, eps_c: float) ->
 def run_case(name: str, quick: bool, rule: str = "hard") -> dict:
     """Run case ``name`` with contact rule ``rule`` (hard: the reference; evans: the paper's);
     everything the checks and figures need (arrays as lists)."""
-    scene = case_scene(name, quick, rule)
+    return run_scene(name, case_scene(name, quick, rule))
+
+
+def run_scene(name: str, scene: Scene) -> dict:
+    """Run a case's ``scene`` (possibly changed from the file's) and measure it."""
+    rule = scene.obstacles.rule
     stepper = contact_stepper_for(scene)
     q0 = initial_states(scene)
     members = np.arange(scene.ensemble.size)
@@ -112,6 +117,7 @@ def run_case(name: str, quick: bool, rule: str = "hard") -> dict:
         "rejected_nonfinite": int(st["rejected_nonfinite"].sum()),
         "rejected_lcp": int(st["rejected_lcp"].sum()),
         "repairs": int(st["repairs"].sum()), "repaired_steps": int(st["repaired_steps"].sum()),
+        "held": int(st["held"].sum()),
         "active_steps": int(st["active_steps"].sum()), "max_rows": int(st["max_rows"].max()),
         "rejection_rate": float(rej / max(acc + rej, 1)),
         "penetrating_accepted": int(st["penetrating"].sum()),
@@ -126,6 +132,7 @@ def run_case(name: str, quick: bool, rule: str = "hard") -> dict:
         "att_hist": st["att_hist"].sum(0).tolist(), "rej_hist": st["rej_hist"].sum(0).tolist(),
         "dt_edges": stepper.dt_edges().tolist(),
         "snap_x": traj.x[:, :, :, :].astype(np.float32), "snap_t": traj.time,
+        "frame_min_gap": fg.min(axis=-1),
         "rule": rule,
         "interactions": len(inter), "vaulting_interactions": len(vaults),
         "turning_vault": max(vaults, key=lambda v: v["turn"], default=None),

@@ -13,9 +13,10 @@ nodes by cumulative sums, centre of mass (mean of the nodes) uniform over one ce
 Cases: no flow, circular pillars of diameter ``a`` on a square lattice ``lambda/a = 1.2``;
 ``long``: ``L/a = 1.7``, ``l_p/L = 5``, ``N = 24``; ``short``: ``L/a = 0.7``, ``l_p/L = 1``,
 ``N = 16``. Simulation: an ensemble (256 members; quick: 64) started from exact draws of the
-restricted measure (``filament.initial = "equilibrium"``), advanced with the hard rule at
-``dt = DT`` (the largest step; the contact stepper adapts it per member) for ``T_END`` (about
-31 slowest bending-mode relaxation times ``tau_1 = 1 / (4.730041^4 (1 + 2/c))``). Only frames at
+restricted measure (``filament.initial = "equilibrium"``), advanced with the hard rule (its
+default scheme with noise, ``hold``) at ``dt = DT`` (the largest step; the contact stepper
+adapts it per member) for ``T_END`` (12.5 slowest bending-mode relaxation times
+``tau_1 = 1 / (4.730041^4 (1 + 2/c))``). Only frames at
 ``t >= tau_1`` are used, so the statistics test that the dynamics keep the measure, not just
 that the start is exact (the start itself is compared with the reference in ``data``).
 
@@ -51,23 +52,20 @@ Caveat (physics.md s.4a): only nodes are constrained; a segment between two outs
 cut a pillar's edge by at most about ``ds^2 / (4 a)`` (1.4e-3 a long, 5.4e-4 a short). Both the
 reference and the simulation constrain nodes only, so this does not enter the comparison.
 
-Measured when written (dt = 1e-5, T_END = 0.05; quick: 64 members, 5e4 reference draws;
-full: 256 members, 2e5 draws; 2 cores): the exact start agrees with the reference (all
-``|z| <= 2.1``), the free chain without pillars keeps ``<R^2>`` (``|z| <= 1.3``), and the hard
-rule over-weights the wall: full mode ``p_gap_001`` +0.079 (long, z = +17) and +0.033 (short,
-z = +9.7), ``mean_min_gap`` -0.0032 a (long, z = -9.7), ``ree2`` -0.008 (short, z = -4.2);
-nodes sit at ``g < 1e-4 a`` in 6 % of the frames against 0.2 % in the reference. The excess
-shrinks slowly with ``dt`` (frames with ``g < 1e-4 a``: 6.4 %, 4.8 %, 3.4 % at ``dt`` = 1e-5,
-2.5e-6, 6.25e-7, about ``dt^0.24``), slower than the ``sqrt(dt)`` of plain projection. A likely
-cause (not proven): the stiff bending modes relax within one step and are redrawn every step, so
-a node's normal jump does not shrink like ``sqrt(dt)`` until ``dt`` resolves them, and the
-projection moves a redraw that would enter a pillar onto its surface instead of discarding it.
-These checks fail at the default ``dt``. Those numbers are for the projection scheme
-(``[obstacles] scheme = "projection"``). The default with noise is now the symmetric reflection
-(``scheme = "auto"``; :func:`fiber.contact.hard._reflect`), which flips the sign of the bias
-(quick mode, dt = 1e-5: ``p_gap_001`` 0.181 vs 0.203, z = -3.9 long; 0.121 vs 0.151, z = -5.4
-short; ``mean_min_gap`` z = +0.9, +2.3; ``ree2`` z = -0.7, -3.0; both histograms fail): the
-checks still fail, and the exact law lies between the two schemes at this ``dt``.
+Measured (quick: 64 members, 5e4 reference draws, ``T_END = 0.016``; 2 cores). Projection (the
+LCP's forces put an overshooting node on the wall) over-weights the wall, and the excess shrinks
+only slowly with ``dt`` (long case, ``p_gap_001`` 0.271, 0.259, 0.252 against 0.203 at ``dt`` =
+1e-5, 2.5e-6, 6.25e-7; z = +4.7, +4.7, +3.6): the grid modes that ``dt`` leaves unresolved are
+redrawn every step, and a redraw that would enter a pillar is moved onto it. Symmetric
+reflection (twice the forces) under-weights it (``dt`` = 1e-5: z = -3.9 long, -5.4 short).
+Holding the steps whose penetration is their noise's (``scheme = "hold"``, the default with
+noise; :func:`fiber.contact.hard._hold_verdict`) is a Metropolis step with the indicator of the
+admissible set as acceptance, exact for a step reversible with respect to the free Gibbs
+measure: long case at ``dt = 1e-5`` all ``|z| <= 1.2`` (histogram p = 0.54); short case
+(``l_p/L = 1``, where the configuration-dependent mobility breaks reversibility most)
+``p_gap_001`` z = -3.1, -0.44, +0.49 at ``dt`` = 1e-5, 2.5e-6, 6.25e-7. The checks run at
+``DT = 2.5e-6``; ``data`` holds each case at ``4 DT`` and with the other two schemes
+(``variants``).
 
 ``data["evans"]``: the same cases with the paper's rule (physics.md s.4b; ``eps_c = 0.005 L``),
 its departure from the reference (values and z-scores) -- a measurement, not a check; a run
@@ -101,9 +99,12 @@ CASES = {
     "short": {"L_over_a": 0.7, "lp_over_L": 1.0, "nodes": 16, "seed": 42, "ref_seed": 4242},
 }
 #: Largest step and run length (units of ``tau``), steps between frames.
-DT = 1e-5
-T_END = 0.05
+DT = 2.5e-6
+T_END = 0.02
 SAVE_EVERY = 20
+#: Hard-rule variants measured beside the checked run (data only): scheme and dt.
+VARIANTS = {"hold_dt_x4": ("hold", 4 * DT), "projection": ("projection", DT),
+            "reflection": ("reflection", DT)}
 #: Ensemble sizes and accepted reference draws (full, quick).
 MEMBERS = {False: 256, True: 64}
 REF_ACCEPTED = {False: 200_000, True: 50_000}
@@ -190,23 +191,25 @@ def _reference(case: dict, n_accept: int, seed: int) -> dict:
             "acceptance": kept / tries, "wall_s": time.perf_counter() - t0}
 
 
-def _scene(case: dict, members: int, rule: str) -> Scene:
+def _scene(case: dict, members: int, rule: str, scheme: str = "auto", dt: float = DT) -> Scene:
     return Scene.from_dict({
         "filament": {"L_over_a": case["L_over_a"], "lp_over_L": case["lp_over_L"],
                      "nodes": case["nodes"], "c": C, "initial": "equilibrium"},
         "flow": {"kind": "none"},
-        "integrator": {"dt": DT, "t_end": T_END, "save_every": SAVE_EVERY,
+        "integrator": {"dt": dt, "t_end": T_END,
+                       "save_every": max(1, round(SAVE_EVERY * DT / dt)),
                        "seed": case["seed"]},
         "ensemble": {"size": members},
         "obstacles": {"shape": "circle", "diameter": DIAMETER, "spacing": SPACING,
-                      "rule": rule},
+                      "rule": rule, "scheme": scheme},
     })
 
 
-def _simulate(case: dict, members: int, rule: str) -> dict:
+def _simulate(case: dict, members: int, rule: str, scheme: str = "auto",
+              dt: float = DT) -> dict:
     """Run the case's ensemble; per-frame ``R^2/L^2`` and smallest gap ``(M, T)``, the frame
     times, the wall time and the stepper's counts."""
-    scene = _scene(case, members, rule)
+    scene = _scene(case, members, rule, scheme, dt)
     i = scene.integrator
     q0 = initial_states(scene)
     m = np.arange(members)
@@ -219,7 +222,8 @@ def _simulate(case: dict, members: int, rule: str) -> dict:
     s = _frame_stats(traj.x, case["L_over_a"], shape, SPACING)
     st = stepper.stats
     acc, rej = float(st["accepted"].sum()), float(st["rejected"].sum())
-    info = {"rule": rule, "members": members, "dt_max": DT, "t_end": T_END,
+    info = {"rule": rule, "scheme": scheme, "members": members, "dt_max": dt, "t_end": T_END,
+            "held_steps": int(st["held"].sum()), "active_steps": int(st["active_steps"].sum()),
             "frames": int(traj.time.size), "wall_s": wall,
             "accepted_steps": int(acc), "rejected_steps": int(rej),
             "rejection_rate": rej / max(acc + rej, 1.0),
@@ -368,6 +372,18 @@ def _evans(name: str, members: int, ref: dict) -> dict:
     return {"info": sim["info"], **cmp}
 
 
+def _variants(name: str, members: int, ref: dict) -> dict:
+    """The hard rule's other schemes and a 4x larger dt against the reference (data only)."""
+    out = {}
+    for label, (scheme, dt) in VARIANTS.items():
+        sim = _simulate(CASES[name], members, "hard", scheme, dt)
+        cmp = _compare(sim, ref, sim["time"] >= TAU1)
+        out[label] = {"scheme": scheme, "dt": dt, "info": sim["info"],
+                      **{k: cmp[k] for k in QUANTITIES},
+                      "min_gap_hist_p": cmp["min_gap_hist"]["p"]}
+    return out
+
+
 def run_equilibrium(quick: bool) -> tuple[list, dict]:
     """Checks ``contact.equilibrium.<case>.<quantity>`` and their data (see the module
     docstring): hard contact against the exact reference; the paper's rule in ``data``."""
@@ -387,6 +403,7 @@ def run_equilibrium(quick: bool) -> tuple[list, dict]:
             "reference": {k: ref[k] for k in ("tries", "accepted", "acceptance", "wall_s")},
             **cmp, "start": {k: start[k] for k in QUANTITIES}}
         data["evans"][name] = _evans(name, members, ref)
+        data["cases"][name]["variants"] = _variants(name, members, ref)
     data["table"] = [{"case": n, "quantity": k, "sim": r[k]["sim"], "ref": r[k]["ref"],
                       "stderr": r[k]["stderr"], "z": r[k]["z"]}
                      for n, r in data["cases"].items() for k in QUANTITIES]

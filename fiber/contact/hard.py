@@ -50,6 +50,8 @@ from .geometry import node_gaps, node_positions
 MAX_REPAIRS = 4
 #: LCP outcome codes.
 LCP_OK, LCP_FAILED = 0, 1
+#: Verdicts of the ``hold`` scheme on an unconstrained trial (:func:`_hold_verdict`).
+TRIAL_ADMISSIBLE, HOLD, CONTACT = 0, 1, 2
 #: A row on the same pillar: normals within this cosine.
 SAME_PILLAR_COS = 0.9
 
@@ -181,6 +183,39 @@ def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
 
 
 @njit(cache=True)
+def _hold_verdict(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, w, ab, rhs,
+                  gnoise, rate_n, rate, xn, gn, pn):
+    """The ``hold`` scheme's verdict on the unconstrained trial ``q``: ``TRIAL_ADMISSIBLE``
+    (every node outside; nodes, gaps and normals of ``q`` in ``xn``, ``gn``, ``pn``), ``HOLD``
+    (a node inside, but not without the step's noise: the penetration is the noise's, and the
+    step is held) or ``CONTACT`` (the deterministic part penetrates: contact forces).
+
+    Holding (Metropolis with the indicator of the admissible set as the acceptance) keeps the
+    restricted Gibbs measure exactly for a step that is reversible with respect to the free one,
+    as the theta-method with its bending noise is for a frozen mobility
+    (``P^{-1} R A^{-1} = A^{-1} - dt P^{-1}`` is symmetric), whatever ``dt`` and however many
+    grid modes ``dt`` leaves unresolved; projecting or mirroring a redraw of those modes instead
+    puts too much or too little weight on the wall. A trial whose deterministic part (flow,
+    bending, tension, drift) penetrates is left to the contact forces (a pressed filament
+    slides). Frames of ``keep`` in ``w``, factors in ``ab``.
+    """
+    ds = par[1]
+    ns = q.shape[0] - 2
+    node_positions(q, ds, xn)
+    if node_gaps(ofn, oparams, spacing, reach, xn, gn, pn) > 0.0:
+        return TRIAL_ADMISSIBLE
+    gnoise[:] = 0.0
+    fk._load(keep, z, par, flags, fn, data, w, gnoise, False, True)
+    fk.add_bending_noise(z, par, ns, gnoise)
+    fk._solve_rate(keep, gnoise, par, w, ab, rhs, rate_n, False)
+    dt = par[4]
+    for k in range(q.shape[0]):
+        rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
+    node_positions(rate_n, ds, xn)
+    return HOLD if node_gaps(ofn, oparams, spacing, reach, xn, gn, pn) > 0.0 else CONTACT
+
+
+@njit(cache=True)
 def _reflect(M, b, k, lam):
     """``lam -> 2 lam`` (the mirror image of the unconstrained step in the admissible set's
     linearised boundary, metric ``P``) when that leaves every row admissible; else keep the
@@ -201,14 +236,15 @@ def _reflect(M, b, k, lam):
 @njit(cache=True)
 def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, delta, radius,
               w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0,
-              reflect=False):
+              reflect=False, hold=False):
     """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
     ``p``: nodes, gaps, normals of ``keep``).
 
-    Returns ``(gmin, rows, active, repairs, lcp)``: the smallest gap of the result (nodes
+    Returns ``(gmin, rows, active, repairs, lcp, held)``: the smallest gap of the result (nodes
     ``xn``, gaps ``gn``, normals ``pn``; ``nan`` if not finite), the contact rows used, those
     with ``lam > 0``, the repair passes, and ``LCP_OK``/``LCP_FAILED``. ``lam[:rows]`` holds
-    the multipliers (scaled force units). Row work: ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``,
+    the multipliers (scaled force units); ``held``: the step was held (``hold``, see
+    :func:`_noise_only_penetrates`; ``q`` is then ``keep``). Row work: ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``,
     ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``, ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least
     ``(4, N + 1)``.
     """
@@ -216,6 +252,17 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
     n = x.shape[0]
     fk.step(q, z, par, flags, fn, data, w, ab, rhs, gw[:4], rate)
     cs, sn = w[fk._CS], w[fk._SN]
+    if hold:
+        verdict = _hold_verdict(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach,
+                                w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn)
+        if verdict == TRIAL_ADMISSIBLE:
+            return gn.min(), 0, 0, 0, LCP_OK, False
+        if verdict == HOLD:
+            q[:] = keep
+            xn[:, :] = x
+            gn[:] = g
+            pn[:, :] = p
+            return g.min(), 0, 0, 0, LCP_OK, True
     k = 0
     for i in range(n):
         if g[i] < radius:
@@ -237,14 +284,14 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
                     M[r, s] = dt * W[r, s]
             status = solve_lcp(M, b, k, lam, 50 + 10 * k)
             if status != LCP_OK:
-                return np.nan, k, 0, repairs, status
+                return np.nan, k, 0, repairs, status, False
             if reflect:
                 _reflect(M, b, k, lam)
             _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV)
             solved = True
         for j in range(q.shape[0]):
             if not math.isfinite(q[j]):
-                return np.nan, k, 0, repairs, status
+                return np.nan, k, 0, repairs, status, False
         node_positions(q, ds, xn)
         gmin = node_gaps(ofn, oparams, spacing, reach, xn, gn, pn)
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
@@ -268,7 +315,7 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
         for r in range(k):
             if lam[r] > 0.0:
                 active += 1
-    return gmin, k, active, repairs, status
+    return gmin, k, active, repairs, status, False
 
 
 def rows_capacity(n_nodes: int) -> int:

@@ -36,8 +36,9 @@ S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_C
 #: Hard rule: ``S_REPAIRS`` repair passes, ``S_REPAIRED`` accepted steps that needed one,
 #: ``S_ACTIVE`` active contacts summed over accepted steps, ``S_ACTIVE_STEPS`` accepted steps
 #: with one, ``S_REJ_LCP`` attempts whose LCP failed, ``S_MAX_ROWS`` most contact rows in a step.
-S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS = range(15, 21)
-N_STATS = 21
+#: ``S_HELD``: accepted steps held by the ``hold`` scheme (:func:`fiber.contact.hard._hold_verdict`).
+S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS, S_HELD = range(15, 22)
+N_STATS = 22
 #: Contact-episode durations: bins of log10(duration / tau) from EP_LO to EP_HI.
 EP_LO, EP_HI, N_EP_BINS = -9.0, 0.0, 54
 #: Per-accepted-step minimum gap histogram: bins of log10(g / a) from GAP_LO to GAP_HI.
@@ -46,8 +47,8 @@ GAP_LO, GAP_HI, N_GAP_BINS = -8.0, 0.0, 64
 N_DT_BINS = 48
 #: Entries of the control array ``ctl``.
 C_EPS, C_M, C_DT_MAX, C_SHRINK, C_GROW, C_DT_MIN, C_PUSH, C_RULE, C_DELTA, C_RADIUS, \
-    C_REFLECT = range(11)
-N_CTL = 11
+    C_REFLECT, C_HOLD = range(12)
+N_CTL = 12
 #: Values of ``ctl[C_RULE]``.
 RULE_EVANS, RULE_HARD = 0, 1
 
@@ -88,9 +89,11 @@ def _record_accept(st, gh, eh, gmin, dt, eps_c, clipped):
 
 
 @njit(cache=True)
-def _record_hard(st, rows, active, repairs, accepted):
-    """Hard-rule counts of one attempt (repairs always; contacts of accepted steps)."""
+def _record_hard(st, rows, active, repairs, accepted, held):
+    """Hard-rule counts of one attempt (repairs always; contacts and holds of accepted steps)."""
     st[S_REPAIRS] += repairs
+    if held:
+        st[S_HELD] += 1.0
     st[S_MAX_ROWS] = max(st[S_MAX_ROWS], rows)
     if accepted:
         st[S_ACTIVE] += active
@@ -125,7 +128,8 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     ``ctl`` (:data:`N_CTL` entries): ``eps_c`` (the paper's layer, and for both rules the gap
     below which a step counts as in contact), ``m``, ``dt_max``, ``shrink``, ``grow``,
     ``dt_min``, ``push_limit`` (paper's rule), ``rule``, ``delta`` and ``search_radius`` (hard
-    rule; units of ``a``), ``reflect`` (hard rule: 1 mirrors the overshoot, 0 projects). ``n_normals``: normals per attempt,
+    rule; units of ``a``), ``reflect`` (hard rule: 1 mirrors the overshoot, 0 projects), ``hold`` (hard rule: 1 holds
+    a step whose penetration is its noise's). ``n_normals``: normals per attempt,
     :func:`fiber.kernels.normals_per_step`; ``dts[m]`` (step size) and ``counters[m]``
     (attempts so far) carry over between calls; ``stats (M, N_STATS)``, ``gap_hist
     (M, N_GAP_BINS)``, ``att_hist``/``rej_hist (M, N_DT_BINS)``, ``ep_hist (M, N_EP_BINS)``
@@ -139,7 +143,8 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     eps_c, mexp, dt_max, shrink, grow, dt_min = ctl[0], ctl[1], ctl[2], ctl[3], ctl[4], ctl[5]
     push_max = ctl[6] * eps_c if ctl[6] > 0.0 else np.inf
     is_hard = ctl[C_RULE] == RULE_HARD
-    delta, radius, reflect = ctl[C_DELTA], ctl[C_RADIUS], ctl[C_REFLECT] != 0.0
+    delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
+    reflect, hold = ctl[C_REFLECT] != 0.0, ctl[C_HOLD] != 0.0
     cap = 2 * n
     for mm in prange(m_count):
         w = np.zeros((fk.N_WORK_ROWS, ns + 2))
@@ -178,12 +183,12 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
             b = min(int(math.log2(dt_max / dt) + 1e-9), N_DT_BINS - 1)
             att_hist[mm, b] += 1
             if is_hard:
-                gmin, rows, active, repairs, lcp = hard.hard_step(
+                gmin, rows, active, repairs, lcp, held = hard.hard_step(
                     q[mm], keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, delta,
                     radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
-                    bb, lam, F, Fc, reflect)
+                    bb, lam, F, Fc, reflect, hold)
                 accept = gmin > 0.0
-                _record_hard(st, rows, active, repairs, accept)
+                _record_hard(st, rows, active, repairs, accept, held)
                 close, push = False, 0.0
             else:
                 gmin, push = evans_step(q[mm], keep, z, parm, flags, fn, data, ofn, oparams,

@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 #: flow but do not stop filaments; only on request, and written into the run file).
 RULES = ("hard", "evans", "none")
 #: Hard-rule schemes (``[obstacles] scheme``).
-SCHEMES = ("auto", "projection", "reflection")
+SCHEMES = ("auto", "projection", "reflection", "hold")
 
 
 def _freeze(value: Any) -> Any:
@@ -75,10 +75,13 @@ class ObstacleParams:
     #: Hard rule: nodes closer than this to a pillar (units of ``a``) get a contact row at the
     #: start of a step; a node from farther away that would end inside gets one in a repair.
     search_radius: float = 0.05
-    #: Hard rule: ``projection`` (the overshoot onto the boundary), ``reflection`` (mirrored:
-    #: symmetric reflection, weak order 1 for reflected diffusion) or ``auto`` (reflection with
-    #: noise, projection without: a pressed deterministic filament then slides at zero normal
-    #: velocity).
+    #: Hard rule: what a trial step that ends inside a pillar becomes. ``projection``: the
+    #: contact forces of the LCP put it on the boundary; ``reflection``: the overshoot is
+    #: mirrored (twice the projection's forces); ``hold``: a penetration caused by the step's
+    #: noise holds the state for that step (exact for the restricted Gibbs measure whatever
+    #: ``dt``, :func:`fiber.contact.hard._hold_verdict`), one caused by its deterministic part
+    #: gets the projection; ``auto``: ``hold`` with noise, ``projection`` without (a pressed
+    #: deterministic filament slides at zero normal velocity).
     scheme: str = "auto"
     #: Contact cut-off in units of ``L``, i.e. ``eps_c / L`` (paper: 0.005).
     eps_c: float = 0.005
@@ -117,8 +120,13 @@ class ObstacleParams:
             _finite("push_limit", self.push_limit, 0.0, math.inf)
 
     def reflects(self, noise: bool) -> bool:
-        """Whether the hard rule mirrors the overshoot (``scheme``; ``auto``: with noise)."""
-        return self.scheme == "reflection" or (self.scheme == "auto" and noise)
+        """Whether the hard rule mirrors the overshoot (``scheme = "reflection"``)."""
+        return self.scheme == "reflection"
+
+    def holds(self, noise: bool) -> bool:
+        """Whether the hard rule holds a step whose penetration is its noise's (``scheme``
+        ``hold``, or ``auto`` with noise)."""
+        return self.scheme == "hold" or (self.scheme == "auto" and noise)
 
     @property
     def obstacle(self) -> Shape:

@@ -62,7 +62,8 @@ class ContactStepper:
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
                              float(obstacles.delta), float(obstacles.search_radius),
-                             float(obstacles.reflects(filament.kT > 0))])
+                             float(obstacles.reflects(filament.kT > 0)),
+                             float(obstacles.holds(filament.kT > 0))])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
 
@@ -144,7 +145,7 @@ class ContactStepper:
                  "episode_time": cs.S_EPISODE_TIME, "repairs": cs.S_REPAIRS,
                  "repaired_steps": cs.S_REPAIRED, "active_contacts": cs.S_ACTIVE,
                  "active_steps": cs.S_ACTIVE_STEPS, "rejected_lcp": cs.S_REJ_LCP,
-                 "max_rows": cs.S_MAX_ROWS}
+                 "max_rows": cs.S_MAX_ROWS, "held": cs.S_HELD}
         out = {k: st[:, i].copy() for k, i in names.items()}
         out["mean_dt"] = out["time"] / np.maximum(out["accepted"], 1)
         for k in ("gap_hist", "att_hist", "rej_hist", "ep_hist"):
