@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from fiber.contact import geometry as cg
 from fiber.contact import hard
 from fiber.contact.params import ObstacleParams
 from fiber.contact.reference import _lcp_nnls, hard_step_reference
@@ -16,7 +15,7 @@ from fiber.contact.stepper import ContactStepper
 from fiber.geometry import bent_state, positions
 from fiber.initial import initial_states
 from fiber.integrate import Stepper, run_states
-from fiber.kernels import BAND, N_WORK_ROWS, normals_per_step
+from fiber.kernels import normals_per_step
 from fiber.rng import normals_reference
 from fiber.run import stepper_for
 from fiber.scene import Ensemble, Filament, Scene
@@ -39,71 +38,60 @@ def test_lcp_matches_nnls_and_is_complementary():
         np.testing.assert_allclose(lam, _lcp_nnls(M, b), rtol=1e-8, atol=1e-10)
 
 
-def _pressed(lp=0.5, mu_bar=1e3, dt=1e-5, delta=1e-5):
+def _pressed(lp=0.5, mu_bar=1e3, dt=1e-5, delta=1e-5, scheme="projection"):
     """Vertical filament just beside a circle (middle nodes 2e-3 a away), flow into it."""
     fil = Filament(L_over_a=1.0, lp_over_L=lp, nodes=12, angle=math.pi / 2,
                    center=(-0.5 - 0.002, 0.013))
-    st = ContactStepper(fil, dt, ObstacleParams(spacing=math.inf, delta=delta),
+    st = ContactStepper(fil, dt, ObstacleParams(spacing=math.inf, delta=delta, scheme=scheme),
                         Uniform(1.0, 0.3), mu_bar=mu_bar, seed=3, ito_drift=False)
     q = initial_states(Scene(filament=fil))[0]
     q[2:] += 0.01 * np.sin(np.arange(fil.nodes - 1))
     return st, q, normals_reference(3, 0, 5, normals_per_step(fil.nodes))
 
 
-def _kernel_step(st, q, z):
-    n, nq = len(q) - 1, len(q)
-    nr, cap = 3 * n - 1, 2 * n
-    x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-    cg.node_positions(q, st.par[1], x)
-    cg.node_gaps(st.ofn, st.oparams, st.spacing, st.reach, x, g, p)
-    qn, lam = q.copy(), np.zeros(cap)
-    xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
-    rows = (np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap))
-    out = hard.hard_step(
-        qn, q.copy(), z, st.par, st.flags, st.fn, st.data, st.ofn, st.oparams, st.spacing,
-        st.reach, st.ctl[8], st.ctl[9], np.zeros((N_WORK_ROWS, nq)),
-        np.zeros((nr, 2 * BAND + 1)), np.zeros(nr), np.zeros((10, nq)), np.zeros(nq), x, g, p,
-        xn, gn, pn, *rows, np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)),
-        np.empty(cap), lam, np.empty((n, 2)), np.empty((n, 2)))
-    return qn, out, lam, rows, x, xn
-
-
 @pytest.mark.parametrize("lp", [math.inf, 0.5])
 def test_hard_step_agrees_with_dense_reference(lp):
     """Banded saddle point + principal pivoting = dense mobility + NNLS, contacts active."""
     st, q, z = _pressed(lp)
-    qk, (gk, rows, active, repairs, lcp), lam, _, _, _ = _kernel_step(st, q, z)
-    assert lcp == hard.LCP_OK and active > 0
+    out = st.hard_step_once(q, z)
+    assert out["lcp"] == hard.LCP_OK and out["active"] > 0
     ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
     qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
                                          st.oparams, st.spacing, st.reach, st.ctl[8], st.ctl[9])
-    assert len(rr) == rows
-    np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(lam[:rows], lr, rtol=1e-7, atol=1e-9 * lr.max())
-    assert gk == pytest.approx(gr, rel=1e-6, abs=1e-12)
+    assert len(rr) == out["rows"]
+    np.testing.assert_allclose(out["q"], qr, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(out["lam"], lr, rtol=1e-7, atol=1e-9 * lr.max())
+    assert out["gmin"] == pytest.approx(gr, rel=1e-6, abs=1e-12)
 
 
 def test_active_contacts_meet_the_target_gap_to_round_off():
-    """Linearised complementarity after the step: active rows end at exactly delta, inactive
-    rows at delta or more; the nonlinear gap is within the second-order error of delta."""
+    """Linearised complementarity after the step: active rows end at exactly their target,
+    inactive rows at it or beyond, multipliers non-negative."""
     st, q, z = _pressed(math.inf, mu_bar=1e4, dt=1e-6)
-    qk, (gk, rows, active, repairs, _), lam, (ri, rp, rh, rt), x, xn = _kernel_step(st, q, z)
-    assert active > 0  # targets rt include any repair shift
-    dx = xn - x  # actual displacement; the linear one is dt J rate
-    ds = st.par[1]
-    lin = np.empty_like(x)
-    cg.node_positions(q, ds, lin)
-    rate = (qk - q)
-    vx = np.r_[rate[0], rate[0] - ds * np.cumsum(rate[2:] * np.sin(q[2:]))]
-    vy = np.r_[rate[1], rate[1] + ds * np.cumsum(rate[2:] * np.cos(q[2:]))]
-    for r in range(rows):
-        i = ri[r]
-        h_lin = rh[r] + rp[r, 0] * vx[i] + rp[r, 1] * vy[i]
-        if lam[r] > 0:
-            assert h_lin == pytest.approx(rt[r], abs=1e-15 + 1e-12 * abs(rh[r]))
+    out = st.hard_step_once(q, z)
+    act = out["lam"] > 0
+    assert act.any() and out["lam"].min() >= 0
+    np.testing.assert_allclose(out["h_lin"][act], out["target"][act], rtol=0,
+                               atol=1e-15 + 1e-12 * np.abs(out["gap"]).max())
+    assert np.all(out["h_lin"][~act] >= out["target"][~act] - 1e-15)
+    assert np.abs(out["x_new"] - out["x"]).max() > 1e-4  # the step moved the nodes
+
+
+def test_hold_keeps_the_state_when_only_the_noise_penetrates():
+    """No flow, strong noise beside a pillar: some attempts are held (state unchanged), the
+    others move; none ends inside."""
+    st, q, _ = _pressed(0.05, mu_bar=0.0, dt=1e-4, scheme="hold")
+    held = moved = 0
+    for k in range(40):
+        z = normals_reference(3, 0, k, normals_per_step(st.filament.nodes))
+        out = st.hard_step_once(q, z)
+        assert out["gmin"] > 0
+        if out["held"]:
+            np.testing.assert_array_equal(out["q"], q)
+            held += 1
         else:
-            assert h_lin >= rt[r] - 1e-15
-    assert np.abs(dx).max() > 1e-4  # the step moved the nodes
+            moved += 1
+    assert held > 0 and moved > 0
 
 
 def _bent_onto_pillar(rule):
@@ -197,6 +185,6 @@ def test_reflection_doubles_the_projection_unless_it_crosses_another_row():
     b = np.array([-1.0, 2.0])
     hard._reflect(M, b, 2, lam)
     np.testing.assert_array_equal(lam, [1.0, 0.0])
-    ob = ObstacleParams(spacing=math.inf)
-    assert ob.reflects(True) and not ob.reflects(False)
-    assert ObstacleParams(spacing=math.inf, scheme="projection").reflects(True) is False
+    ob = ObstacleParams(spacing=math.inf)  # auto: hold with noise, projection without
+    assert ob.holds(True) and not ob.holds(False) and not ob.reflects(True)
+    assert ObstacleParams(spacing=math.inf, scheme="reflection").reflects(False)

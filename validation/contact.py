@@ -26,6 +26,10 @@ rounded square's flat face / over a circle's top in uniform flow along the surfa
 speed of the same scene without the obstacle, within 1 % (frictionless: tangential motion is
 untouched).
 
+``contact.complementarity.residual``: one step of a filament pressed onto a circle; at active
+contacts the linearised gap after the step equals its target, elsewhere it is at least the
+target, and every multiplier is non-negative, to round-off (``1e-9 delta``).
+
 ``contact.equilibrium.<case>.<quantity>``: no flow, ``lambda/a = 1.2``, the stationary law of
 the hard contact with noise against an exact rejection sampler of the restricted Gibbs measure
 (:mod:`validation.contact_equilibrium`).
@@ -42,6 +46,7 @@ import time
 
 from .check import compare
 from .contact_cases import CASES, compare_rules, run_case, tangential_rate
+from .contact_convergence import convergence_table, run_convergence
 from .contact_equilibrium import run_equilibrium
 from .contact_plots import plot
 from .registry import Outcome, register
@@ -77,7 +82,8 @@ def _case_checks(r: dict) -> list:
         compare(f"contact.{r['name']}.min_dt", "smallest accepted dt / scene dt",
                 r["min_dt"] / r["dt_max"], MIN_DT_FRACTION, SRC_MIN_DT, 0.0, r["wall_s"],
                 mode="lower", repairs=r["repairs"], repaired_steps=r["repaired_steps"],
-                active_steps=r["active_steps"], rejected_lcp=r["rejected_lcp"],
+                active_steps=r["active_steps"], held=r["held"], rejected_lcp=r["rejected_lcp"],
+                rejected_inside=r["rejected_inside"],
                 max_rows=r["max_rows"], **common),
     ]
 
@@ -126,6 +132,42 @@ def _run_cases(quick: bool, rule: str, data: dict) -> list:
     return checks
 
 
+SRC_LCP = ("physics.md s.4a: lam >= 0, g + dt p . v >= delta, equality where lam > 0 "
+           "(linearised complementarity; round-off)")
+#: Complementarity residual over delta that round-off allows.
+LCP_TOL = 1e-9
+
+
+def _complementarity() -> object:
+    """One hard-contact step of a filament pressed onto a circle (mu_bar = 1e4, no noise):
+    the largest violation of the linearised complementarity over the rows, over delta."""
+    import math
+
+    import numpy as np
+
+    from fiber.contact.params import ObstacleParams
+    from fiber.contact.stepper import ContactStepper
+    from fiber.run import initial_states
+    from fiber.scene import Filament, Scene
+    from flow.field import Uniform
+
+    t0 = time.perf_counter()
+    fil = Filament(L_over_a=1.0, nodes=12, angle=math.pi / 2, center=(-0.502, 0.013))
+    ob = ObstacleParams(spacing=math.inf)
+    st = ContactStepper(fil, 1e-6, ob, Uniform(1.0, 0.3), mu_bar=1e4)
+    q = initial_states(Scene(filament=fil))[0]
+    q[2:] += 0.01 * np.sin(np.arange(fil.nodes - 1))
+    out = st.hard_step_once(q, np.zeros(3 * fil.nodes - 1))
+    act = out["lam"] > 0
+    res = max(np.abs(out["h_lin"][act] - out["target"][act]).max(initial=0.0),
+              np.maximum(out["target"][~act] - out["h_lin"][~act], 0.0).max(initial=0.0),
+              np.maximum(-out["lam"], 0.0).max(initial=0.0)) / ob.delta
+    return compare("contact.complementarity.residual",
+                   "largest linearised complementarity violation / delta", res, 0.0, SRC_LCP,
+                   LCP_TOL, time.perf_counter() - t0, mode="abs", rows=out["rows"],
+                   active=int(act.sum()), repairs=out["repairs"], delta=ob.delta)
+
+
 @register("contact", "Pillars as obstacles: hard contact never lets a filament in",
           description=__doc__.split("\n\n")[0], plot=plot)
 def run(quick: bool) -> Outcome:
@@ -140,8 +182,11 @@ def run(quick: bool) -> Outcome:
         if name in data["cases"]:
             data["rule_comparison"][name] = compare_rules(data["cases"][name], other)
     checks += _tangential(data)
+    checks.append(_complementarity())
     eq_checks, data["equilibrium"] = run_equilibrium(quick)
     checks += eq_checks
+    data["convergence"] = run_convergence(quick)
+    data["report_table"] = convergence_table(data["convergence"])
     data["table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["cases"].values()]
     data["evans_table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["evans"].values()]
     return Outcome(checks, data, time.perf_counter() - t0)
@@ -149,7 +194,8 @@ def run(quick: bool) -> Outcome:
 
 #: Columns of the per-case table in the report.
 TABLE_KEYS = ("name", "rule", "members", "accepted", "rejected", "rejection_rate", "repairs",
-              "repaired_steps", "active_steps", "rejected_lcp", "rejected_implicit",
+              "repaired_steps", "active_steps", "held", "rejected_lcp", "rejected_inside",
+              "rejected_implicit",
               "rejected_push", "rejected_approach", "interactions", "vaulting_interactions",
               "min_gap", "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
               "us_per_accepted_step", "wall_s")

@@ -116,6 +116,7 @@ def run_scene(name: str, scene: Scene) -> dict:
         "rejected_approach": int(st["rejected_approach"].sum()),
         "rejected_nonfinite": int(st["rejected_nonfinite"].sum()),
         "rejected_lcp": int(st["rejected_lcp"].sum()),
+        "rejected_inside": int(st["rejected_inside"].sum()),
         "repairs": int(st["repairs"].sum()), "repaired_steps": int(st["repaired_steps"].sum()),
         "held": int(st["held"].sum()),
         "active_steps": int(st["active_steps"].sum()), "max_rows": int(st["max_rows"].max()),

@@ -1,7 +1,9 @@
 """Convergence of the contact dynamics: hard contact as ``dt -> 0``, the paper's rule as ``eps_c -> 0``.
 
 Cases (scenes of :mod:`validation.contact_cases`): ``head_on`` -- ``head_on_1e4`` without noise
-(``l_p = inf``: deterministic, one member), ``vaulting`` -- the noisy vaulting case. The hard
+(``l_p = inf``: deterministic, one member) started ``HEAD_ON_OFFSET`` off the pillar's axis (on
+the axis the filament balances on the pillar and the slide-off time is set by round-off: the
+COM speed then changed by 25 % per halving of ``dt`` for both rules), ``vaulting`` -- the noisy vaulting case. The hard
 contact runs at ``dt / r``, ``r`` in :data:`REFINE`; the paper's rule at the scene's ``dt`` with
 ``eps_c`` in :data:`EVANS_EPS` (units of ``L``, where it completes). Frames are saved at the
 same times in every run (``save_every`` scaled with ``r``), and every statistic is taken from
@@ -33,6 +35,8 @@ from .contact_cases import case_scene, interactions, run_scene
 REFINE = (1, 2, 4, 8)
 #: The paper's layer widths ``eps_c / L``.
 EVANS_EPS = (0.005, 0.0025, 0.00125)
+#: Offset (units of ``a``) of the deterministic head-on start from the pillar's axis.
+HEAD_ON_OFFSET = 0.15
 #: Contact threshold of the frame statistics, units of ``L``.
 CONTACT_GAP = 0.005
 #: Cases: the case scene, whether noise is switched off, members (full, quick).
@@ -40,15 +44,20 @@ CASES = {"head_on": ("head_on_1e4", True, (1, 1)), "vaulting": ("vaulting", Fals
 QUANTITIES = ("time_in_contact", "com_speed", "episode", "vault_fraction")
 
 
-def _scene(case: str, quick: bool, rule: str, refine: int = 1, eps_c: float | None = None):
+def _scene(case: str, quick: bool, rule: str, refine: int = 1, eps_c: float | None = None,
+           scheme: str | None = None):
     name, deterministic, members = CASES[case]
     scene = case_scene(name, quick, rule)
     fil, integ, ob = scene.filament, scene.integrator, scene.obstacles
-    if deterministic:
-        fil = dataclasses.replace(fil, lp_over_L=math.inf)
+    if deterministic:  # off the symmetry line: a broadside hit on the axis is an unstable
+        # balance whose slide-off time is set by round-off, not by dt
+        fil = dataclasses.replace(fil, lp_over_L=math.inf,
+                                  center=(fil.center[0], fil.center[1] + HEAD_ON_OFFSET))
     integ = dataclasses.replace(integ, dt=integ.dt / refine, save_every=integ.save_every * refine)
     if eps_c is not None:
         ob = dataclasses.replace(ob, eps_c=eps_c)
+    if scheme is not None:
+        ob = dataclasses.replace(ob, scheme=scheme)
     ens = dataclasses.replace(scene.ensemble, size=members[bool(quick)])
     return name, dataclasses.replace(scene, filament=fil, integrator=integ, obstacles=ob,
                                      ensemble=ens)
@@ -129,4 +138,25 @@ def run_convergence(quick: bool) -> dict:
     return out
 
 
-__all__ = ["observed_order", "run_convergence"]
+def convergence_table(conv: dict) -> list[dict]:
+    """One row per case, run and quantity: value, standard error; order and extrapolation."""
+    rows = []
+    for case, c in conv["cases"].items():
+        for q in QUANTITIES:
+            for h in c["hard"]:
+                rows.append({"case": case, "quantity": q, "run": f"hard dt={h['dt']:.3g}",
+                             "value": h[q][0], "stderr": h[q][1], "order": math.nan})
+            o = c["order"][q]
+            rows.append({"case": case, "quantity": q, "run": "hard, dt -> 0 (Richardson)",
+                         "value": o["extrapolated"], "stderr": math.nan,
+                         "order": o["order"]})
+            for e in c["evans"]:
+                run = f"paper eps_c={e['eps_c']:g} L"
+                rows.append({"case": case, "quantity": q, "run": run,
+                             "value": e[q][0] if "failure" not in e else math.nan,
+                             "stderr": e[q][1] if "failure" not in e else math.nan,
+                             "order": math.nan})
+    return rows
+
+
+__all__ = ["convergence_table", "observed_order", "run_convergence"]

@@ -143,6 +143,85 @@ def _rule_comparison(data: dict, path: Path) -> Figure:
                         + ".")
 
 
+def _equilibrium(eq: dict, path: Path) -> Figure:
+    """Simulated against exact restricted-Gibbs statistics, per case: scalars as ratios to the
+    reference with 95 % intervals; the minimum-gap histogram with its reference."""
+    import matplotlib.pyplot as plt
+
+    from .contact_equilibrium import QUANTITIES
+
+    cases = eq["cases"]
+    fig, axes = plt.subplots(1, 1 + len(cases), figsize=(4.2 * (1 + len(cases)), 3.8))
+    ax = axes[0]
+    for j, (name, c) in enumerate(cases.items()):
+        for k, q in enumerate(QUANTITIES):
+            v = c[q]
+            ax.errorbar(k + 0.15 * (2 * j - 1), v["sim"] / v["ref"],
+                        yerr=1.96 * v["stderr"] / v["ref"], fmt="os"[j], color=f"C{j}",
+                        label=name if k == 0 else None)
+            for label, var in c.get("variants", {}).items():
+                if label == "projection":
+                    ax.plot(k + 0.15 * (2 * j - 1), var[q]["sim"] / var[q]["ref"], "x",
+                            color=f"C{j}", label=f"{name}, projection" if k == 0 else None)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xticks(range(len(QUANTITIES)), list(QUANTITIES), fontsize=7, rotation=15)
+    ax.set_ylabel("hard contact / exact sampler")
+    ax.legend(fontsize=7)
+    for ax, (name, c) in zip(axes[1:], cases.items()):
+        h = c["min_gap_hist"]
+        e = np.asarray(h["edges"])
+        mid = 0.5 * (e[1:] + e[:-1])
+        ax.stairs(np.asarray(h["ref_fraction"])[:-1], e, color="k", label="exact sampler")
+        ax.errorbar(mid, np.asarray(h["sim_fraction"])[:-1],
+                    yerr=1.96 * np.asarray(h["sim_stderr"])[:-1], fmt="o", ms=3, color="C0",
+                    label=f"hard contact (p = {h['p']:.2g})")
+        ax.set_xlabel("smallest node gap / a")
+        ax.set_ylabel("fraction of frames")
+        ax.set_title(name, fontsize=9)
+        ax.legend(fontsize=7)
+    return save_figure(fig, path, "Equilibrium among pillars (no flow, lambda/a = 1.2): the hard "
+                        "contact's stationary statistics against the exact rejection sampler "
+                        "of the restricted Gibbs measure. Left: ratios with 95 % intervals "
+                        "(crosses: the projection scheme at the same dt, biased toward the "
+                        "wall). Right: histogram of the smallest node gap (last bin = overflow "
+                        "not drawn), chi-square p-value with the member covariance.")
+
+
+def _convergence(conv: dict, path: Path) -> Figure:
+    """Hard contact against dt and the paper's rule against eps_c, per case and quantity."""
+    import matplotlib.pyplot as plt
+
+    from .contact_convergence import QUANTITIES
+
+    cases = conv["cases"]
+    fig, axes = plt.subplots(len(cases), len(QUANTITIES), figsize=(13, 3.2 * len(cases)),
+                             squeeze=False)
+    for row, (name, c) in zip(axes, cases.items()):
+        for ax, q in zip(row, QUANTITIES):
+            r = np.asarray(conv["refine"], dtype=float)
+            m = np.array([h[q][0] for h in c["hard"]])
+            e = np.array([h[q][1] for h in c["hard"]])
+            ax.errorbar(1.0 / r, m, yerr=1.96 * e, fmt="o-", color="C0", label="hard, dt / r")
+            ext = c["order"][q]["extrapolated"]
+            if np.isfinite(ext):
+                ax.axhline(ext, color="C0", ls="--", lw=0.8,
+                           label=f"extrapolated (order {c['order'][q]['order']:.2f})")
+            ev = [(x["eps_c"], x[q]) for x in c["evans"] if "failure" not in x]
+            if ev:
+                x = np.array([v[0] for v in ev]) / conv["evans_eps"][0]
+                ax.errorbar(x, [v[1][0] for v in ev], yerr=[1.96 * v[1][1] for v in ev],
+                            fmt="s:", color="C1", label="paper's rule, eps_c / 0.005 L")
+            ax.set_xscale("log", base=2)
+            ax.set_title(f"{name}: {q}", fontsize=8)
+            ax.set_xlabel("dt / dt_scene  or  eps_c / (0.005 L)", fontsize=7)
+            ax.legend(fontsize=6)
+    return save_figure(fig, path, "Convergence: the hard contact at dt, dt/2, dt/4, dt/8 (blue, "
+                        "95 % intervals; dashed: Richardson value where the differences are "
+                        "resolved) and the paper's rule at eps_c = 0.005, 0.0025, 0.00125 L "
+                        "(orange, where it completes), on frame statistics with one contact "
+                        "threshold (0.005 L). Head-on is deterministic (one member).")
+
+
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     import matplotlib
 
@@ -153,4 +232,6 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     return [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
             _snapshots(cases, outdir / "contact_snapshots.png"),
             _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png"),
-            _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png")]
+            _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png"),
+            _equilibrium(outcome.data["equilibrium"], outdir / "contact_equilibrium.png"),
+            _convergence(outcome.data["convergence"], outdir / "contact_convergence.png")]

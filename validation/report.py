@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
 #: "caption"}]}`` through :func:`write_benchmark_result`.
 BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py",
-              "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py"]
+              "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py",
+              "benchmarks/contact_speed.py"]
 
 
 @dataclass
@@ -53,6 +54,7 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
     try:
         out: Outcome = run_validation(name, quick)
         sec.checks = [c.to_json() for c in out.checks]
+        sec.table = out.data.get("report_table", [])
         if val.plot is not None:
             sec.figures = val.plot(out, outdir)
     except Exception:  # noqa: BLE001 -- a broken validation is reported, not fatal

@@ -37,8 +37,10 @@ S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_C
 #: ``S_ACTIVE`` active contacts summed over accepted steps, ``S_ACTIVE_STEPS`` accepted steps
 #: with one, ``S_REJ_LCP`` attempts whose LCP failed, ``S_MAX_ROWS`` most contact rows in a step.
 #: ``S_HELD``: accepted steps held by the ``hold`` scheme (:func:`fiber.contact.hard._hold_verdict`).
-S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS, S_HELD = range(15, 22)
-N_STATS = 22
+#: ``S_REJ_INSIDE``: attempts rejected with a node still inside after the repairs.
+S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS, S_HELD, \
+    S_REJ_INSIDE = range(15, 23)
+N_STATS = 23
 #: Contact-episode durations: bins of log10(duration / tau) from EP_LO to EP_HI.
 EP_LO, EP_HI, N_EP_BINS = -9.0, 0.0, 54
 #: Per-accepted-step minimum gap histogram: bins of log10(g / a) from GAP_LO to GAP_HI.
@@ -213,7 +215,8 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                     st[S_REJ_LCP] += 1
                 elif math.isnan(gmin):
                     st[S_REJ_NONFINITE] += 1
-                # else: a node still inside after the repairs (rejected - the other causes)
+                else:
+                    st[S_REJ_INSIDE] += 1
             elif _reject_cause(st, gmin, push, close, push_max):
                 if not explicit_penetrates(keep, z, parm, flags, fn, data, ofn, oparams, spacing,
                                            reach, w, ab0, rhs0, par0, gw[7:], x, g, p, eps_c,

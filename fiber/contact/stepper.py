@@ -108,6 +108,41 @@ class ContactStepper:
             raise RuntimeError(f"member {int(members[m])}: step size fell below "
                                f"{self.ctl[cs.C_DT_MIN]:.3g} tau (repeated rejections)")
 
+    def hard_step_once(self, q: np.ndarray, z: np.ndarray) -> dict:
+        """One hard-contact attempt from state ``q`` with normals ``z`` at ``dt`` (inspection
+        and validation: :func:`fiber.contact.hard.hard_step` outside the loop). Returns the new
+        state, the kernel's outputs, the rows ``(node, normal, gap, target)``, the multipliers,
+        the old and new node positions and the linearised gaps ``h + dt p . V`` of the rows."""
+        from . import geometry as cg
+        from . import hard
+
+        n, nq = len(q) - 1, len(q)
+        nr, cap = 3 * n - 1, 2 * n
+        x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        cg.node_positions(q, self.par[1], x)
+        cg.node_gaps(self.ofn, self.oparams, self.spacing, self.reach, x, g, p)
+        qn, lam = np.array(q, dtype=float), np.zeros(cap)
+        xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+        ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap)
+        out = hard.hard_step(
+            qn, qn.copy(), z, self.par, self.flags, self.fn, self.data, self.ofn, self.oparams,
+            self.spacing, self.reach, self.ctl[cs.C_DELTA], self.ctl[cs.C_RADIUS],
+            np.zeros((fk.N_WORK_ROWS, nq)), np.zeros((nr, 2 * fk.BAND + 1)), np.zeros(nr),
+            np.zeros((10, nq)), np.zeros(nq), x, g, p, xn, gn, pn, ri, rp, rh, rt,
+            np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)), np.empty(cap),
+            lam, np.empty((n, 2)), np.empty((n, 2)), self.ctl[cs.C_REFLECT] != 0.0,
+            self.ctl[cs.C_HOLD] != 0.0)
+        k = out[1]
+        dq = qn - q  # dt times the constrained rate; J dq = the linear nodal displacement
+        ds = self.par[1]
+        vx = np.r_[dq[0], dq[0] - ds * np.cumsum(dq[2:] * np.sin(q[2:]))]
+        vy = np.r_[dq[1], dq[1] + ds * np.cumsum(dq[2:] * np.cos(q[2:]))]
+        h_lin = rh[:k] + rp[:k, 0] * vx[ri[:k]] + rp[:k, 1] * vy[ri[:k]]
+        return {"q": qn, "gmin": out[0], "rows": k, "active": out[2], "repairs": out[3],
+                "lcp": out[4], "held": out[5], "node": ri[:k].copy(), "normal": rp[:k].copy(),
+                "gap": rh[:k].copy(), "target": rt[:k].copy(), "lam": lam[:k].copy(),
+                "h_lin": h_lin, "x": x, "x_new": xn.copy(), "gaps_new": gn.copy()}
+
     def checkpoint(self, members: int) -> dict[str, np.ndarray]:
         """Copy of the adaptive state after the steps so far (keys :data:`STATE_DIMS`)."""
         if self._state is None:
@@ -130,7 +165,8 @@ class ContactStepper:
         ``in_contact``, ``mean_dt``, ``min_dt``, ``time_in_contact``, ``episodes``,
         ``episode_time``: completed contact episodes and their summed duration; hard rule:
         ``repairs``, ``repaired_steps``, ``active_contacts``, ``active_steps``,
-        ``rejected_lcp``, ``max_rows``, see :mod:`fiber.contact.loop`) and the
+        ``rejected_lcp``, ``rejected_inside``, ``max_rows``, ``held``, see
+        :mod:`fiber.contact.loop`) and the
         histograms ``gap_hist`` (edges :func:`gap_edges`), ``att_hist``, ``rej_hist`` (edges
         :func:`dt_edges`), ``ep_hist`` (episode durations, edges :func:`episode_edges`)."""
         if self._state is None:
@@ -145,7 +181,8 @@ class ContactStepper:
                  "episode_time": cs.S_EPISODE_TIME, "repairs": cs.S_REPAIRS,
                  "repaired_steps": cs.S_REPAIRED, "active_contacts": cs.S_ACTIVE,
                  "active_steps": cs.S_ACTIVE_STEPS, "rejected_lcp": cs.S_REJ_LCP,
-                 "max_rows": cs.S_MAX_ROWS, "held": cs.S_HELD}
+                 "max_rows": cs.S_MAX_ROWS, "held": cs.S_HELD,
+                 "rejected_inside": cs.S_REJ_INSIDE}
         out = {k: st[:, i].copy() for k, i in names.items()}
         out["mean_dt"] = out["time"] / np.maximum(out["accepted"], 1)
         for k in ("gap_hist", "att_hist", "rej_hist", "ep_hist"):
