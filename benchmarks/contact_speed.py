@@ -6,7 +6,7 @@ run: seconds of wall time per ``tau`` of simulated time per member (median of ``
 runs, min-max beside it; compile time excluded by a warm-up in
 :func:`validation.contact_cases.run_scene`), the mean accepted ``dt`` over the scene's ``dt``,
 the retry rate, and whether every member completed; then the ratio paper's rule / hard where
-both complete. Both rules run the same scene (members, seeds, start). Writes
+both complete, and the cost of the same scene without contact (the floor). Both rules run the same scene (members, seeds, start). Writes
 ``OUT/result.json``. Usage: ``python benchmarks/contact_speed.py --out DIR [--quick]``.
 """
 from __future__ import annotations
@@ -46,6 +46,26 @@ def time_case(name: str, rule: str, members: int, fraction: float, repeat: int) 
             "retry_rate": r["rejection_rate"], "repeat": repeat}
 
 
+def time_floor(name: str, members: int, fraction: float, repeat: int) -> float:
+    """Seconds per tau per member of the same scene without contact (``rule = "none"``: the
+    plain step, which crosses the pillars) -- the cost no contact treatment can go below."""
+    import time
+
+    from fiber.integrate import run_states
+    from fiber.run import initial_states, stepper_for
+
+    scene = _scene(name, "none", members, fraction)
+    i = scene.integrator
+    m = np.arange(members)
+    stepper_for(scene).advance(initial_states(scene), m, 0, 1)  # compile
+    costs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run_states(stepper_for(scene), initial_states(scene), m, i.n_steps, i.save_every)
+        costs.append((time.perf_counter() - t0) / (members * i.t_end))
+    return float(np.median(costs))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/contact_speed"))
@@ -62,19 +82,24 @@ def main() -> None:
         both = pair["hard"]["completed"] and pair["evans"]["completed"]
         ratio = (pair["evans"]["s_per_tau_member"] / pair["hard"]["s_per_tau_member"]
                  if both else float("nan"))
+        floor = time_floor(name, members, fraction, repeat)
         for row in pair.values():
             row["evans_over_hard"] = ratio
+            row["no_contact_s_per_tau"] = floor
             rows.append(row)
         print(f"{name:<18} hard {pair['hard'].get('s_per_tau_member', float('nan')):9.2f} "
               f"s/tau  evans {pair['evans'].get('s_per_tau_member', float('nan')):9.2f} s/tau"
-              f"  ratio {ratio:6.2f}", flush=True)
+              f"  ratio {ratio:6.2f}  no contact {floor:9.2f} s/tau", flush=True)
     write_benchmark_result(
         args.out, "Benchmark: cost of contact, hard against the paper's rule",
         f"Seconds per tau of simulated time per member (median of {repeat}, min-max in "
         f"s_min/s_max), {members} members over {fraction:g} of each case's t_end, mean accepted "
         "dt over the scene's dt and retry rate, measured in one run on this machine (2 cores, "
-        "other load possible); evans_over_hard = cost ratio where both complete. Target of "
-        "the hard-contact issue: >= 10x cheaper than the paper's rule.", rows)
+        "other load possible); evans_over_hard = cost ratio where both complete; "
+        "no_contact_s_per_tau = the same scene without contact (the plain step, through the "
+        "pillars): the floor of any contact treatment, so evans / no_contact bounds the "
+        "attainable ratio. Target of the hard-contact issue: >= 10x cheaper than the paper's "
+        "rule.", rows)
 
 
 if __name__ == "__main__":

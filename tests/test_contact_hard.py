@@ -129,16 +129,21 @@ def test_head_on_1e5_completes_at_the_scene_dt():
     np.testing.assert_allclose(s["time"], scene.integrator.t_end, rtol=1e-12)
 
 
-def test_far_obstacle_is_bit_identical_to_the_plain_stepper():
+@pytest.mark.parametrize("rule", ["hard", "evans"])
+def test_far_obstacle_is_bit_identical_to_the_plain_stepper(rule):
+    """A pillar never approached: no rows, repairs, holds or rejections; the same steps and
+    noise as the plain integrator, bit for bit, with either rule."""
     fil = Filament(L_over_a=1.0, lp_over_L=5.0, nodes=16, center=(3.0, 0.0))
     plain = Stepper(fil, 1e-5, Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
-    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf), Uniform(1.0, 0.0),
-                            mu_bar=10.0, seed=4)
+    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf, rule=rule),
+                            Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
     q0 = initial_states(Scene(filament=fil, ensemble=Ensemble(2)))
     qa, qb = q0.copy(), q0.copy()
     plain.advance(qa, np.arange(2), 0, 200)
     walled.advance(qb, np.arange(2), 0, 200)
-    assert walled.stats["max_rows"].sum() == 0 and walled.stats["repairs"].sum() == 0
+    s = walled.stats
+    assert s["rejected"].sum() == 0 and s["in_contact"].sum() == 0
+    assert s["max_rows"].sum() == 0 and s["repairs"].sum() == 0 and s["held"].sum() == 0
     np.testing.assert_array_equal(qb, qa)
 
 
@@ -185,6 +190,7 @@ def test_reflection_doubles_the_projection_unless_it_crosses_another_row():
     b = np.array([-1.0, 2.0])
     hard._reflect(M, b, 2, lam)
     np.testing.assert_array_equal(lam, [1.0, 0.0])
-    ob = ObstacleParams(spacing=math.inf)  # auto: hold with noise, projection without
-    assert ob.holds(True) and not ob.holds(False) and not ob.reflects(True)
-    assert ObstacleParams(spacing=math.inf, scheme="reflection").reflects(False)
+    ob = ObstacleParams(spacing=math.inf)  # auto: hold with noise and no flow, else projection
+    assert ob.holds(True, False) and not ob.holds(False, False) and not ob.holds(True, True)
+    assert not ob.reflects() and ObstacleParams(spacing=math.inf, scheme="reflection").reflects()
+    assert ObstacleParams(spacing=math.inf, scheme="hold").holds(True, True)

@@ -21,10 +21,10 @@ from fiber.contact.reference import (
 )
 from fiber.contact.stepper import ContactStepper
 from fiber.integrate import PAR_RESERVED, Stepper, resolve_implicitness
-from fiber.run import initial_states, simulate, stepper_for
 from fiber.kernels import BAND, N_WORK_ROWS, normals_per_step
 from fiber.reference import _matrices
 from fiber.rng import normals_reference
+from fiber.run import initial_states, simulate, stepper_for
 from fiber.scene import Ensemble, Filament, Scene
 from flow import obstacle_kernels as ok
 from flow.field import Uniform
@@ -186,21 +186,6 @@ def test_results_per_member_independent_of_ensemble_and_threads():
     finally:
         numba.set_num_threads(old)
     np.testing.assert_array_equal(full, single)
-
-
-def test_far_obstacle_matches_plain_stepper():
-    """Obstacle never within eps_c: no rejection, no correction, the same steps and noise as
-    the plain integrator, bit for bit."""
-    fil = Filament(L_over_a=1.0, lp_over_L=5.0, nodes=16, center=(3.0, 0.0))
-    plain = Stepper(fil, 1e-5, Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
-    walled = ContactStepper(fil, 1e-5, ObstacleParams(spacing=math.inf, rule="evans"),
-                            Uniform(1.0, 0.0), mu_bar=10.0, seed=4)
-    q0 = initial_states(Scene(filament=fil, ensemble=Ensemble(2)))
-    qa, qb = q0.copy(), q0.copy()
-    plain.advance(qa, np.arange(2), 0, 200)
-    walled.advance(qb, np.arange(2), 0, 200)
-    assert walled.stats["rejected"].sum() == 0 and walled.stats["in_contact"].sum() == 0
-    np.testing.assert_array_equal(qb, qa)
 
 
 def test_no_obstacle_scene_does_no_contact_work_and_is_bit_identical():

@@ -155,8 +155,11 @@ def run_scene(name: str, scene: Scene) -> dict:
 COMPARED = ("member_time_in_contact", "member_episode_mean", "member_com_speed")
 
 
-def _homogeneity_p(ha: np.ndarray, hb: np.ndarray, min_count: int = 5) -> float:
-    """Chi-square two-sample homogeneity p-value of two histograms (sparse bins merged)."""
+def homogeneity_p(ha: np.ndarray, hb: np.ndarray, min_count: float = 5.0,
+                  correction: bool = True) -> float:
+    """Chi-square two-sample homogeneity p-value of two rows of (possibly effective) counts,
+    adjacent bins merged until both rows have at least ``min_count`` (``correction``: Yates's,
+    for a 2 x 2 table)."""
     from scipy.stats import chi2_contingency
 
     rows, acc = [], np.zeros(2)
@@ -169,7 +172,7 @@ def _homogeneity_p(ha: np.ndarray, hb: np.ndarray, min_count: int = 5) -> float:
         rows[-1] += acc
     if len(rows) < 2:
         return float("nan")
-    return float(chi2_contingency(np.array(rows).T)[1])
+    return float(chi2_contingency(np.array(rows).T, correction=correction)[1])
 
 
 def compare_rules(a: dict, b: dict) -> dict:
@@ -177,7 +180,7 @@ def compare_rules(a: dict, b: dict) -> dict:
     and the difference in units of the combined error (``z``); and the chi-square homogeneity
     p-value of the pooled contact-episode duration histograms (``episode_p``).
     """
-    out = {"episode_p": _homogeneity_p(np.asarray(a["ep_hist"]), np.asarray(b["ep_hist"])),
+    out = {"episode_p": homogeneity_p(np.asarray(a["ep_hist"]), np.asarray(b["ep_hist"])),
            "episodes": {a["rule"]: int(np.sum(a["member_episodes"])),
                         b["rule"]: int(np.sum(b["member_episodes"]))},
            "mean_dt": {a["rule"]: a["mean_dt"], b["rule"]: b["mean_dt"]},

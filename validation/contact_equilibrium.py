@@ -77,7 +77,7 @@ import math
 import time
 
 import numpy as np
-from scipy.stats import chi2, chi2_contingency
+from scipy.stats import chi2
 from scipy.stats import f as f_dist
 
 from fiber.integrate import run_states
@@ -86,6 +86,7 @@ from fiber.scene import Scene
 from flow.shapes import make_shape
 
 from .check import compare
+from .contact_cases import homogeneity_p
 
 #: Lattice spacing ``lambda/a`` and pillar diameter (units of ``a``).
 SPACING, DIAMETER = 1.2, 1.0
@@ -254,22 +255,6 @@ def _iid_mean(v: np.ndarray) -> tuple[float, float]:
     return float(v.mean()), float(v.std(ddof=1) / math.sqrt(v.size))
 
 
-def _homogeneity_p(ha: np.ndarray, hb: np.ndarray, min_count: float = 5.0) -> float:
-    """Chi-square homogeneity p-value of two rows of (possibly effective) counts, adjacent
-    bins merged until both rows have at least ``min_count``."""
-    rows, acc = [], np.zeros(2)
-    for pair in zip(ha, hb):
-        acc += pair
-        if acc.min() >= min_count:
-            rows.append(acc.copy())
-            acc[:] = 0
-    if rows and acc.sum() > 0:
-        rows[-1] += acc
-    if len(rows) < 2:
-        return float("nan")
-    return float(chi2_contingency(np.array(rows).T, correction=False)[1])
-
-
 def _histogram(sim_gap: np.ndarray, ref_gap: np.ndarray) -> dict:
     """Smallest-gap histogram test (see the module docstring): ``sim_gap (M, T)`` frames,
     ``ref_gap (n,)`` independent draws."""
@@ -308,7 +293,7 @@ def _histogram(sim_gap: np.ndarray, ref_gap: np.ndarray) -> dict:
     single = {}
     for label, fn in (("median", np.median), ("min", np.min)):
         n_eff = float(min(fn(ess[occupied]), M * T)) if occupied.any() else float(M)
-        single[label] = {"n_eff": n_eff, "p": _homogeneity_p(ref, p * n_eff)}
+        single[label] = {"n_eff": n_eff, "p": homogeneity_p(ref, p * n_eff, correction=False)}
     return {"edges": edges.tolist(), "ref_fraction": pr.tolist(), "sim_fraction": p.tolist(),
             "sim_stderr": se.tolist(), "z_per_bin": ((p - pr) / np.hypot(
                 se, np.sqrt(pr * (1 - pr) / ref.sum()))).tolist(),

@@ -10,6 +10,7 @@ from numba import njit
 
 from flow.obstacle_kernels import lattice_gap
 
+
 @njit(cache=True)
 def node_positions(q, ds, x):
     """Node positions ``x (N, 2)`` of the state ``q = (X0, Y0, theta_0..)``."""

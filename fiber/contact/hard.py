@@ -33,6 +33,15 @@ One attempted step from an accepted state ``q0`` (every node outside every pilla
    ``g <= 0`` is rejected by the caller (:mod:`fiber.contact.loop`) and retried with a
    smaller ``dt``; every repair and rejection is counted with its cause.
 
+Schemes (``[obstacles] scheme``, :class:`fiber.contact.params.ObstacleParams`): ``projection``
+(the above), ``reflection`` (the correction doubled, :func:`_reflect`) and ``hold``
+(:func:`_hold_verdict`: a trial that ends inside only because of its noise is held, the
+Metropolis step whose acceptance is the admissible set's indicator; exact for the restricted
+Gibbs measure at any ``dt``, used without flow). Measured against the exact sampler
+(:mod:`validation.contact_equilibrium`): projection over-weights the wall and converges slowly
+in ``dt`` (grid modes that ``dt`` does not resolve are redrawn each step and the redraws that
+would enter are put on the wall), reflection under-weights it, hold agrees.
+
 Without a node within ``search_radius`` and without a node ending inside, nothing of 2-4 runs
 and the step is :func:`fiber.kernels.step` bit for bit.
 """

@@ -217,11 +217,10 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                     st[S_REJ_NONFINITE] += 1
                 else:
                     st[S_REJ_INSIDE] += 1
-            elif _reject_cause(st, gmin, push, close, push_max):
-                if not explicit_penetrates(keep, z, parm, flags, fn, data, ofn, oparams, spacing,
-                                           reach, w, ab0, rhs0, par0, gw[7:], x, g, p, eps_c,
-                                           mexp, F, Fc, gn, pn):
-                    st[S_REJ_IMPLICIT] += 1
+            elif _reject_cause(st, gmin, push, close, push_max) and not explicit_penetrates(
+                    keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, w, ab0, rhs0,
+                    par0, gw[7:], x, g, p, eps_c, mexp, F, Fc, gn, pn):
+                st[S_REJ_IMPLICIT] += 1
             dts[mm] = dt * shrink
             if dts[mm] < dt_min:
                 status[mm] = 1

@@ -80,8 +80,10 @@ class ObstacleParams:
     #: mirrored (twice the projection's forces); ``hold``: a penetration caused by the step's
     #: noise holds the state for that step (exact for the restricted Gibbs measure whatever
     #: ``dt``, :func:`fiber.contact.hard._hold_verdict`), one caused by its deterministic part
-    #: gets the projection; ``auto``: ``hold`` with noise, ``projection`` without (a pressed
-    #: deterministic filament slides at zero normal velocity).
+    #: gets the projection; ``auto``: ``hold`` with noise and no flow (the target is then the
+    #: restricted Gibbs measure), ``projection`` otherwise (with flow, holding freezes the
+    #: filament: measured in the wrapping case, 70 % of the steps held and the COM speed halved
+    #: at every ``dt`` tried; projection converges in ``dt``).
     scheme: str = "auto"
     #: Contact cut-off in units of ``L``, i.e. ``eps_c / L`` (paper: 0.005).
     eps_c: float = 0.005
@@ -119,14 +121,14 @@ class ObstacleParams:
         if self.push_limit != 0:
             _finite("push_limit", self.push_limit, 0.0, math.inf)
 
-    def reflects(self, noise: bool) -> bool:
+    def reflects(self) -> bool:
         """Whether the hard rule mirrors the overshoot (``scheme = "reflection"``)."""
         return self.scheme == "reflection"
 
-    def holds(self, noise: bool) -> bool:
+    def holds(self, noise: bool, flow: bool) -> bool:
         """Whether the hard rule holds a step whose penetration is its noise's (``scheme``
-        ``hold``, or ``auto`` with noise)."""
-        return self.scheme == "hold" or (self.scheme == "auto" and noise)
+        ``hold``, or ``auto`` with noise and without flow)."""
+        return self.scheme == "hold" or (self.scheme == "auto" and noise and not flow)
 
     @property
     def obstacle(self) -> Shape:

@@ -80,7 +80,6 @@ def evans_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, 
                          m):
     """One attempted step from ``q``: ``(q_new, min gap of q_new, largest dt |correction|)``."""
     ell, ds, c, _, dt, alpha = par[:6]
-    n = len(q) - 1
     J, K, _, _, A = _matrices(q[2:], ell, ds, c)
     g, p = _gaps(ofn_ref, oparams, spacing, reach, _nodes(q, ds))
     P = J.T @ K @ J

@@ -62,8 +62,8 @@ class ContactStepper:
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
                              float(obstacles.delta), float(obstacles.search_radius),
-                             float(obstacles.reflects(filament.kT > 0)),
-                             float(obstacles.holds(filament.kT > 0))])
+                             float(obstacles.reflects()),
+                             float(obstacles.holds(filament.kT > 0, bool(self.flags[0])))])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
 
