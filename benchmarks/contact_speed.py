@@ -73,7 +73,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=None)
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    members, fraction = (4, 0.2) if args.quick else (8, 1.0)
+    members, fraction = (4, 0.1) if args.quick else (8, 1.0)
     repeat = args.repeat or (2 if args.quick else 3)
     rows = []
     for name in CASES:

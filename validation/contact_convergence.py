@@ -40,7 +40,7 @@ HEAD_ON_OFFSET = 0.15
 #: Contact threshold of the frame statistics, units of ``L``.
 CONTACT_GAP = 0.005
 #: Cases: the case scene, whether noise is switched off, members (full, quick).
-CASES = {"head_on": ("head_on_1e4", True, (1, 1)), "vaulting": ("vaulting", False, (64, 16))}
+CASES = {"head_on": ("head_on_1e4", True, (1, 1)), "vaulting": ("vaulting", False, (64, 8))}
 QUANTITIES = ("time_in_contact", "com_speed", "episode", "vault_fraction")
 
 

@@ -63,9 +63,13 @@ noise; :func:`fiber.contact.hard._hold_verdict`) is a Metropolis step with the i
 admissible set as acceptance, exact for a step reversible with respect to the free Gibbs
 measure: long case at ``dt = 1e-5`` all ``|z| <= 1.2`` (histogram p = 0.54); short case
 (``l_p/L = 1``, where the configuration-dependent mobility breaks reversibility most)
-``p_gap_001`` z = -3.1, -0.44, +0.49 at ``dt`` = 1e-5, 2.5e-6, 6.25e-7. The checks run at
-``DT = 2.5e-6``; ``data`` holds each case at ``4 DT`` and with the other two schemes
-(``variants``).
+``p_gap_001`` z = -3.1, -0.44, +0.49 at ``dt`` = 1e-5, 2.5e-6, 6.25e-7 (64 members). In full
+mode its ``<R^2>/L^2`` is low by a first-order-in-``dt`` bias: four independent ensembles of 256
+(seeds 42-45) give z = -3.0, -0.2, -0.9, -2.1 (pooled -3.1, i.e. -0.45 %) at ``dt = 2.5e-6`` and
+-1.3, +0.9, -1.0, -0.2 (pooled -0.8) at ``6.25e-7``; the free chain at ``2.5e-6`` is unbiased
+(z = -0.3), so the residue is the hold step's (its free step is reversible only up to the
+configuration dependence of the mobility). The checks run at ``DT = 6.25e-7``; ``data`` holds
+each case at ``4 DT`` and ``16 DT`` and with the other two schemes (``variants``).
 
 ``data["evans"]``: the same cases with the paper's rule (physics.md s.4b; ``eps_c = 0.005 L``),
 its departure from the reference (values and z-scores) -- a measurement, not a check; a run
@@ -100,12 +104,12 @@ CASES = {
     "short": {"L_over_a": 0.7, "lp_over_L": 1.0, "nodes": 16, "seed": 42, "ref_seed": 4242},
 }
 #: Largest step and run length (units of ``tau``), steps between frames.
-DT = 2.5e-6
+DT = 6.25e-7
 T_END = 0.02
 SAVE_EVERY = 20
 #: Hard-rule variants measured beside the checked run (data only): scheme and dt.
-VARIANTS = {"hold_dt_x4": ("hold", 4 * DT), "projection": ("projection", DT),
-            "reflection": ("reflection", DT)}
+VARIANTS = {"hold_dt_x4": ("hold", 4 * DT), "hold_dt_x16": ("hold", 16 * DT),
+            "projection": ("projection", DT), "reflection": ("reflection", DT)}
 #: Ensemble sizes and accepted reference draws (full, quick).
 MEMBERS = {False: 256, True: 64}
 REF_ACCEPTED = {False: 200_000, True: 50_000}
