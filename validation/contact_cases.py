@@ -175,6 +175,15 @@ def homogeneity_p(ha: np.ndarray, hb: np.ndarray, min_count: float = 5.0,
     return float(chi2_contingency(np.array(rows).T, correction=correction)[1])
 
 
+def _mean(v: np.ndarray) -> float:
+    return float(v.mean()) if v.size else float("nan")
+
+
+def _stderr(v: np.ndarray) -> float:
+    """Standard error of the mean (``nan`` below two values: no spread to estimate)."""
+    return float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+
+
 def compare_rules(a: dict, b: dict) -> dict:
     """Per-member statistics (:data:`COMPARED`) of two runs of one case: mean and standard error
     and the difference in units of the combined error (``z``); and the chi-square homogeneity
@@ -188,8 +197,8 @@ def compare_rules(a: dict, b: dict) -> dict:
     for key in COMPARED:
         va, vb = np.asarray(a[key]), np.asarray(b[key])
         va, vb = va[np.isfinite(va)], vb[np.isfinite(vb)]  # members without an episode
-        ma, mb = va.mean(), vb.mean()
-        ea, eb = va.std(ddof=1) / np.sqrt(len(va)), vb.std(ddof=1) / np.sqrt(len(vb))
+        ma, mb = _mean(va), _mean(vb)
+        ea, eb = _stderr(va), _stderr(vb)
         out[key] = {a["rule"]: [ma, ea], b["rule"]: [mb, eb],
                     "z": float((mb - ma) / max(np.hypot(ea, eb), 1e-300))}
     return out

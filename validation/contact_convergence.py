@@ -37,6 +37,9 @@ REFINE = (1, 2, 4, 8)
 EVANS_EPS = (0.005, 0.0025, 0.00125)
 #: Offset (units of ``a``) of the deterministic head-on start from the pillar's axis.
 HEAD_ON_OFFSET = 0.15
+#: Steps between frames of the deterministic case at the scene's ``dt`` (its contact time and
+#: episode come from the frames, so they are resolved to this cadence).
+DETERMINISTIC_SAVE_EVERY = 5
 #: Contact threshold of the frame statistics, units of ``L``.
 CONTACT_GAP = 0.005
 #: Cases: the case scene, whether noise is switched off, members (full, quick).
@@ -53,7 +56,8 @@ def _scene(case: str, quick: bool, rule: str, refine: int = 1, eps_c: float | No
         # balance whose slide-off time is set by round-off, not by dt
         fil = dataclasses.replace(fil, lp_over_L=math.inf,
                                   center=(fil.center[0], fil.center[1] + HEAD_ON_OFFSET))
-    integ = dataclasses.replace(integ, dt=integ.dt / refine, save_every=integ.save_every * refine)
+    every = DETERMINISTIC_SAVE_EVERY if deterministic else integ.save_every
+    integ = dataclasses.replace(integ, dt=integ.dt / refine, save_every=every * refine)
     if eps_c is not None:
         ob = dataclasses.replace(ob, eps_c=eps_c)
     if scheme is not None:
