@@ -194,3 +194,25 @@ def test_reflection_doubles_the_projection_unless_it_crosses_another_row():
     assert ob.holds(True, False) and not ob.holds(False, False) and not ob.holds(True, True)
     assert not ob.reflects() and ObstacleParams(spacing=math.inf, scheme="reflection").reflects()
     assert ObstacleParams(spacing=math.inf, scheme="hold").holds(True, True)
+
+
+@pytest.mark.parametrize("shape", [
+    {"shape": "rounded_square", "half_side": 0.5, "corner_radius": 0.1},
+    {"shape": "polygon", "vertices": [[0.5, 0.0], [0.0, 0.45], [-0.5, 0.0], [0.0, -0.45]]},
+    {"shape": "ellipse", "semi_x": 0.5, "semi_y": 0.3},
+])
+def test_hard_contact_holds_other_shapes_head_on(shape):
+    """Uniform flow drives a noisy filament onto one pillar of each shape (a corner of the
+    diamond first): it completes at the scene's dt and no node or saved frame is inside."""
+    d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 16, "angle": math.pi / 2,
+                      "center": [-0.6, 0.05]},
+         "flow": {"kind": "uniform", "mu_bar": 1e4},
+         "integrator": {"dt": 2e-7, "t_end": 2e-4, "save_every": 20, "seed": 3},
+         "ensemble": {"size": 2}, "obstacles": {**shape, "spacing": math.inf}}
+    scene = Scene.from_dict(d)
+    st = stepper_for(scene)
+    tr = run_states(st, initial_states(scene), np.arange(2), scene.integrator.n_steps, 20)
+    s = st.stats
+    assert s["active_steps"].sum() > 0  # it reached the pillar
+    assert s["penetrating"].sum() == 0 and frame_gaps(scene, tr.x).min() > 0
+    assert s["min_dt"].min() >= scene.integrator.dt / 100

@@ -68,9 +68,9 @@ class ObstacleParams:
     rule: str = "hard"
     #: Hard rule: target gap of the linearised complementarity, units of ``a``. Small beside
     #: every gap the statistics resolve (its shift of the wall biases ``P(gap < 0.01 a)`` by
-    #: about ``delta / 0.01 a`` = 0.1 %), large beside round-off, and it absorbs most of the
-    #: second-order error of the angle update, so repairs stay rare (measured in
-    #: ``postarray validate contact``).
+    #: about ``delta / 0.01 a`` = 0.1 %) and large beside round-off. The angle update's
+    #: second-order error is often larger; the repair passes absorb it (measured, validation
+    #: ``contact``: 4 % to 67 % of the steps repaired, under 5 % retried).
     delta: float = 1e-5
     #: Hard rule: nodes closer than this to a pillar (units of ``a``) get a contact row at the
     #: start of a step; a node from farther away that would end inside gets one in a repair.
