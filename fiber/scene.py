@@ -1,8 +1,8 @@
 """A scene: what to simulate, as a frozen dataclass tree that round-trips to TOML.
 
 Sections ``[filament]``, ``[flow]``, ``[integrator]``, ``[ensemble]`` (one field of :class:`Scene`
-each) and ``[obstacles]`` (:class:`fiber.contact.ObstacleParams`). Without an ``[obstacles]``
-section a scene has no pillars and does no contact work, except a ``lattice`` flow: its own
+each) and ``[obstacles]`` (:class:`fiber.contact.params.ObstacleParams`). Without an
+``[obstacles]`` section a scene has no pillars and does no contact work, except a ``lattice`` flow: its own
 pillars are hard obstacles by default (circles at ``flow.spacing``); running through them
 without contact must be asked for (``[obstacles] rule = "none"``) and is written into the
 scene's TOML and so into its run file. Units are those of

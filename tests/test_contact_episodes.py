@@ -1,4 +1,4 @@
-"""Contact time and contact-episode statistics of accepted steps (fiber.contact_step)."""
+"""Contact time and contact-episode statistics of accepted steps (fiber.contact.loop)."""
 from __future__ import annotations
 
 import numpy as np

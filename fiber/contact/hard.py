@@ -55,6 +55,8 @@ from numba import njit
 from .. import kernels as fk
 from .geometry import node_gaps, node_positions
 
+#: Contact rows one member can hold per node (a node between two pillars has two).
+ROWS_PER_NODE = 2
 #: Repair passes of one step before it is left to the caller's reject-and-retry.
 MAX_REPAIRS = 4
 #: LCP outcome codes.
@@ -253,9 +255,9 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
     ``xn``, gaps ``gn``, normals ``pn``; ``nan`` if not finite), the contact rows used, those
     with ``lam > 0``, the repair passes, and ``LCP_OK``/``LCP_FAILED``. ``lam[:rows]`` holds
     the multipliers (scaled force units); ``held``: the step was held (``hold``, see
-    :func:`_noise_only_penetrates`; ``q`` is then ``keep``). Row work: ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``,
-    ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``, ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least
-    ``(4, N + 1)``.
+    :func:`_hold_verdict`; ``q`` is then ``keep``). Row work (``R = ROWS_PER_NODE * N``):
+    ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``, ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``,
+    ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least ``(6, N + 1)``.
     """
     ds, dt = par[1], par[4]
     n = x.shape[0]
@@ -325,8 +327,3 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
             if lam[r] > 0.0:
                 active += 1
     return gmin, k, active, repairs, status, False
-
-
-def rows_capacity(n_nodes: int) -> int:
-    """Contact rows one member can hold: two per node (a node between two pillars)."""
-    return 2 * n_nodes

@@ -36,7 +36,8 @@ S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_C
 #: Hard rule: ``S_REPAIRS`` repair passes, ``S_REPAIRED`` accepted steps that needed one,
 #: ``S_ACTIVE`` active contacts summed over accepted steps, ``S_ACTIVE_STEPS`` accepted steps
 #: with one, ``S_REJ_LCP`` attempts whose LCP failed, ``S_MAX_ROWS`` most contact rows in a step.
-#: ``S_HELD``: accepted steps held by the ``hold`` scheme (:func:`fiber.contact.hard._hold_verdict`).
+#: ``S_HELD``: accepted steps held by the ``hold`` scheme
+#: (:func:`fiber.contact.hard._hold_verdict`).
 #: ``S_REJ_INSIDE``: attempts rejected with a node still inside after the repairs.
 S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS, S_HELD, \
     S_REJ_INSIDE = range(15, 23)
@@ -89,7 +90,6 @@ def _record_accept(st, gh, eh, gmin, dt, eps_c, clipped):
     gh[min(max(b, 0), N_GAP_BINS - 1)] += 1
 
 
-
 @njit(cache=True)
 def _record_hard(st, rows, active, repairs, accepted, held):
     """Hard-rule counts of one attempt (repairs always; contacts and holds of accepted steps)."""
@@ -130,8 +130,9 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     ``ctl`` (:data:`N_CTL` entries): ``eps_c`` (the paper's layer, and for both rules the gap
     below which a step counts as in contact), ``m``, ``dt_max``, ``shrink``, ``grow``,
     ``dt_min``, ``push_limit`` (paper's rule), ``rule``, ``delta`` and ``search_radius`` (hard
-    rule; units of ``a``), ``reflect`` (hard rule: 1 mirrors the overshoot, 0 projects), ``hold`` (hard rule: 1 holds
-    a step whose penetration is its noise's). ``n_normals``: normals per attempt,
+    rule; units of ``a``), ``reflect`` (hard rule: 1 mirrors the overshoot, 0 projects) and
+    ``hold`` (hard rule: 1 holds a step whose penetration is its noise's). ``n_normals``:
+    normals per attempt,
     :func:`fiber.kernels.normals_per_step`; ``dts[m]`` (step size) and ``counters[m]``
     (attempts so far) carry over between calls; ``stats (M, N_STATS)``, ``gap_hist
     (M, N_GAP_BINS)``, ``att_hist``/``rej_hist (M, N_DT_BINS)``, ``ep_hist (M, N_EP_BINS)``
@@ -147,7 +148,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     is_hard = ctl[C_RULE] == RULE_HARD
     delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
     reflect, hold = ctl[C_REFLECT] != 0.0, ctl[C_HOLD] != 0.0
-    cap = 2 * n
+    cap = hard.ROWS_PER_NODE * n
     for mm in prange(m_count):
         w = np.zeros((fk.N_WORK_ROWS, ns + 2))
         ab = np.zeros((nr, 2 * fk.BAND + 1))

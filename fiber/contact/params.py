@@ -53,8 +53,9 @@ class ObstacleParams:
     units of the filament length ``L`` (the key ``eps_c`` holds ``eps_c / L``). ``rule``
     picks the contact (:data:`RULES`); ``delta`` and ``search_radius`` belong to the hard rule,
     ``m`` and ``push_limit`` to the paper's; ``eps_c`` is the paper's layer and, for both
-    rules, the gap below which a step counts as in contact (contact time, episodes). ``spacing = inf`` is a single isolated pillar at the origin (contact
-    stress tests in uniform flow; a lattice flow needs a finite spacing).
+    rules, the gap below which a step counts as in contact (contact time, episodes).
+    ``spacing = inf`` is a single isolated pillar at the origin (contact stress tests in uniform
+    flow; a lattice flow needs a finite spacing).
     """
 
     #: Shape key in :data:`flow.shapes.SHAPES` (circle, ellipse, rounded_square, polygon).
@@ -90,12 +91,12 @@ class ObstacleParams:
     #: Exponent of the repulsion factor ``1 - (eps_c / g)^m`` (paper: 4).
     m: float = 4.0
     #: Extra rejection: a step whose contact correction moves a node by more than
-    #: ``push_limit * eps_c`` is rejected (:func:`~fiber.contact_kernels.member_max_push`;
+    #: ``push_limit * eps_c`` is rejected (:func:`~fiber.contact.evans.member_max_push`;
     #: ``2 / m`` is the explicit stability bound). 0 = off, the bare paper rule, which at the
     #: paper's ``dt`` throws pressed filaments out of the contact layer by whole pillar
     #: diameters (measured: 4 a within 4e-5 tau at mu_bar = 1e4, dt = 2e-7). Nonzero also
     #: rejects a step that lands a node in the layer at under half its old gap (see
-    #: :mod:`fiber.contact_step`).
+    #: :mod:`fiber.contact.evans_step`).
     push_limit: float = 0.5
     _shape: Shape = field(init=False, repr=False, compare=False)
 
@@ -170,7 +171,7 @@ class ObstacleLattice:
     """The obstacle lattice of a scene bound to its kernels, for a filament of length ``ell``.
 
     ``kernel_args`` ``(fn, params, spacing, reach)`` is what njit integrators pass to
-    :func:`fiber.contact_kernels.contact_velocity` and :func:`~fiber.contact_kernels.penetrates`.
+    :func:`fiber.contact.evans.contact_velocity` and :func:`~fiber.contact.evans.penetrates`.
     """
 
     params: ObstacleParams

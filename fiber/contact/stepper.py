@@ -29,6 +29,8 @@ from flow.field import VelocityField
 from .. import kernels as fk
 from ..integrate import Stepper
 from ..scene import Filament, Scene
+from . import geometry as cg
+from . import hard
 from . import loop as cs
 from .params import ObstacleLattice, ObstacleParams
 
@@ -113,11 +115,8 @@ class ContactStepper:
         and validation: :func:`fiber.contact.hard.hard_step` outside the loop). Returns the new
         state, the kernel's outputs, the rows ``(node, normal, gap, target)``, the multipliers,
         the old and new node positions and the linearised gaps ``h + dt p . V`` of the rows."""
-        from . import geometry as cg
-        from . import hard
-
         n, nq = len(q) - 1, len(q)
-        nr, cap = 3 * n - 1, 2 * n
+        nr, cap = 3 * n - 1, hard.ROWS_PER_NODE * n
         x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         cg.node_positions(q, self.par[1], x)
         cg.node_gaps(self.ofn, self.oparams, self.spacing, self.reach, x, g, p)
