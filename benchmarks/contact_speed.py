@@ -35,7 +35,7 @@ def time_case(name: str, rule: str, members: int, fraction: float, repeat: int) 
     costs, r = [], None
     for _ in range(repeat):
         try:
-            r = run_scene(name, scene)
+            r = run_scene(name, scene, audit_states=False)
         except RuntimeError as exc:
             return {"case": name, "rule": rule, "completed": False, "failure": str(exc)[:80]}
         costs.append(r["cost_s_per_tau"])

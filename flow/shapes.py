@@ -63,15 +63,17 @@ class Shape(ABC):
         """Parameters that define the shape (for metadata, scenes, cache keys)."""
         return {"shape": self.kind, **asdict(self)}  # type: ignore[call-overload]
 
-    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, points: np.ndarray, samples: int = 512
+                        ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance ``g`` (positive in the fluid) and unit outward normal at the nearest
         boundary point, for ``points`` of shape ``(n, 2)``.
 
-        The generic implementation polishes the nearest of many boundary samples by Newton on
-        the parameter; shapes with a closed form override it.
+        The generic implementation polishes the nearest of ``samples`` boundary samples by
+        Newton on the parameter (fewer samples suffice for points near the boundary); shapes
+        with a closed form override it and ignore ``samples``.
         """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
-        t = np.linspace(0.0, 2 * math.pi, 512, endpoint=False)
+        t = np.linspace(0.0, 2 * math.pi, samples, endpoint=False)
         b = self.boundary(t)
         d2 = (pts[:, :1] - b[0][None]) ** 2 + (pts[:, 1:] - b[1][None]) ** 2
         tt = t[np.argmin(d2, axis=1)]
@@ -136,7 +138,8 @@ class Circle(Shape):
     def area(self) -> float:
         return math.pi * self.diameter**2 / 4
 
-    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, points: np.ndarray, samples: int = 512
+                        ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.circle_gap_reference, points)
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
@@ -244,7 +247,8 @@ class RoundedSquare(Shape):
     def area(self) -> float:
         return (2 * self.half_side) ** 2 - (4 - math.pi) * self.corner_radius**2
 
-    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, points: np.ndarray, samples: int = 512
+                        ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.rounded_square_gap_reference, points)
 
     def distance_kernel(self) -> tuple[Callable, np.ndarray]:
@@ -351,7 +355,8 @@ class Polygon(Shape):
     def params(self) -> dict[str, Any]:
         return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}
 
-    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, points: np.ndarray, samples: int = 512
+                        ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.polygon_gap_reference, points)
 
     def distance_kernel(self) -> tuple[Callable, np.ndarray]:

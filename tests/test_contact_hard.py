@@ -104,10 +104,12 @@ def test_hard_contact_holds_the_case_that_defeats_the_papers_rule():
     """Bending alone drives the middle into the pillar (the paper's rule collapses dt there,
     tests/test_contact_step.py): the hard contact holds it at the full dt, no rejection."""
     st, q = _bent_onto_pillar("hard")
+    audit = st.attach_audit()
     st.advance(q, np.arange(1), 0, 100)
     s = st.stats
     assert s["rejected"][0] == 0 and s["active_steps"][0] > 50
-    assert s["min_gap"][0] > 0 and s["min_dt"][0] == pytest.approx(1e-4)
+    assert audit.states == 101 and audit.penetrating == 0 and audit.min_gap > 0
+    assert s["min_dt"][0] == pytest.approx(1e-4)
     g = frame_gaps(Scene(filament=st.filament, obstacles=ObstacleParams(spacing=math.inf)),
                    positions(q, st.filament.ds))
     assert 0 < g.min() < 1e-3  # resting on the pillar
@@ -211,8 +213,10 @@ def test_hard_contact_holds_other_shapes_head_on(shape):
          "ensemble": {"size": 2}, "obstacles": {**shape, "spacing": math.inf}}
     scene = Scene.from_dict(d)
     st = stepper_for(scene)
-    tr = run_states(st, initial_states(scene), np.arange(2), scene.integrator.n_steps, 20)
+    audit = st.attach_audit()
+    run_states(st, initial_states(scene), np.arange(2), scene.integrator.n_steps, 20)
     s = st.stats
     assert s["active_steps"].sum() > 0  # it reached the pillar
-    assert s["penetrating"].sum() == 0 and frame_gaps(scene, tr.x).min() > 0
+    assert audit.states == s["accepted"].sum() + 2 and audit.unchecked == 0
+    assert audit.penetrating == 0 and audit.min_gap > 0
     assert s["min_dt"].min() >= scene.integrator.dt / 100

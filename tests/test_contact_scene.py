@@ -11,7 +11,7 @@ from fiber.contact.stepper import ContactStepper
 from fiber.run import stepper_for
 from fiber.scene import Scene
 from validation.cli import main
-from validation.contact_cases import CASES, STUDIES, case_scene
+from validation.contact_cases import CASES, STUDIES, case_scene, frame_gaps
 
 POLYGON = [[0.5, 0.0], [0.0, 0.45], [-0.5, 0.0], [0.0, -0.45]]
 BASE = {"filament": {"L_over_a": 1.0, "nodes": 12, "angle": math.pi / 2, "center": [-0.6, 0.0]},
@@ -119,6 +119,9 @@ def test_postarray_run_writes_contact_statistics(tmp_path, capsys):
         for key in ("contact_accepted", "contact_rejected", "contact_rejected_implicit",
                     "contact_mean_dt", "contact_min_gap", "contact_gap_hist"):
             assert key in f.variables
-        assert f["contact_min_gap"][0] > 0
+        # the loop's minimum over every accepted step is at most that of the saved frames (a
+        # subset of them), measured here with the NumPy signed distance
+        frames = frame_gaps(Scene.load(path), f["x"][0])
+        assert 0 < f["contact_min_gap"][0] <= frames.min() * (1 + 1e-12)
         assert f["contact_in_contact"][0] > 0  # it reached the pillar
         assert 0 < f.attrs["contact_mean_accepted_dt"] <= 2e-7 * (1 + 1e-12)  # time / steps

@@ -143,9 +143,11 @@ def _head_on(**obst) -> Scene:
 @pytest.mark.parametrize("push_limit", [0.5, 0.0])
 def test_head_on_never_penetrates(push_limit):
     """mu_bar = 1e5 broadside onto a pillar: pressed for most steps, rejections happen, and no
-    accepted step nor saved frame (independent NumPy signed distance) has a node inside."""
+    accepted state (every one re-checked by the NumPy audit, independent of the loop's own
+    acceptance test) has a node inside."""
     scene = _head_on(push_limit=push_limit)
     st = stepper_for(scene)
+    audit = st.attach_audit()
     from fiber.integrate import run_states
 
     if push_limit == 0:
@@ -158,14 +160,15 @@ def test_head_on_never_penetrates(push_limit):
             assert "step size fell below" in str(exc)
         s = st.stats
         assert s["rejected"].sum() > 0 and s["accepted"].sum() > 100
-        assert s["penetrating"].sum() == 0 and s["min_gap"].min() > 0
+        assert audit.states == s["accepted"].sum() + 3 and audit.unchecked == 0
+        assert audit.penetrating == 0 and audit.min_gap > 0
         return
     tr = run_states(st, initial_states(scene), np.arange(3), scene.integrator.n_steps, 50)
     s = st.stats
     assert s["in_contact"].sum() > 0.5 * s["accepted"].sum()
     assert s["rejected"].sum() > 0
-    assert s["penetrating"].sum() == 0 and s["min_gap"].min() > 0
-    assert frame_gaps(scene, tr.x).min() > 0
+    assert audit.states == s["accepted"].sum() + 3 and audit.unchecked == 0
+    assert audit.penetrating == 0 and 0 < audit.min_gap <= frame_gaps(scene, tr.x).min()
     assert np.allclose(s["time"], scene.integrator.t_end, rtol=1e-12)
 
 
@@ -239,8 +242,9 @@ def test_bending_alone_defeats_the_reference_rule_and_is_measured():
     bending force pushes the middle in past it: every rejection is classified as caused by the
     implicit part, and dt collapses."""
     st, q = _bent_onto_pillar(0.0)
+    audit = st.attach_audit()
     with pytest.raises(RuntimeError, match="step size fell below"):
         st.advance(q, np.arange(1), 0, 100)
     s = st.stats
     assert s["rejected"][0] > 10 and s["rejected_implicit"][0] == s["rejected"][0]
-    assert s["min_gap"][0] > 0
+    assert audit.states == s["accepted"][0] + 1 and audit.penetrating == 0

@@ -11,10 +11,15 @@ squeezing (``L/a = 0.7``, ``Theta = 0``, ``mu_bar = 8e3``); floppy and noisy (``
 Checks per case:
 
 - ``contact.<case>.completed``: every member reached ``t_end`` (1/0);
-- ``contact.<case>.penetrations``: accepted steps with a node at ``g <= 0`` (kernel count) plus
-  saved-frame nodes at ``g <= 0`` by the independent NumPy signed distance of
-  :mod:`flow.shapes`; reference 0, tolerance 0;
-- ``contact.<case>.min_gap``: the smallest gap over nodes and accepted steps, ``>= 0``;
+- ``contact.<case>.penetrations``: accepted states with a node at ``g <= 0`` plus accepted
+  states that could not be re-checked; reference 0, tolerance 0. Every accepted state (every
+  adaptive sub-step, not only saved frames) is re-checked by
+  :class:`fiber.contact.audit.StateAudit`: node positions rebuilt from the angles and the NumPy
+  signed distance of :mod:`flow.shapes`, independent of the loop's acceptance test (which
+  accepts only ``g > 0`` by its own kernel, so its counts could not fail);
+- ``contact.<case>.min_gap``: the smallest node gap of that re-check, ``> 0``. Reported with
+  it: how deep the straight segments between nodes cut a pillar (the contact constrains nodes
+  only), against the sagitta bound ``rho - sqrt(rho^2 - ds^2 / 4)`` that outside nodes allow;
 - ``contact.<case>.min_dt``: the smallest accepted step over ``dt``, at least 1/100 (the step
   may shrink rarely, never collapse).
 
@@ -70,15 +75,23 @@ def _case_checks(r: dict) -> list:
               "rejected_approach": r["rejected_approach"],
               "in_contact_fraction": r["in_contact_fraction"], "mean_dt": r["mean_dt"],
               "min_dt": r["min_dt"], "cost_s_per_tau": r["cost_s_per_tau"]}
-    pen = r["penetrating_accepted"] + r["frames_penetrating"]
-    return [
-        compare(f"contact.{r['name']}.penetrations", "penetrating accepted steps (count)", pen,
-                0.0, SRC_PEN, 0.0, r["wall_s"], mode="abs",
-                kernel_count=r["penetrating_accepted"],
-                frames_recheck_count=r["frames_penetrating"], **common),
-        compare(f"contact.{r['name']}.min_gap", "minimum gap over nodes and accepted steps (a)",
-                r["min_gap"], 0.0, SRC_GAP, 0.0, r["wall_s"], mode="lower",
-                eps_c_a=r["eps_c_a"], frames_min_gap=r["frames_min_gap"], **common),
+    checks = []
+    au = r["audit"]
+    if au is not None:  # the hard rule; the paper's rule (data only) is not audited
+        audit = {"audited_states": au["states"], "unchecked_states": au["unchecked"],
+                 "kernel_count": r["penetrating_accepted"], "kernel_min_gap": r["min_gap"],
+                 "segment_depth": au["segment_depth"], "sagitta_bound": au["sagitta_bound"],
+                 "states_with_cutting_segment": au["cutting"], "audit_wall_s": au["wall_s"]}
+        checks += [
+            compare(f"contact.{r['name']}.penetrations",
+                    "accepted states with a node inside or not re-checked (count)",
+                    au["penetrating"] + au["unchecked"], 0.0, SRC_PEN, 0.0, r["wall_s"],
+                    mode="abs", **audit, **common),
+            compare(f"contact.{r['name']}.min_gap",
+                    "minimum node gap over every accepted state, NumPy re-check (a)",
+                    au["min_gap"], 0.0, SRC_GAP, 0.0, r["wall_s"], mode="lower",
+                    eps_c_a=r["eps_c_a"], **audit, **common)]
+    return checks + [
         compare(f"contact.{r['name']}.min_dt", "smallest accepted dt / scene dt",
                 r["min_dt"] / r["dt_max"], MIN_DT_FRACTION, SRC_MIN_DT, 0.0, r["wall_s"],
                 mode="lower", repairs=r["repairs"], repaired_steps=r["repaired_steps"],
@@ -187,8 +200,8 @@ def run(quick: bool) -> Outcome:
     checks += eq_checks
     data["convergence"] = run_convergence(quick)
     data["report_table"] = convergence_table(data["convergence"])
-    data["table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["cases"].values()]
-    data["evans_table"] = [{k: r[k] for k in TABLE_KEYS} for r in data["evans"].values()]
+    data["table"] = [_table_row(r) for r in data["cases"].values()]
+    data["evans_table"] = [_table_row(r) for r in data["evans"].values()]
     return Outcome(checks, data, time.perf_counter() - t0)
 
 
@@ -197,8 +210,16 @@ TABLE_KEYS = ("name", "rule", "members", "accepted", "rejected", "rejection_rate
               "repaired_steps", "active_steps", "held", "rejected_lcp", "rejected_inside",
               "rejected_implicit",
               "rejected_push", "rejected_approach", "interactions", "vaulting_interactions",
-              "min_gap", "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
+              "min_gap", "audited_min_gap", "segment_depth", "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
               "us_per_accepted_step", "wall_s")
+
+
+
+def _table_row(r: dict) -> dict:
+    """Report-table row of a case (the audit's columns empty where none ran)."""
+    au = r["audit"] or {}
+    row = {"audited_min_gap": au.get("min_gap"), "segment_depth": au.get("segment_depth")}
+    return {k: row[k] if k in row else r[k] for k in TABLE_KEYS}
 
 
 __all__ = ["run"]

@@ -3,10 +3,10 @@
 Each case is a scene file (so ``postarray run studies/contact/CASE.toml`` runs it alone). Quick
 mode runs the same scene with a quarter of the ensemble. Measured per case: accepted and
 rejected steps (and why: penetration caused by the implicit part alone, contact push limit,
-non-finite state), the minimum gap over all nodes and accepted steps, the accepted-``dt``
-statistics, the cost per unit simulated time, the per-step minimum gap histogram, attempts
-and rejections per ``dt`` bin, and an independent re-check of every saved frame with the
-NumPy signed distance of :mod:`flow.shapes` (no numba kernel involved).
+non-finite state), every accepted state re-checked by :class:`fiber.contact.audit.StateAudit`
+(NumPy signed distance of nodes and segments, independent of the loop's acceptance test), the
+accepted-``dt`` statistics, the cost per unit simulated time, the per-step minimum gap
+histogram (the loop's own, for the figures), attempts and rejections per ``dt`` bin.
 """
 from __future__ import annotations
 
@@ -82,13 +82,16 @@ def interactions(gap: np.ndarray, ends: np.ndarray, ell: float, eps_c: float) ->
 
 
 def run_case(name: str, quick: bool, rule: str = "hard") -> dict:
-    """Run case ``name`` with contact rule ``rule`` (hard: the reference; evans: the paper's);
-    everything the checks and figures need (arrays as lists)."""
-    return run_scene(name, case_scene(name, quick, rule))
+    """Run case ``name`` with contact rule ``rule`` (hard: the reference, every accepted state
+    re-checked; evans: the paper's, for comparison only); everything the checks and figures
+    need (arrays as lists)."""
+    return run_scene(name, case_scene(name, quick, rule), audit_states=rule == "hard")
 
 
-def run_scene(name: str, scene: Scene) -> dict:
-    """Run a case's ``scene`` (possibly changed from the file's) and measure it."""
+def run_scene(name: str, scene: Scene, audit_states: bool = True) -> dict:
+    """Run a case's ``scene`` (possibly changed from the file's) and measure it; with
+    ``audit_states`` every accepted state is re-checked (:mod:`fiber.contact.audit`; its time is
+    not in ``wall_s``)."""
     rule = scene.obstacles.rule
     stepper = contact_stepper_for(scene)
     q0 = initial_states(scene)
@@ -96,9 +99,10 @@ def run_scene(name: str, scene: Scene) -> dict:
     i = scene.integrator
     stepper.advance(q0[:, :].copy(), members, 0, 1)  # compile outside the timing
     stepper = contact_stepper_for(scene)
+    audit = stepper.attach_audit() if audit_states else None
     t0 = time.perf_counter()
     traj = run_states(stepper, q0, members, i.n_steps, i.save_every)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 - (audit.wall_s if audit else 0.0)
     st = stepper.stats
     fg = frame_gaps(scene, traj.x)
     inter = interactions(fg.min(axis=-1), traj.x[:, :, -1] - traj.x[:, :, 0],
@@ -122,6 +126,7 @@ def run_scene(name: str, scene: Scene) -> dict:
         "active_steps": int(st["active_steps"].sum()), "max_rows": int(st["max_rows"].max()),
         "rejection_rate": float(rej / max(acc + rej, 1)),
         "penetrating_accepted": int(st["penetrating"].sum()),
+        "audit": audit.summary() if audit else None,
         "frames_penetrating": int(np.sum(fg <= 0.0)),
         "frames_min_gap": float(fg[:, 1:].min()),
         "min_gap": float(st["min_gap"].min()),

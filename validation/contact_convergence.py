@@ -116,7 +116,7 @@ def run_convergence(quick: bool) -> dict:
         rows = {"hard": [], "evans": []}
         for r in REFINE:
             name, scene = _scene(case, quick, "hard", refine=r)
-            res = run_scene(name, scene)
+            res = run_scene(name, scene, audit_states=False)
             per = _frame_stats(res, scene.filament.L_over_a)
             rows["hard"].append({"dt": scene.integrator.dt, "wall_s": res["wall_s"],
                                  "held": res["held"], "rejected": res["rejected"],
@@ -124,7 +124,7 @@ def run_convergence(quick: bool) -> dict:
         for eps in EVANS_EPS:
             name, scene = _scene(case, quick, "evans", eps_c=eps)
             try:
-                res = run_scene(name, scene)
+                res = run_scene(name, scene, audit_states=False)
             except RuntimeError as exc:  # its dt collapsed: recorded, not a crash
                 rows["evans"].append({"eps_c": eps, "failure": str(exc)})
                 continue

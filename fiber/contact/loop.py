@@ -121,10 +121,19 @@ def _reject_cause(st, gmin, push, close, push_max):
     return True
 
 
+@njit(cache=True)
+def _trace(trace, trace_n, m, qm):
+    """Store accepted state ``qm`` of member ``m`` (when the trace has room) and count it."""
+    k = trace_n[m]
+    if k < trace.shape[1]:
+        trace[m, k] = qm
+    trace_n[m] = k + 1
+
+
 @njit(cache=True, parallel=True)
 def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams, spacing, reach,
                     ctl, n_normals, dts, counters, stats, gap_hist, att_hist, rej_hist, ep_hist,
-                    status):
+                    status, trace, trace_n):
     """Advance every member ``q[m]`` by simulated time ``t_span`` with reject-and-retry steps.
 
     ``ctl`` (:data:`N_CTL` entries): ``eps_c`` (the paper's layer, and for both rules the gap
@@ -138,6 +147,9 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
     (M, N_GAP_BINS)``, ``att_hist``/``rej_hist (M, N_DT_BINS)``, ``ep_hist (M, N_EP_BINS)``
     (contact-episode durations) accumulate; ``stats[:, S_EP_START]`` starts at -1.
     ``status[m]``: -1 done, 1 ``dt`` fell below ``dt_min``, 2 the state penetrates at the start.
+    ``trace (M, K, N + 1)``: every accepted state of this call, in order, for an independent
+    re-check (:mod:`fiber.contact.audit`); ``trace_n[m]`` counts member ``m``'s accepted steps
+    of the call (states beyond ``K`` are counted, not stored; ``K = 0`` traces nothing).
     """
     m_count, nq = q.shape
     ns = nq - 2
@@ -204,6 +216,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                 x[:, :] = xn
                 g[:] = gn
                 p[:, :] = pn
+                _trace(trace, trace_n, mm, q[mm])
                 t = t_span if ends else t + dt
                 if not clipped:
                     dts[mm] = min(dt * grow, dt_max)

@@ -32,6 +32,7 @@ from ..scene import Filament, Scene
 from . import geometry as cg
 from . import hard
 from . import loop as cs
+from .audit import StateAudit
 from .params import ObstacleLattice, ObstacleParams
 
 log = logging.getLogger(__name__)
@@ -68,6 +69,15 @@ class ContactStepper:
                              float(obstacles.holds(filament.kT > 0, bool(self.flags[0])))])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
+        #: Independent re-check of every accepted state (:mod:`fiber.contact.audit`); ``None``
+        #: (default) traces nothing. Attach one with :meth:`attach_audit`.
+        self.audit: StateAudit | None = None
+
+    def attach_audit(self) -> StateAudit:
+        """Re-check every accepted state from now on with NumPy (:class:`StateAudit`)."""
+        self.audit = StateAudit(self.obstacles.params.obstacle, self.obstacles.params.spacing,
+                                self.filament.ds)
+        return self.audit
 
     def _init_state(self, members: int) -> dict[str, np.ndarray]:
         stats = np.zeros((members, cs.N_STATS))
@@ -94,13 +104,24 @@ class ContactStepper:
             self._state = self._init_state(len(q))
         s = self._state
         status = np.empty(len(q), dtype=np.int64)
+        # the trace holds a few times the nominal steps; accepted states beyond it are counted
+        # as unchecked by the audit (the adaptive step rarely shrinks for long)
+        cap = 4 * n_steps + 64 if self.audit is not None else 0
+        trace = np.empty((len(q), cap, q.shape[1]))
+        trace_n = np.zeros(len(q), dtype=np.int64)
+        if self.audit is not None and step0 == 0:
+            self.audit.add(q)
         cs.advance_contact(q, np.asarray(members, dtype=np.int64), self.seed,
                            float(n_steps * self.dt), self.par, self.flags, self.fn, self.data,
                            self.ofn, self.oparams, self.spacing, self.reach, self.ctl,
                            fk.normals_per_step(self.filament.nodes), s["dt"],
                            s["counter"], s["stats"], s["gap_hist"], s["att_hist"],
-                           s["rej_hist"], s["ep_hist"], status)
+                           s["rej_hist"], s["ep_hist"], status, trace, trace_n)
         self._next_step += n_steps
+        if self.audit is not None:
+            kept = np.minimum(trace_n, cap)
+            self.audit.add(np.concatenate([trace[m, :k] for m, k in enumerate(kept)]))
+            self.audit.unchecked += int(np.sum(trace_n - kept))
         if np.any(status == 2):
             m = int(np.flatnonzero(status == 2)[0])
             raise ValueError(f"member {int(members[m])} starts inside a pillar (a node at gap "
