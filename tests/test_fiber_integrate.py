@@ -1,4 +1,8 @@
-"""Integrator behaviour: reproducible streams, inextensibility, errors, relaxation, flows."""
+"""Integrator behaviour: reproducible streams, errors, relaxation, flows.
+
+Inextensibility is not tested: the state is tangent angles of fixed-length segments, so the
+length of every reconstructed filament is exact by construction.
+"""
 import numba
 import numpy as np
 import pytest
@@ -40,15 +44,6 @@ def test_resume_in_pieces_equals_one_run():
     st.advance(b, np.arange(3), 0, 15)
     st.advance(b, np.arange(3), 15, 25)
     assert np.array_equal(a, b)
-
-
-def test_length_is_exact_in_a_brownian_run():
-    f = Filament(nodes=32, lp_over_L=0.5)
-    traj = integrate(positions(bent_state(32, 1.0), f.ds)[None], None, f, 1e-4, 2000, 500,
-                     seed=1)
-    seg = np.linalg.norm(np.diff(traj.x, axis=-2), axis=-1)
-    assert np.abs(seg / f.ds - 1).max() < 1e-12
-    assert np.abs(np.diff(traj.q[0, -1, 2:])).max() > 0.05  # it did fluctuate
 
 
 def test_integrate_rejects_mismatched_positions():

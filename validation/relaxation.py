@@ -6,8 +6,9 @@
 - Observed order of the rate error in ``N`` (continuum reference, ``dt lambda = 1e-3``) and in
   ``dt`` (reference: the same ``N`` at ``dt lambda = 2.5e-3``, Richardson-style): both 2 for the
   second-order Crank-Nicolson/centred scheme; asserted within 0.3.
-- Inextensibility: the relative length error of the reconstructed node positions stays below
-  1e-6 over 1e5 Brownian steps (``l_p/L = 1``, ``N = 32``).
+- Inextensibility is not checked: the state is the position of node 0 and the tangent angles of
+  ``N - 1`` segments of fixed length ``ds`` (:mod:`fiber.kernels`), so every node position rebuilt
+  from it spans length ``L`` exactly, by construction; a check of it could not fail.
 - Stability on the hard case ``l_p/L = 0.25``, shear ``mu_bar = 1e5``, ``N = 128`` at the
   advertised largest step ``dt = 0.1 / mu_bar`` (strain 0.1 per step) and at 10x it: no blow-up.
 - Largest stable ``dt`` of the default shear scene (``studies/shear_brownian.toml``: ``N = 32``,
@@ -20,11 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fiber.geometry import bent_state, positions
+from fiber.geometry import bent_state
 from fiber.integrate import ADVERTISED_STRAIN_PER_STEP, NonFiniteError, Stepper, advertised_dt
 from fiber.relaxation import measured_rate, observed_order, rate_reference
 from fiber.scene import Filament
-from fiber.statistics import equilibrium_states
 from flow.field import Shear
 
 from .check import compare
@@ -33,7 +33,6 @@ from .registry import Figure, Outcome, register
 
 RATE_TOL = 5e-3
 ORDER_TOL = 0.3
-LENGTH_TOL = 1e-6
 SRC_RATE = "references.md s.4: (beta_n L)^4 (1 + 2/c) / tau, free-free beam modes"
 
 
@@ -71,27 +70,6 @@ def _order_checks(quick: bool, data: dict) -> list:
                           p, 2.0, "Crank-Nicolson bending (second order)", ORDER_TOL,
                           time.perf_counter() - t0, mode="abs", dt_lambda=dts.tolist()))
     return checks
-
-
-def length_error(q: np.ndarray, L: float) -> float:
-    """Max relative error of the polygon length of the node positions."""
-    fil_ds = L / (q.shape[-1] - 2)
-    x = positions(q, fil_ds)
-    return float(np.abs(np.linalg.norm(np.diff(x, axis=-2), axis=-1).sum(-1) / L - 1).max())
-
-
-def _length_check(quick: bool, data: dict):
-    t0 = time.perf_counter()
-    fil = Filament(nodes=32, lp_over_L=1.0)
-    q = equilibrium_states(2, 32, fil.L_over_a, fil.L_over_a, np.random.default_rng(4))
-    st = Stepper(fil, 1e-4, seed=3)
-    worst = 0.0
-    for k in range(10):
-        st.advance(q, np.arange(2), k * 10_000, 10_000)
-        worst = max(worst, length_error(q, fil.L_over_a))
-    return compare("relaxation.inextensibility", "max relative length error over 1e5 Brownian "
-                   "steps", worst, LENGTH_TOL, "issue 4: < 1e-6", 0.0,
-                   time.perf_counter() - t0, mode="upper", steps=100_000, nodes=32, lp_over_L=1.0)
 
 
 def _survives(fil: Filament, mu_bar: float, dt: float, t_end: float, members: int = 4) -> bool:
@@ -146,12 +124,12 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
                          "(fine-dt reference at the same N).")]
 
 
-@register("relaxation", "Filament relaxation, convergence, inextensibility, stability",
+@register("relaxation", "Filament relaxation, convergence, stability",
           "Deterministic decay rates of free-free bending modes against (beta_n L)^4 (1+2/c), "
-          "observed orders in N and dt, length conservation over 1e5 Brownian steps, and "
-          "stability on stiff shear cases.", plot=plot)
+          "observed orders in N and dt, and stability on stiff shear cases (the length is exact "
+          "by construction: tangent angles of fixed-length segments).", plot=plot)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = (_rate_checks(quick, data) + _order_checks(quick, data)
-              + [_length_check(quick, data)] + _stability_checks(quick, data))
+              + _stability_checks(quick, data))
     return Outcome(checks, data)
