@@ -11,7 +11,6 @@ from fiber.buckling import (
     coefficients,
     compressional_strain,
     frozen_threshold,
-    mode_parity,
 )
 from fiber.buckling_bvp import bvp_growth_rate, bvp_threshold
 
@@ -32,11 +31,11 @@ def test_leading_order_thresholds_match_literature(leading, mode):
 
 
 @pytest.mark.parametrize("c", [math.inf, DEFAULT_C, 3.0])
-@pytest.mark.parametrize("mode", [1, 2, 3])
-def test_rigid_modes_are_exact_and_excluded(c, mode):
-    """h = 1 (rate 1) and h = s (rate 2) are found and removed; bending rates do not depend on it."""
+@pytest.mark.parametrize("parity", [0, 1])
+def test_rigid_modes_are_exact_and_excluded(c, parity):
+    """h = 1 (rate 1) and h = s (rate 2) are found and removed; bending rates do not depend on it.
+    One case per parity block (modes 1 and 3 share the even block)."""
     solver = ExtensionStability(c, 12)
-    parity, _ = mode_parity(mode)
     vals, vecs = solver.spectrum(300.0, parity)
     assert np.max(np.abs(vecs[0])) < 1 - 1e-6       # no remaining eigenvector along P_0 / P_1
     assert np.min(np.abs(vals - (1 + parity))) > 1e-6
@@ -107,14 +106,11 @@ def test_shear_compressional_axis():
     assert abs(axis @ np.array([1.0, -1.0])) / math.sqrt(2) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("c", [math.inf, DEFAULT_C])
-def test_shear_frozen_threshold_is_twice_extension(c):
-    solver = ExtensionStability(c)
-    assert frozen_threshold(SHEAR, solver) == pytest.approx(2 * solver.threshold(1), rel=1e-12)
-
-
-def test_shear_leading_order_value(leading):
-    assert round(frozen_threshold(SHEAR, leading), 1) == 306.4
+@pytest.mark.parametrize("mode,value", [(1, 306.4), (2, 1548.8), (3, 3861.4)])
+def test_shear_leading_order_thresholds_match_literature(leading, mode, value):
+    """Becker & Shelley 2001 (references.md s.5): quasi-static shear thresholds of the C, S and
+    W modes at leading order."""
+    assert round(frozen_threshold(SHEAR, leading, mode), 1) == value
 
 
 @pytest.mark.parametrize("kwargs,match", [

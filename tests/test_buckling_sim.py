@@ -47,11 +47,12 @@ def test_mode1_amplitude_ignores_rigid_motion_and_is_linear(angle):
     assert amp[0] == pytest.approx(0.5e-6, rel=1e-6)
 
 
-@pytest.mark.parametrize("factor", [0.6, 2.0])
-def test_extension_growth_rate_matches_linear_theory(solver, factor):
+# measured relative errors at COARSE: -1.9 % at 0.6 eta_c (a slow decay), +0.14 % at 2 eta_c
+@pytest.mark.parametrize("factor,rel", [(0.6, 0.03), (2.0, 0.005)])
+def test_extension_growth_rate_matches_linear_theory(solver, factor, rel):
     eta = factor * solver.threshold(1)
     run = extension_growth_rate(DEFAULT_C, eta, COARSE)
-    assert run.rate == pytest.approx(solver.growth_rate(eta), rel=0.03)
+    assert run.rate == pytest.approx(solver.growth_rate(eta), rel=rel)
 
 
 def test_shear_flip_below_threshold_does_not_grow_and_turns_like_a_rod(solver):
@@ -66,7 +67,7 @@ def test_shear_flip_above_threshold_follows_quasi_static_gain(solver):
     run = shear_flip(DEFAULT_C, eta, 0.95 * math.pi, 0.25 * math.pi, COARSE)
     gain = math.log(np.abs(run.amplitude).max() / abs(run.amplitude[0]))
     expected, _ = shear_quasi_static_gain(solver, eta, 0.95 * math.pi, points=200)
-    assert gain == pytest.approx(expected, rel=0.05)
+    assert gain == pytest.approx(expected, rel=0.005)  # measured -0.16 % at COARSE
 
 
 @pytest.mark.parametrize("factor,positive", [(0.5, False), (0.99, False), (3.0, True)])
@@ -108,10 +109,16 @@ def test_passage_peaks_segments_compressional_quarters():
         assert p == pytest.approx(np.abs(amp[inside]).max())
 
 
-def test_noisy_flips_run_and_count():
-    out = noisy_shear_flips(DEFAULT_C, 3000.0, members=1, t_strain=40.0, nodes=16)
-    assert out.n_flips == out.peak_amplitude.size
+@pytest.mark.parametrize("factor,buckled", [(0.83, False), (8.3, True)])
+def test_noisy_flips_happen_and_buckle_only_above_threshold(solver, factor, buckled):
+    """Thermal filaments (l_p/L = 20) in shear over 200 strain units flip (measured: 13 and 8
+    flips in 2 members); below eta_c no flip buckles, above it every one does (measured
+    peak mode-1 amplitudes 0.02-0.04 below, 0.15-0.19 above)."""
+    eta = factor * frozen_threshold(SHEAR, solver)
+    out = noisy_shear_flips(DEFAULT_C, eta, members=2, t_strain=200.0, nodes=16)
+    assert out.n_flips >= 4
     assert np.all(out.peak_amplitude > 0)       # thermal bending is never exactly zero
+    assert out.fraction_buckled == (1.0 if buckled else 0.0)
 
 
 @pytest.mark.parametrize("kwargs,match", [({"lp_over_L": math.inf}, "lp_over_L"),
