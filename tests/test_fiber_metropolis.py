@@ -70,32 +70,36 @@ def test_metropolis_refuses_flow_and_deterministic_runs(lp, flow):
         Stepper(Filament(nodes=10, lp_over_L=lp), 1e-4, flow, 10.0, metropolis=True)
 
 
-def _a2_from_straight(metropolis):
-    """<a_n^2> (n = 1, 2) after burn-in from straight rods: (mean, stderr) per mode, acceptance."""
-    n, m, lp = 8, 256, 1.0
+def _z_scores(metropolis):
+    """``(mean - exact) / stderr`` of ``<a_n^2>`` (n = 1..3) and ``<R^2>`` from exact Gibbs
+    samples after 200 steps (0.2 tau, over 100 mode-1 relaxation times) and 40 frames; the
+    acceptance rate. ``metropolis=False`` runs the Metropolis chain's proposal alone:
+    Crank-Nicolson without the Ito drift."""
+    n, m, lp = 16, 256, 1.0
     f = Filament(nodes=n, lp_over_L=lp, c=8.2103)
-    s = Stepper(f, 1e-3, seed=3, metropolis=metropolis)
-    q = np.zeros((m, n + 1))
-    q[:, 2:] = np.random.default_rng(0).uniform(0, 2 * np.pi, (m, 1))
-    s.advance(q, np.arange(m), 0, 200)  # burn-in: > 10 mode-1 relaxation times
+    kw = {"metropolis": True} if metropolis else {"implicitness": 0.5, "ito_drift": False}
+    s = Stepper(f, 1e-3, seed=3, **kw)
+    q = st.equilibrium_states(m, n, 1.0, lp, np.random.default_rng(5))
+    s.advance(q, np.arange(m), 0, 200)
     frames = []
     for k in range(40):
         s.advance(q, np.arange(m), 200 + 10 * k, 10)
-        frames.append(st.mode_amplitudes(q, 1.0, 2) ** 2)
+        frames.append(np.c_[st.mode_amplitudes(q, 1.0, 3) ** 2, st.end_to_end_sq(q, 1.0)])
     per_member = np.mean(frames, axis=0)
     mean, se = per_member.mean(axis=0), per_member.std(axis=0, ddof=1) / np.sqrt(m)
+    exact = np.r_[st.modes_discrete(1.0, lp, n, 3), st.r2_discrete(1.0, lp, n)]
     acc = s.accepted / s.proposed if metropolis else np.nan
-    return mean, se, st.modes_discrete(1.0, lp, n, 2), acc
+    return (mean - exact) / se, acc
 
 
-def test_metropolis_reaches_the_gibbs_law_from_straight_rods():
-    """From straight rods, N = 8, l_p/L = 1, dt = 1e-3 tau: after burn-in the Metropolis chain
-    has the discrete Gibbs variances of modes 1, 2 (|z| < 4, about 1.5 % stderr). (The plain
-    step is biased by +2-4 % here, measured with 1024 members: too small to resolve in a fast
-    test; ``validation/equilibrium.py`` resolves it at N = 32.)"""
-    mean, se, exact, acc = _a2_from_straight(True)
-    assert np.all(np.abs(mean - exact) < 4 * se), (mean, se, exact)
-    assert np.all(se < 0.03 * exact)
+def test_metropolis_removes_the_bias_of_its_own_proposal():
+    """N = 16, l_p/L = 1, dt = 1e-3 tau, from exact Gibbs samples. The proposal alone drifts
+    away from the Gibbs law (measured: <a_1^2> +22 %, z = 13.6; <a_3^2> -15 %, z = -12.6); the
+    same proposal with the Metropolis-Hastings accept/reject keeps it (measured |z| <= 0.9)."""
+    z_prop, _ = _z_scores(False)
+    assert z_prop[0] > 8 and z_prop[2] < -8, z_prop
+    z_mh, acc = _z_scores(True)
+    assert np.all(np.abs(z_mh) < 4), z_mh
     assert 0.05 < acc < 1.0
 
 
