@@ -13,14 +13,8 @@ def dense():
     return fem.solve(Lattice(1.2), 0.1)
 
 
-def test_drag_convergence_order():
-    c = 0.4
-    hs = np.array([0.2, 0.14, 0.1, 0.07])
-    errs = [abs(fem.solve(Lattice.from_area_fraction(c), h).drag / DRAG_HIGH_PRECISION[c] - 1)
-            for h in hs]
-    assert np.all(np.diff(errs) < 0)
-    order = np.polyfit(np.log(hs), np.log(errs), 1)[0]
-    assert 3.0 <= order <= 5.0
+# The drag's order of convergence in h is a check of validation ``flow-drag`` (run in CI by
+# tests/test_validations.py), in the asymptotic range h <= 0.07 where it is measured.
 
 
 def test_default_resolution_meets_tolerance_dense():
@@ -51,14 +45,15 @@ def _line_flux(sol, axis, pos, theta):
 @pytest.mark.parametrize("theta", [0.0, math.pi / 6])
 @pytest.mark.parametrize("pos", [0.0, 0.3, 0.55])
 def test_mass_conservation(dense, theta, pos):
-    assert _line_flux(dense, 0, pos, theta) == pytest.approx(math.cos(theta), abs=2e-4)
-    assert _line_flux(dense, 1, pos, theta) == pytest.approx(math.sin(theta), abs=2e-4)
+    # measured: at most 3.6e-5 (pos = 0.55, theta = pi/6)
+    assert _line_flux(dense, 0, pos, theta) == pytest.approx(math.cos(theta), abs=1e-4)
+    assert _line_flux(dense, 1, pos, theta) == pytest.approx(math.sin(theta), abs=1e-4)
 
 
 def test_no_slip_and_inside_rejected(dense):
     t = np.linspace(0, 2 * np.pi, 97)
     on = 0.5 * np.column_stack([np.cos(t), np.sin(t)])
-    assert np.abs(dense.velocity(on, 0.3)).max() < 1e-5
+    assert np.abs(dense.velocity(on, 0.3)).max() < 2e-6  # measured 4.8e-7
     with pytest.raises(ValueError, match="inside the pillar"):
         dense.velocity(np.array([[0.1, 0.1]]))
 
@@ -77,7 +72,7 @@ def test_rotation_matches_explicit_y_solve():
     pts = rng.uniform(-0.6, 0.6, (400, 2))
     pts = pts[np.hypot(*pts.T) > 0.52]
     vs, vf = sym.velocity(pts, math.pi / 3), full.velocity(pts, math.pi / 3)
-    assert np.max(np.abs(vs - vf)) < 2e-3 * np.max(np.abs(vf))
+    assert np.max(np.abs(vs - vf)) < 1e-3 * np.max(np.abs(vf))  # measured 4.4e-4
 
 
 def test_ellipse_solves_both_directions():
@@ -86,7 +81,8 @@ def test_ellipse_solves_both_directions():
     # mirror symmetry: x-driven mean flow has no y part (to discretisation error);
     # flow along the long axis is easier
     mx, my = sol.fields[0].mean_velocity, sol.fields[1].mean_velocity
-    assert abs(mx[1]) < 1e-5 * mx[0] and abs(my[0]) < 1e-5 * my[1]  # mesh not symmetric
+    # mesh not symmetric; measured 4.7e-8 and 1.9e-7
+    assert abs(mx[1]) < 1e-6 * mx[0] and abs(my[0]) < 1e-6 * my[1]
     assert mx[0] > my[1]
     v = sol.velocity(np.array([[0.75, 0.75]]), math.pi / 4)
     assert np.all(np.isfinite(v))
@@ -101,7 +97,8 @@ def test_export_roundtrip(dense, tmp_path):
     assert "triangle6" in m.cells_dict
     u = m.point_data["velocity_x_driven"]
     assert u.shape == (m.points.shape[0], 3)
-    assert np.allclose(u[:, :2], dense.velocity(m.points[:, :2], 0.0), atol=1e-5)
+    # measured 8.8e-7
+    assert np.allclose(u[:, :2], dense.velocity(m.points[:, :2], 0.0), atol=3e-6, rtol=0)
 
 
 def test_partial_pivoting_fallback_agrees(monkeypatch):

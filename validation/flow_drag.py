@@ -7,9 +7,19 @@ References (``shared/references.md`` section 1):
 - Sangani & Acrivos (1982) Table 1 is plotted, not checked: at ``c = 0.6`` their 1763 differs
   from the high-precision 1763.573 by more than print rounding (their series converges slowly
   in dense arrays), so it cannot serve as a tight target;
-- the observed order of convergence in ``h`` of the drag error: for the flux functional of
-  isoparametric Taylor-Hood P2/P1 the duality argument gives ``O(h^4)`` (velocity ``O(h^3)``
-  in L2); asserted within 25 %;
+- the observed order of convergence in ``h`` of the drag error, asserted ``4 +- 0.25``
+  (absolute). Why 4: the forcing is a unit body force and ``D = S^2 / U`` with ``U`` the mean
+  of ``u . e``, i.e. the energy functional ``(f, u) = a(u, u)``, whose error is
+  ``a(e_u, e_u) + 2 (div u_h, p - p_h) = O(h^2 h^2)`` for Taylor-Hood P2/P1; the geometry is
+  isoparametric (every pillar node, mid-edge ones too, on the exact circle: boundary deviation
+  and fluid-area error ``O(h^4)``), so it does not cap the rate (with straight edges the order
+  drops to 2). Quadrature (orders 5, 7, 10 agree to 7 digits) and the pressure gauge play no
+  part. Meshes ``h >= 0.07`` are pre-asymptotic at ``c = 0.4``: ``e / h^4`` doubles from
+  ``h = 0.2`` to ``0.05`` and then levels at about 0.18 (a ``(1 - 3 h)`` correction), which is
+  why fits over ``h = 0.2 .. 0.07`` read 3.4-3.6. The fit uses ``h = 0.07 .. 0.025`` (quick)
+  and ``0.05 .. 0.018`` (full): measured 3.80-3.92 and 3.84-3.93 over five mesh families
+  (all ``h`` scaled by 0.96-1.04); local slopes scatter by +-0.4 because the unstructured
+  meshes vary ``e / h^4`` by a few per cent, so only a fit over four meshes is asserted;
 - Theta-independence: for a square array the drag does not depend on the direction of the
   pressure gradient; with the x- and y-driven problems solved separately on the same
   (not exactly symmetric) mesh, ``D(Theta)`` must agree with ``D(0)`` within 1e-5;
@@ -33,7 +43,9 @@ from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 DRAG_TOL = 1e-5
-ORDER_EXPECTED, ORDER_TOL = 4.0, 0.25
+ORDER_EXPECTED, ORDER_TOL = 4.0, 0.25  # absolute: [3.75, 4.25]
+#: Mesh sizes of the order fit (asymptotic range, see the module docstring).
+ORDER_H_QUICK, ORDER_H_FULL = (0.07, 0.05, 0.035, 0.025), (0.05, 0.035, 0.025, 0.018)
 THETA_TOL = 1e-5
 DILUTE_C = 0.01
 LUBRICATION_C, LUBRICATION_TOL = 0.75, 1e-3
@@ -56,7 +68,7 @@ def _drag_checks(data: dict) -> list:
 
 def _order_check(quick: bool, data: dict):
     c = 0.4
-    hs = [0.2, 0.14, 0.1, 0.07] + ([] if quick else [0.05, 0.035])
+    hs = list(ORDER_H_QUICK if quick else ORDER_H_FULL)
     t0 = time.perf_counter()
     errs, dofs = [], []
     for h in hs:
@@ -66,8 +78,9 @@ def _order_check(quick: bool, data: dict):
     order = float(np.polyfit(np.log(hs), np.log(errs), 1)[0])
     data["convergence"] = {"c": c, "h": hs, "rel_error": errs, "dofs": dofs, "order": order}
     return compare("flow_drag.fem.order_h", "observed order of the drag error in h", order,
-                   ORDER_EXPECTED, "Taylor-Hood P2/P1 flux functional, duality: O(h^4)",
-                   ORDER_TOL, time.perf_counter() - t0, c=c, h=hs)
+                   ORDER_EXPECTED, "Taylor-Hood P2/P1 energy functional a(u, u), "
+                   "isoparametric geometry: O(h^4)", ORDER_TOL, time.perf_counter() - t0,
+                   mode="abs", c=c, h=hs, dofs=dofs)
 
 
 def _theta_checks(data: dict) -> list:
