@@ -14,6 +14,8 @@ Checks (``shared/references.md`` section 1; physics.md section 1):
 - mass conservation: flux through vertical and horizontal lines (Gauss-Legendre on the fluid
   sub-intervals) equals ``S cos Theta`` and ``S sin Theta``;
 - no-slip residual of the BEM solution on the curve between the nodes;
+- the table's lookup cost is not a check (wall time is no pass/fail quantity on a shared
+  machine): ``benchmarks/flow_work_precision.py`` measures it beside the error;
 - self-convergence: drag, and the velocity within ``1e-3 a`` and ``1e-4 a`` of the wall (close
   evaluation), against a solve with twice the nodes; plain trapezoid evaluation is reported
   beside it (it loses all digits within ``1e-2 a``).
@@ -176,7 +178,7 @@ def _flux_checks(name: str, lattice: Lattice, velocity, source: str, tol: float,
     for axis, label in ((0, "vertical"), (1, "horizontal")):
         t0 = time.perf_counter()
         fl = [line_flux(velocity, lattice, axis, o) / S for o in offsets]
-        err = max(abs(f - target[axis]) for f in fl)
+        err = float(np.max(np.abs(np.array(fl) - target[axis])))  # a nan flux stays nan
         checks.append(compare(f"flow_crosscheck.{name}.{source}.flux_{label}",
                               f"max |flux/S - U_{'xy'[axis]}| over {label} lines", err, 0.0,
                               "mass conservation: flux through any line = S x superficial velocity",
@@ -259,13 +261,6 @@ def _fem_checks(name: str, lattice: Lattice, sol, hs: list[float], data: dict) -
     return checks
 
 
-def lookup_ns(flow, n: int = 400_000) -> float:
-    """Wall time per lookup (ns) of ``flow.kernel()`` from a numba loop over random points."""
-    from .flow_crosscheck_timing import time_lookup
-
-    return time_lookup(flow, n)
-
-
 def _table_checks(name: str, lattice: Lattice, sol, grids: list[int], data: dict) -> list:
     """Table (both interpolations) vs direct BEM per region; checks the default grid."""
     samples = sample_points(lattice)
@@ -281,8 +276,7 @@ def _table_checks(name: str, lattice: Lattice, sol, grids: list[int], data: dict
             flow = LatticeFlow(table, THETA, interp)
             err = {k: float(np.max(np.hypot(*(flow.velocity(p) - direct[k]).T)))
                    for k, p in samples.items()}
-            rows.append({"n": n, "interpolation": interp, "build_s": build_s,
-                         "lookup_ns": lookup_ns(flow), **err})
+            rows.append({"n": n, "interpolation": interp, "build_s": build_s, **err})
         if n == DEFAULT_GRID:
             default = LatticeFlow(table, THETA)
             r = rows[-2]
@@ -292,10 +286,6 @@ def _table_checks(name: str, lattice: Lattice, sol, grids: list[int], data: dict
                                       "direct BEM evaluation", TABLE_TOL, build_s, mode="abs",
                                       n=n, interpolation=r["interpolation"],
                                       points=len(samples[region])))
-            checks.append(compare(f"flow_crosscheck.{name}.table_lookup_ns",
-                                  "lookup cost per point from numba (ns)", r["lookup_ns"], 1000.0,
-                                  "issue target: <= 1 microsecond per point", 0.0, build_s,
-                                  mode="upper", n=n))
             checks += _flux_checks(name, lattice, default.velocity, "table", FLUX_TOL_TABLE, 0.0)
     data["table"] = rows
     return checks
