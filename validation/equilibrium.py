@@ -6,7 +6,8 @@ References (``references.md`` section 3, 2D, free ends): ``<a_n^2> = L^2/(l_p n^
 and ``c in {4, 8.2103}`` (``N = 32``) an ensemble starts from exact samples of the discrete Gibbs
 measure and is advanced for many mode-1 relaxation times. Error bars: the members are independent,
 so the standard error is the spread of the per-member time averages over ``sqrt(M)``; the
-effective sample size is ``Var(single frame) / stderr^2``. Two checks per quantity: the
+effective sample size is ``Var(single frame) / stderr^2``, with a floor per case
+(:data:`ESS_MIN`, ``.ess_min``) so the z checks keep their resolution. Two checks per quantity: the
 statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs values,
 :mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
 ``N = 32``), and ``|value / continuum - 1| <= 3 %``.
@@ -39,6 +40,13 @@ from .registry import Figure, Outcome, register
 NODES = 32
 DT = 1e-4
 Z_TOL, REL_TOL = 3.0, 0.03
+#: Floor on the effective sample size of every quantity (quick, full). A mode variance is a
+#: chi-square variable (variance 2 mean^2), so ESS >= 1e4 puts its standard error at <= 1.4 %
+#: and a bias above about 4 % fails the z check (full: 5e4, 0.63 %, about 2 %). Measured: quick
+#: (128 members, 0.2 tau) smallest ESS 1.48e4 (<a_1^2>, l_p/L = 1, c = 8.2103), full
+#: 1.3e5-1.3e6. A sampler that decorrelates slowly (a stuck or over-damped step) fails it.
+ESS_MIN = {True: 1e4, False: 5e4}
+SRC_ESS = "statistical resolution: stderr of a chi-square variable <= sqrt(2 / ESS)"
 CASES = [(20.0, 4.0), (20.0, 8.2103), (1.0, 4.0), (1.0, 8.2103)]
 SRC = "references.md s.3 (Gittes et al. 1993; 2D worm-like chain)"
 
@@ -95,6 +103,12 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
                               wall, **common))
         rows.append({"quantity": name, "mean": mean, "stderr": se, "ess": ess,
                      "exact_discrete": exact, "continuum": cont})
+    worst = min(rows, key=lambda r: r["ess"])
+    checks.append(compare(f"equilibrium.lp{lp_over_L:g}.c{c:g}.ess_min",
+                          "smallest effective sample size over the quantities", worst["ess"],
+                          ESS_MIN[quick], SRC_ESS, 0.0, wall, mode="lower",
+                          worst_quantity=worst["quantity"], members=members, t_end=t_end,
+                          frames=int(q.shape[1])))
     data[(lp_over_L, c)] = rows
     return checks
 
