@@ -1,0 +1,49 @@
+"""Every registered validation, in quick mode: all checks pass and every figure is written.
+
+This is how CI runs the validations (``python3 tasks.py test``): a regression in any validated
+number fails the submission, not only the report. Each validation runs once; its figures go to a
+temporary directory. ``-m "not validation"`` leaves them out of a local unit-test run.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from validation.registry import run_validation, validations
+
+#: Checks a validation must report (a validation that silently drops a case fails here).
+REQUIRED = {
+    "buckling": ("buckling.extension.linear.mode1.c_inf", "buckling.extension.linear.mode2.c_inf",
+                 "buckling.extension.linear.mode3.c_inf",
+                 "buckling.extension.linear.mode1.c_default",
+                 "buckling.shear.linear.mode1.c_inf", "buckling.shear.linear.mode1.c_default",
+                 "buckling.extension.simulation.mode1.c_default"),
+    "contact": tuple(f"contact.{case}.{k}" for case in ("head_on_1e4", "head_on_1e5",
+                                                        "wrapping", "squeezing", "floppy_noisy",
+                                                        "ellipse_squeezing", "vaulting")
+                     for k in ("completed", "penetrations", "min_gap", "min_dt")),
+    "equilibrium": tuple(f"equilibrium.lp{lp}.c{c}.ess_min" for lp in ("20", "1")
+                         for c in ("4", "8.2103")),
+    "flow-drag": ("flow_drag.fem.order_h",),
+}
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("name", sorted(validations()))
+def test_validation_passes_in_quick_mode(name, tmp_path):
+    out = run_validation(name, quick=True)
+    assert out.checks, f"{name} reported no checks"
+    failed = [f"{c.name}: value {c.value:.6g}, reference {c.reference:.6g}, error "
+              f"{c.rel_error:.3g} > tolerance {c.tolerance:.3g}"
+              for c in out.checks if not c.passed]
+    assert not failed, "\n".join(failed)
+    names = {c.name for c in out.checks}
+    missing = [r for r in REQUIRED.get(name, ()) if r not in names]
+    assert not missing, missing
+    for c in out.checks:  # every check carries the numbers a reader needs
+        assert math.isfinite(c.tolerance) and c.reference_source and c.wall_s >= 0
+    plot = validations()[name].plot
+    if plot is not None:
+        figures = plot(out, tmp_path)
+        assert figures and all(f.path.stat().st_size > 1000 for f in figures)
