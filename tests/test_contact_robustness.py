@@ -8,7 +8,8 @@ from validation.contact_robustness import QUICK_GEOMETRIES, random_scene, run_sw
 
 
 def _assert_all_hold(rows):
-    bad = [r for r in rows if not r["completed"] or r["penetrating"] or r["frame_min_gap"] <= 0]
+    bad = [r for r in rows if not r["completed"] or r["penetrating"] or r["unchecked"]
+           or not r["min_gap"] > 0]
     assert not bad, bad
     assert min(r["min_dt_ratio"] for r in rows) >= 0.01
 

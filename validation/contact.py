@@ -172,9 +172,9 @@ def _complementarity() -> object:
     q[2:] += 0.01 * np.sin(np.arange(fil.nodes - 1))
     out = st.hard_step_once(q, np.zeros(3 * fil.nodes - 1))
     act = out["lam"] > 0
-    res = max(np.abs(out["h_lin"][act] - out["target"][act]).max(initial=0.0),
-              np.maximum(out["target"][~act] - out["h_lin"][~act], 0.0).max(initial=0.0),
-              np.maximum(-out["lam"], 0.0).max(initial=0.0)) / ob.delta
+    res = np.max([np.abs(out["h_lin"][act] - out["target"][act]).max(initial=0.0),
+                  np.maximum(out["target"][~act] - out["h_lin"][~act], 0.0).max(initial=0.0),
+                  np.maximum(-out["lam"], 0.0).max(initial=0.0)]) / ob.delta  # nan stays nan
     return compare("contact.complementarity.residual",
                    "largest linearised complementarity violation / delta", res, 0.0, SRC_LCP,
                    LCP_TOL, time.perf_counter() - t0, mode="abs", rows=out["rows"],

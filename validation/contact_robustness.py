@@ -8,8 +8,9 @@ values spanning ``[1.15, 2]`` -- one BEM flow table per geometry, built once and
 filament starts straight along x in the channel between two pillar rows (``y = lambda / 2``),
 at ``dt = 1e-3 / mu_bar`` (a node moves at most about ``0.01 a`` per step in the gap flow),
 for :data:`STEPS` steps, two members. A scene passes when every member completes (no ``dt``
-collapse), no accepted step has a node inside a pillar (kernel count) and no saved frame has a
-node inside by the NumPy signed distance of the shape (independent of the kernels).
+collapse) and no accepted state has a node inside a pillar: every accepted state is re-checked
+by :class:`fiber.contact.audit.StateAudit` (NumPy signed distance of the shape, independent of
+the kernels and of the loop's acceptance test).
 """
 from __future__ import annotations
 
@@ -67,6 +68,7 @@ def run_sweep(count: int, geometries=GEOMETRIES) -> list[dict]:
                "shape": scene.obstacles.shape}
         t0 = time.perf_counter()
         stepper = stepper_for(scene)
+        audit = stepper.attach_audit()
         try:
             traj = run_states(stepper, initial_states(scene), np.arange(MEMBERS), i.n_steps,
                               i.save_every)
@@ -77,7 +79,9 @@ def run_sweep(count: int, geometries=GEOMETRIES) -> list[dict]:
         st = stepper.stats
         acc, rej = st["accepted"].sum(), st["rejected"].sum()
         rows.append({**row, "completed": True, "wall_s": time.perf_counter() - t0,
-                     "penetrating": int(st["penetrating"].sum()),
+                     "audited": audit.states, "unchecked": audit.unchecked,
+                     "penetrating": audit.penetrating, "min_gap": audit.min_gap,
+                     "segment_depth": audit.segment_depth,
                      "frame_min_gap": float(frame_gaps(scene, traj.x).min()),
                      "retry_rate": float(rej / max(acc + rej, 1)),
                      "min_dt_ratio": float(st["min_dt"].min() / i.dt),
