@@ -26,10 +26,13 @@ Checks per case:
 ``contact.vaulting.vaults``: pillar interactions of the vaulting case in which ``R_ee`` stays
 within 12 % of ``L`` (physics.md s.5); at least one.
 
-``contact.tangential.flat.rate`` / ``.circle.rate``: a rigid straight filament sliding along a
-rounded square's flat face / over a circle's top in uniform flow along the surface moves at the
-speed of the same scene without the obstacle, within 1 % (frictionless: tangential motion is
-untouched).
+``contact.tangential.theta{0.3,1}.rate``: a rigid straight filament pressed onto a rounded
+square's flat face by uniform flow at 0.3 and 1 rad into the face slides along it at the speed
+of the same scene without the obstacle, to round-off (frictionless: the contact impulse is
+normal to the face, so tangential motion is untouched); ``.pressed``: the contact is active on
+at least 90 % of the steps (without that the comparison would be empty). Curved walls: the
+toy test ``tests/test_contact_toy.py::test_tangential_motion_untouched`` (a swirl on a
+circle). A filament pressed on a circle's top is not such a case: off-centre contact turns it.
 
 ``contact.complementarity.residual``: one step of a filament pressed onto a circle; at active
 contacts the linearised gap after the step equals its target, elsewhere it is at least the
@@ -58,8 +61,11 @@ from .registry import Outcome, register
 
 SRC_PEN = "physics.md s.4a: no node ever inside a pillar (count must be 0)"
 SRC_GAP = "g > 0 outside the pillars (signed distance of the shape)"
-SRC_TAN = "same scene without the obstacle (rule keeps the tangential part)"
-TANGENTIAL_TOL = 0.01
+SRC_TAN = "same scene without the obstacle (frictionless: the impulse is normal to the face)"
+#: Frictionless: along a flat face the speed is the free one to round-off (measured: equal to
+#: the last bit at both angles).
+TANGENTIAL_TOL = 1e-9
+PRESSED_MIN = 0.9
 #: Smallest accepted step over the scene's dt that a case may reach.
 MIN_DT_FRACTION = 0.01
 SRC_DONE = "hard contact (physics.md s.4a): every member completes (dt never collapses)"
@@ -108,21 +114,25 @@ def _vault_check(r: dict):
 
 
 def _tangential(data: dict) -> list:
-    t0 = time.perf_counter()
-    flat = tangential_rate({"shape": "rounded_square", "half_side": 0.5, "corner_radius": 0.1},
-                           (-0.1, 0.5 + 0.5 * 0.005 * 0.5))
-    wall = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    round_ = tangential_rate({"shape": "circle", "diameter": 1.0},
-                             (-0.1, 0.5 + 0.5 * 0.005 * 0.5))
-    wall_c = time.perf_counter() - t0
-    data["tangential_flat"], data["tangential_circle"] = flat, round_
-    return [compare(f"contact.tangential.{label}.rate", "COM speed with contact / without",
-                    r["ratio"], 1.0, SRC_TAN, TANGENTIAL_TOL, w, shape=shape,
-                    in_contact_fraction=r["in_contact_fraction"], min_gap=r["min_gap"],
-                    free_speed=r["free_speed"], contact_speed=r["contact_speed"])
-            for label, r, w, shape in (("flat", flat, wall, "rounded_square flat face"),
-                                       ("circle", round_, wall_c, "circle, over its top"))]
+    checks = []
+    face = {"shape": "rounded_square", "half_side": 0.5, "corner_radius": 0.1}
+    for label, theta in (("theta0.3", -0.3), ("theta1", -1.0)):
+        t0 = time.perf_counter()
+        r = tangential_rate(face, (-0.1, 0.5 + 0.5 * 0.005 * 0.5), theta)
+        wall = time.perf_counter() - t0
+        data[f"tangential_{label}"] = r
+        common = {"shape": "rounded_square flat face", "flow_angle": theta,
+                  "in_contact_fraction": r["in_contact_fraction"], "min_gap": r["min_gap"],
+                  "normal_drift": r["normal_drift"]}
+        checks += [
+            compare(f"contact.tangential.{label}.rate", "COM speed along the face, with contact "
+                    "/ without", r["ratio"], 1.0, SRC_TAN, TANGENTIAL_TOL, wall,
+                    free_speed=r["free_speed"], contact_speed=r["contact_speed"], **common),
+            compare(f"contact.tangential.{label}.pressed",
+                    "fraction of accepted steps with an active contact", r["active_fraction"],
+                    PRESSED_MIN, "the contact must act for the comparison to mean anything", 0.0,
+                    wall, mode="lower", **common)]
+    return checks
 
 
 def _run_cases(quick: bool, rule: str, data: dict) -> list:

@@ -209,16 +209,19 @@ def compare_rules(a: dict, b: dict) -> dict:
     return out
 
 
-def tangential_rate(shape: dict, center: tuple[float, float]) -> dict:
-    """COM speed of a rigid filament sliding along a pillar in tangent uniform flow, with and
-    without the obstacle (same scene otherwise); the filament starts inside the contact layer.
+def tangential_rate(shape: dict, center: tuple[float, float], theta: float) -> dict:
+    """A rigid straight filament pressed onto a flat face and sliding along it: uniform flow at
+    angle ``theta`` (negative: into a top face), with and without the obstacle (same scene
+    otherwise). The filament starts along x just above the face, ``L/a = 0.5``,
+    ``l_p = inf``, ``mu_bar = 10`` (stiff: it stays straight); it travels about ``0.2 a``.
 
-    ``L/a = 0.5``, ``l_p = inf``, ``mu_bar = 10`` (stiff: the filament stays straight), flow
-    along x, filament along x; it travels ``0.2 a``.
+    Returns the COM speeds along the face (x) with and without contact, their ratio, the
+    fraction of accepted steps with an active contact (the rule must act, or the comparison
+    is empty) and the COM's normal drift after the first contact.
     """
     base = {"filament": {"L_over_a": 0.5, "nodes": 16, "angle": 0.0, "center": list(center)},
-            "flow": {"kind": "uniform", "mu_bar": 10.0},
-            "integrator": {"dt": 1e-4, "t_end": 0.02, "save_every": 50},
+            "flow": {"kind": "uniform", "mu_bar": 10.0, "theta": float(theta)},
+            "integrator": {"dt": 1e-4, "t_end": 0.02, "save_every": 1},
             "ensemble": {"size": 1}}
     free = Scene.from_dict(base)
     walled = Scene.from_dict({**base, "obstacles": {**shape, "spacing": math.inf}})
@@ -231,8 +234,11 @@ def tangential_rate(shape: dict, center: tuple[float, float]) -> dict:
         out[f"{label}_speed"] = float((com[-1, 0] - com[0, 0]) / traj.time[-1])
         if label == "contact":
             st = stepper.stats
+            out["active_fraction"] = float(st["active_steps"].sum() / st["accepted"].sum())
             out["in_contact_fraction"] = float(st["in_contact"].sum() / st["accepted"].sum())
             out["min_gap"] = float(st["min_gap"].min())
             out["rejected"] = int(st["rejected"].sum())
+            half = len(com) // 2  # pressed by then: the normal position holds
+            out["normal_drift"] = float(np.ptp(com[half:, 1]))
     out["ratio"] = out["contact_speed"] / out["free_speed"]
     return out

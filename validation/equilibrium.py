@@ -10,7 +10,9 @@ effective sample size is ``Var(single frame) / stderr^2``, with a floor per case
 (:data:`ESS_MIN`, ``.ess_min``) so the z checks keep their resolution. Two checks per quantity: the
 statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs values,
 :mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
-``N = 32``), and ``|value / continuum - 1| <= 3 %``.
+``N = 32``), and ``|value / continuum - 1| <= 3 %`` (for ``<R^2>/L^2`` and the tangent correlation, both at most
+1, on their thermal parts ``1 - value``: at ``l_p/L = 20`` a rigid rod is within 1.2 % of the
+values themselves).
 
 Sampler: the plain dynamic step of :mod:`fiber.kernels`, the one every flow uses (Brownian
 default: backward-Euler bending with the compensating bending noise, exact Ito drift
@@ -99,8 +101,12 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
         checks.append(compare(tag + ".z", f"(<{name}> - exact discrete) / stderr",
                               (mean - exact) / se, 0.0, SRC + "; discrete Gibbs value",
                               Z_TOL, wall, mode="abs", value_mean=mean, **common))
-        checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC, REL_TOL,
-                              wall, **common))
+        if name.startswith("a"):
+            checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC,
+                                  REL_TOL, wall, **common))
+        else:  # bounded by 1 (L = 1): compare the thermal part, or a rigid rod would pass
+            checks.append(compare(tag + ".rel", f"1 - <{name}> vs continuum (thermal part)",
+                                  1.0 - mean, 1.0 - cont, SRC, REL_TOL, wall, **common))
         rows.append({"quantity": name, "mean": mean, "stderr": se, "ess": ess,
                      "exact_discrete": exact, "continuum": cont})
     worst = min(rows, key=lambda r: r["ess"])

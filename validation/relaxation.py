@@ -9,20 +9,25 @@
 - Inextensibility is not checked: the state is the position of node 0 and the tangent angles of
   ``N - 1`` segments of fixed length ``ds`` (:mod:`fiber.kernels`), so every node position rebuilt
   from it spans length ``L`` exactly, by construction; a check of it could not fail.
-- Stability on the hard case ``l_p/L = 0.25``, shear ``mu_bar = 1e5``, ``N = 128`` at the
-  advertised largest step ``dt = 0.1 / mu_bar`` (strain 0.1 per step) and at 10x it: no blow-up.
-- Largest stable ``dt`` of the default shear scene (``studies/shear_brownian.toml``: ``N = 32``,
-  ``l_p/L = 20``, ``mu_bar = 1e3``) from a scan, reported against the advertised value.
+- Accuracy at the advertised largest step ``dt = 0.1 / mu_bar`` (strain 0.1 per step): without
+  noise the run at ``dt`` and one at ``dt / 64`` from the same bent filament (mode 1, end
+  deflection 0.2 L) in shear stay within ``1e-2 L`` of each other after 2 strain units, on the
+  hard case (``N = 128``, ``mu_bar = 1e5``) and the default shear scene (``N = 32``, ``L/a = 0.7``, ``mu_bar = 1e3``);
+  the error at 0.1x to 10x the advertised ``dt`` is reported. Stability alone is not checked:
+  bending and tension are implicit and the state is angles, so the state stays finite at any
+  ``dt`` (measured: up to 1e4x the advertised ``dt`` at ``l_p/L = 0.25``, ``mu_bar = 1e5``);
+  a check of it could not fail.
 """
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from fiber.geometry import bent_state
-from fiber.integrate import ADVERTISED_STRAIN_PER_STEP, NonFiniteError, Stepper, advertised_dt
+from fiber.geometry import bent_state, positions
+from fiber.integrate import ADVERTISED_STRAIN_PER_STEP, Stepper, advertised_dt
 from fiber.relaxation import measured_rate, observed_order, rate_reference
 from fiber.scene import Filament
 from flow.field import Shear
@@ -33,6 +38,11 @@ from .registry import Figure, Outcome, register
 
 RATE_TOL = 5e-3
 ORDER_TOL = 0.3
+#: Shape accuracy at the advertised dt: max node error over L after ACC_STRAIN strain units of
+#: shear from a mode-1 bend (end deflection 0.2 L), against dt / 64. Measured: 5.8e-3 (hard
+#: case) and 4.7e-3 (default scene), first order in dt (the explicit flow term): 1.6e-2 and
+#: 2.0e-2 at 3x the advertised dt.
+ACC_STRAIN, ACC_TOL = 2.0, 1e-2
 SRC_RATE = "references.md s.4: (beta_n L)^4 (1 + 2/c) / tau, free-free beam modes"
 
 
@@ -72,38 +82,39 @@ def _order_checks(quick: bool, data: dict) -> list:
     return checks
 
 
-def _survives(fil: Filament, mu_bar: float, dt: float, t_end: float, members: int = 4) -> bool:
-    st = Stepper(fil, dt, Shear(1.0), mu_bar, seed=11)
-    q = np.repeat(bent_state(fil.nodes, fil.L_over_a, 0.3)[None], members, axis=0)
-    try:
-        st.advance(q, np.arange(members), 0, max(1, round(t_end / dt)))
-    except NonFiniteError:
-        return False
-    return bool(np.all(np.isfinite(q)))
+def shape_error(fil: Filament, mu_bar: float, dt: float, strain: float = ACC_STRAIN) -> float:
+    """Max node distance / L after ``strain`` shear strain units between a run at ``dt`` and one
+    at ``dt / 64`` (no noise: the same trajectory), from a mode-1 bent filament (end deflection
+    0.2 L) at 0.3 rad to the flow."""
+    out = []
+    for step in (dt, dt / 64):
+        st = Stepper(fil, step, Shear(1.0), mu_bar, seed=11)
+        q = bent_state(fil.nodes, fil.L_over_a, 0.3, 1, 0.2)[None].copy()
+        st.advance(q, np.arange(1), 0, max(1, round(strain / (mu_bar * step))))
+        out.append(positions(q, fil.ds)[0])
+    return float(np.abs(out[0] - out[1]).max() / fil.L_over_a)
 
 
-def _stability_checks(quick: bool, data: dict) -> list:
+def _accuracy_checks(quick: bool, data: dict) -> list:
     checks = []
-    hard = Filament(nodes=128, lp_over_L=0.25)
-    mu = 1e5
-    for factor in (1, 10):
+    cases = {"hard": (Filament(nodes=128, lp_over_L=math.inf), 1e5),
+             "default": (Filament(nodes=32, lp_over_L=math.inf, L_over_a=0.7), 1e3)}
+    for name, (fil, mu) in cases.items():
         t0 = time.perf_counter()
-        dt = factor * advertised_dt(mu)
-        ok = _survives(hard, mu, dt, 2e-3 if quick else 2e-2)
-        checks.append(compare(f"relaxation.stability.hard.x{factor}", "finite state (1 = yes)",
-                              float(ok), 1.0, "issue 4: no blow-up at the advertised dt", 0.0,
-                              time.perf_counter() - t0, mode="abs", dt=dt, mu_bar=mu,
-                              nodes=128, lp_over_L=0.25))
-    t0 = time.perf_counter()
-    fil = Filament(nodes=32, lp_over_L=20.0, L_over_a=0.7)
-    scan = [1e-5, 1e-4, 1e-3, 1e-2]
-    stable = [dt for dt in scan if _survives(fil, 1e3, dt, 0.05)]
-    largest = max(stable) if stable else 0.0
-    data["stability_scan"] = {"dt": scan, "stable": [dt in stable for dt in scan]}
-    checks.append(compare("relaxation.stability.default_largest_dt", "largest stable dt of the "
-                          "default shear scene (tau)", largest, advertised_dt(1e3),
-                          f"advertised dt = {ADVERTISED_STRAIN_PER_STEP}/mu_bar", 0.0,
-                          time.perf_counter() - t0, mode="lower", scan=scan))
+        dt = advertised_dt(mu)
+        err = shape_error(fil, mu, dt)
+        checks.append(compare(f"relaxation.accuracy.{name}", "max node error / L after "
+                              f"{ACC_STRAIN:g} strain units at the advertised dt (vs dt/64)",
+                              err, ACC_TOL, f"advertised dt = {ADVERTISED_STRAIN_PER_STEP}/mu_bar "
+                              f"keeps the shape within {ACC_TOL:g} L", 0.0,
+                              time.perf_counter() - t0, mode="upper", dt=dt, mu_bar=mu,
+                              nodes=fil.nodes, L_over_a=fil.L_over_a))
+    fil, mu = cases["default"]
+    factors = [0.1, 0.3, 1.0, 3.0, 10.0]
+    errs = [shape_error(fil, mu, f * advertised_dt(mu)) for f in factors]
+    ok = [f for f, e in zip(factors, errs) if e <= ACC_TOL]
+    data["accuracy_scan"] = {"dt_over_advertised": factors, "shape_error": errs,
+                             "largest_accurate": max(ok) if ok else 0.0, "tolerance": ACC_TOL}
     return checks
 
 
@@ -111,7 +122,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     plt = pyplot()
 
     d = outcome.data
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
     for a, key, x, lab in ((ax[0], "order_N", "nodes", "N - 1"),
                            (ax[1], "order_dt", "dt_lambda", "dt lambda_1")):
         xs = np.array(d[key][x], float) - (1 if key == "order_N" else 0)
@@ -119,17 +130,27 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         a.set_xlabel(lab)
         a.set_ylabel("relative rate error")
         a.legend()
+    acc = d["accuracy_scan"]
+    ax[2].loglog(acc["dt_over_advertised"], acc["shape_error"], "o-", label="default shear scene")
+    ax[2].axhline(acc["tolerance"], color="gray", lw=0.8, label="tolerance")
+    ax[2].axvline(1.0, color="k", ls=":", lw=0.8, label="advertised dt")
+    ax[2].set_xlabel("dt / advertised dt")
+    ax[2].set_ylabel("max node error / L (vs dt/64)")
+    ax[2].legend(fontsize=8)
     path = outdir / "relaxation_orders.png"
     return [save_figure(fig, path, "Mode-1 decay-rate error against N (continuum reference) and dt "
-                         "(fine-dt reference at the same N).")]
+                         "(fine-dt reference at the same N); right: shape error after 2 shear "
+                         "strain units against dt / 64, first order in dt (the explicit flow "
+                         "term), below the tolerance up to the advertised dt.")]
 
 
-@register("relaxation", "Filament relaxation, convergence, stability",
+@register("relaxation", "Filament relaxation, convergence, accuracy at the advertised dt",
           "Deterministic decay rates of free-free bending modes against (beta_n L)^4 (1+2/c), "
-          "observed orders in N and dt, and stability on stiff shear cases (the length is exact "
-          "by construction: tangent angles of fixed-length segments).", plot=plot)
+          "observed orders in N and dt, and the shape error in shear at the advertised dt "
+          "against dt/64 (the length is exact by construction: tangent angles of "
+          "fixed-length segments).", plot=plot)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = (_rate_checks(quick, data) + _order_checks(quick, data)
-              + _stability_checks(quick, data))
+              + _accuracy_checks(quick, data))
     return Outcome(checks, data)
