@@ -106,11 +106,11 @@ def test_shear_compressional_axis():
     assert abs(axis @ np.array([1.0, -1.0])) / math.sqrt(2) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("mode,value", [(1, 306.4), (2, 1548.8), (3, 3861.4)])
-def test_shear_leading_order_thresholds_match_literature(leading, mode, value):
-    """Becker & Shelley 2001 (references.md s.5): quasi-static shear thresholds of the C, S and
-    W modes at leading order."""
-    assert round(frozen_threshold(SHEAR, leading, mode), 1) == value
+def test_shear_leading_order_threshold_matches_literature(leading):
+    """Becker & Shelley 2001 (references.md s.5): the quasi-static shear threshold of the C
+    mode at leading order. (Modes 2, 3 would only repeat the extension values times 2: the
+    frozen threshold is the extension one over the axis strain rate 1/2 by definition.)"""
+    assert round(frozen_threshold(SHEAR, leading), 1) == 306.4
 
 
 @pytest.mark.parametrize("kwargs,match", [

@@ -17,7 +17,7 @@ REQUIRED = {
     "buckling": ("buckling.extension.linear.mode1.c_inf", "buckling.extension.linear.mode2.c_inf",
                  "buckling.extension.linear.mode3.c_inf",
                  "buckling.extension.linear.mode1.c_default",
-                 "buckling.shear.linear.mode1.c_inf", "buckling.shear.linear.mode1.c_default",
+                 "buckling.shear.linear.mode1.c_inf",
                  "buckling.extension.simulation.mode1.c_default"),
     "contact": tuple(f"contact.{case}.{k}" for case in ("head_on_1e4", "head_on_1e5",
                                                         "wrapping", "squeezing", "floppy_noisy",

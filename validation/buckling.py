@@ -13,7 +13,8 @@ References (``shared/references.md`` section 5):
   of the growth rate per added Legendre polynomial (fit over 4..7 per parity) must exceed 1;
 - shear ``u = (gamma y, 0)``, filament frozen on the compressional axis: strain rate
   ``gamma/2`` (eigenvalue of the symmetric gradient), so ``eta_c = 2 eta_c,ext``:
-  306.4 at leading order (Becker & Shelley 2001), and ``2 x`` the BVP value at finite ``c``.
+  306.4 at leading order (Becker & Shelley 2001). At finite ``c`` that factor 2 is the
+  definition of the frozen threshold, so no check repeats the extension one there.
 
 Direct simulation with the suite's integrator (:mod:`validation.buckling_simulation`): growth
 rates and threshold in extension at two ``c``, one flip in shear below and above threshold.
@@ -98,13 +99,9 @@ def _linear_shear_checks() -> list:
                       "quasi-static threshold eta_c = 8 pi mu gamma L^4/(B c), frozen filament",
                       value, SHEAR_LEADING_ORDER[1], SHEAR_SOURCE, PRINTED_TOL,
                       time.perf_counter() - t0, mode="abs", c="inf")]
-    t0 = time.perf_counter()
-    value = frozen_threshold(SHEAR, ExtensionStability(DEFAULT_C))
-    ref = 2 * bvp_threshold(DEFAULT_C, 1)
-    checks.append(compare("buckling.shear.linear.mode1.c_default",
-                          "quasi-static threshold in shear at finite c", value, ref,
-                          "2 x " + BVP_SOURCE + " (strain rate gamma/2 on the axis)", BVP_TOL,
-                          time.perf_counter() - t0, c=DEFAULT_C))
+    # no finite-c shear check: the frozen threshold is the extension threshold over the axis
+    # strain rate 1/2 by definition, so against 2 x the BVP threshold it would repeat
+    # buckling.extension.linear.mode1.c_default
     return checks
 
 
