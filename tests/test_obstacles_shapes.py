@@ -145,11 +145,15 @@ def test_new_shapes_mesh(shape):
 
 
 def test_rounded_square_fem_solve():
-    """The FEM cell solve runs; the 4-fold y-driven solve is the rotated x-driven one."""
-    sol = fem.solve(Lattice(2.0, RoundedSquare()), 0.1)
-    mx, my = (f.mean_velocity for f in sol.unit_fields())
+    """The FEM cell solve runs; an explicit y-driven solve on the same (not symmetric) mesh
+    matches the rotated x-driven field the 4-fold symmetry uses (measured: mean velocity within
+    1.9e-6 relative, cross-flow 2.8e-7 of the main flow)."""
+    lat = Lattice(2.0, RoundedSquare())
+    sol = fem.solve(lat, 0.1)
+    mx, _ = (f.mean_velocity for f in sol.unit_fields())
+    _, fy = (f.mean_velocity for f in fem.solve(lat, 0.1, use_symmetry=False).unit_fields())
     assert np.isfinite(sol.drag) and sol.drag > 0
-    assert my == pytest.approx([-mx[1], mx[0]], abs=1e-12)
+    assert fy == pytest.approx([-mx[1], mx[0]], abs=1e-5 * mx[0])
     assert abs(mx[1]) < 1e-6 * mx[0]
 
 
