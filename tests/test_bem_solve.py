@@ -44,7 +44,8 @@ def test_superficial_velocity_of_combined_field(theta):
     sol = bem.solve(lattice)
     S = lattice.spacing
     for axis, target in ((0, np.cos(theta)), (1, np.sin(theta))):
-        for offset in (-S / 2, 0.1):
+        # interior lines: on x = -S/2 the mean velocity is the normalised flux by definition
+        for offset in (-0.35, 0.1):
             flux = line_flux(lambda p: sol.velocity(p, theta), lattice, axis, offset) / S
             assert flux == pytest.approx(target, abs=1e-10)
 

@@ -76,7 +76,8 @@ def test_velocity_field_interface_periodic_and_zero_inside(dense):
     assert fn(data, 0.1, 0.2) == (0.0, 0.0) and fn(data, S + 0.49, 0.0) == (0.0, 0.0)
 
 
-@pytest.mark.parametrize("axis, offset", [(0, -0.6), (0, 0.2), (1, 0.0), (1, 0.45)])
+# interior lines (on the cell edge the mean velocity is the normalised flux by definition)
+@pytest.mark.parametrize("axis, offset", [(0, -0.35), (0, 0.2), (1, 0.0), (1, 0.45)])
 def test_table_flux_equals_superficial_velocity(dense, axis, offset):
     lattice, _, tables = dense
     flow = LatticeFlow(tables[128], THETA)

@@ -3,14 +3,14 @@
 Checks (``shared/references.md`` section 1; physics.md section 1):
 
 - BEM drag ``F/(mu U)`` against the high-precision values for ``c = 0.05 ... 0.6``, relative
-  tolerance 1e-8 (the references carry 10 digits, so ~1e-10 is their own rounding);
+  tolerance 1e-9 (the references carry 10 digits, so ~1e-10 is their own rounding);
 - spectral convergence in the number ``N`` of boundary nodes: ``log(err)`` falls linearly in
   ``N`` (fitted rate >= 0.5 per node at ``c = 0.4``);
 - BEM against FEM on the same geometry (``lambda/a = 1.2, 1.5, 2.0`` and an ellipse): drag,
   and max / RMS velocity difference at the fluid nodes of a table grid; the difference falls
   at FEM's rate under refinement (P2 velocity: ``O(h^3)``, asserted ``>= 2.5``);
 - table against direct BEM: max error of the default interpolation in the bulk, within
-  ``0.02 a`` of the pillar and in the narrowest gap, <= 1e-4 ``u_inf`` at the default grid;
+  ``0.02 a`` of the pillar and in the narrowest gap, <= 1e-6 ``u_inf`` at the default grid;
 - mass conservation: flux through vertical and horizontal lines (Gauss-Legendre on the fluid
   sub-intervals) equals ``S cos Theta`` and ``S sin Theta``;
 - no-slip residual of the BEM solution on the curve between the nodes;
@@ -38,14 +38,16 @@ from . import references as ref
 from .check import compare
 from .registry import Outcome, register
 
-BEM_DRAG_TOL = 1e-8
+# Tolerances a few times the largest error measured over the four geometries (quick and full
+# run the same checks at the default sizes), in the comments:
+BEM_DRAG_TOL = 1e-9  # 2.7e-10 (c = 0.6); the references carry 10 digits
 SPECTRAL_RATE = 0.5
 FEM_ORDER, FEM_ORDER_TOL = 3.0, 0.5
-TABLE_TOL = 1e-4
-FLUX_TOL_BEM, FLUX_TOL_TABLE = 1e-9, 1e-5
-NO_SLIP_TOL = 1e-9
-CLOSE_TOL = 1e-8
-SELF_DRAG_TOL = 1e-10
+TABLE_TOL = 1e-6  # 3.4e-7 (within 0.02 a of the wall, lambda/a = 1.2)
+FLUX_TOL_BEM, FLUX_TOL_TABLE = 3e-12, 1e-7  # 2.4e-13 and 1.6e-8
+NO_SLIP_TOL = 5e-11  # 6.8e-12 (lambda/a = 1.5)
+CLOSE_TOL = 2e-10  # 1.7e-11
+SELF_DRAG_TOL = 1e-12  # 1.4e-13 (256 against 512 nodes: both near round-off)
 THETA = 0.3
 
 
@@ -172,7 +174,9 @@ def _spectral_check(data: dict):
 def _flux_checks(name: str, lattice: Lattice, velocity, source: str, tol: float, wall: float):
     """Flux through vertical / horizontal lines over ``S`` vs the superficial velocity."""
     S = lattice.spacing
-    offsets = [-S / 2, -0.3, 0.0, 0.17]
+    # interior lines only: through the cell edge x = -S/2 the flux is the normalisation of the
+    # mean velocity, so it would match by definition
+    offsets = [-0.3, 0.0, 0.17, 0.4 * S]
     target = (np.cos(THETA), np.sin(THETA))
     checks = []
     for axis, label in ((0, "vertical"), (1, "horizontal")):

@@ -22,10 +22,11 @@ References (``shared/references.md`` section 1):
   meshes vary ``e / h^4`` by a few per cent, so only a fit over four meshes is asserted;
 - Theta-independence: for a square array the drag does not depend on the direction of the
   pressure gradient; with the x- and y-driven problems solved separately on the same
-  (not exactly symmetric) mesh, ``D(Theta)`` must agree with ``D(0)`` within 1e-5;
+  (not exactly symmetric) mesh, ``D(Theta)`` must agree with ``D(0)`` within 2e-7;
 - the dilute limit, Hasimoto (1959) + Sangani-Acrivos terms, at ``c = 0.01``: the published
   constant 0.738 carries 3 decimals, so the tolerance is its rounding (5e-4) over the
-  denominator; the constant implied by the FEM drag is reported too;
+  denominator; the constant implied by the FEM drag is reported with it (a check on it would
+  be the same inequality);
 - the near-touching limit at ``c = 0.75`` against lubrication theory (stated accuracy 0.1 %).
 """
 from __future__ import annotations
@@ -46,7 +47,7 @@ DRAG_TOL = 1e-5
 ORDER_EXPECTED, ORDER_TOL = 4.0, 0.25  # absolute: [3.75, 4.25]
 #: Mesh sizes of the order fit (asymptotic range, see the module docstring).
 ORDER_H_QUICK, ORDER_H_FULL = (0.07, 0.05, 0.035, 0.025), (0.05, 0.035, 0.025, 0.018)
-THETA_TOL = 1e-5
+THETA_TOL = 2e-7  # measured at most 2.6e-8 (Theta = pi/4)
 DILUTE_C = 0.01
 LUBRICATION_C, LUBRICATION_TOL = 0.75, 1e-3
 
@@ -104,12 +105,12 @@ def _dilute_checks(data: dict) -> list:
     denom = 4 * np.pi / d_h
     const = ref.hasimoto_constant_from_drag(DILUTE_C, sol.drag)
     data["dilute"] = {"c": DILUTE_C, "drag": sol.drag, "hasimoto": d_h, "constant": const}
+    # one check: the implied constant's error is this one's times 4 pi / d_h exactly, so a
+    # second check on it would be the same inequality
     return [
         compare("flow_drag.dilute.hasimoto", "dimensionless drag F/(mu U)", sol.drag, d_h,
-                "Hasimoto 1959 + Sangani & Acrivos 1982 terms", 5e-4 / denom, wall, c=DILUTE_C),
-        compare("flow_drag.dilute.constant", "Hasimoto constant implied by the FEM drag", const,
-                ref.HASIMOTO_CONSTANT, "Hasimoto 1959 (published to 3 decimals)", 5e-4, wall,
-                mode="abs", c=DILUTE_C),
+                "Hasimoto 1959 + Sangani & Acrivos 1982 terms", 5e-4 / denom, wall, c=DILUTE_C,
+                implied_constant=const, published_constant=ref.HASIMOTO_CONSTANT),
     ]
 
 
