@@ -2,6 +2,7 @@ import json
 
 import pytest
 
+from flow import Lattice, fem
 from validation.cli import main
 
 SOLVE_KEYS = {"spacing", "area_fraction", "method", "drag", "permeability", "dofs", "wall_s", "h"}
@@ -23,7 +24,8 @@ def test_flow_solve_json(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert SOLVE_KEYS <= set(data)
     assert data["method"] == "fem" and data["h"] == 0.15 and data["dofs"] > 0
-    assert data["permeability"] == pytest.approx(1.44 / data["drag"])
+    # the CLI passes spacing and h through: the same drag as a direct solve
+    assert data["drag"] == pytest.approx(fem.solve(Lattice(1.2), 0.15).drag, rel=1e-12)
     assert json.loads(capsys.readouterr().out) == data
 
 

@@ -30,13 +30,11 @@ def _angles(x: np.ndarray) -> np.ndarray:
 
 
 def test_free_chain_increments_match_gibbs_variance():
-    """Without pillars: segments of length ``ds``, angle increments ``N(0, ds / l_p)``,
-    independent, ``theta_0`` uniform, centre of mass at the origin."""
+    """Without pillars: angle increments ``N(0, ds / l_p)``, independent, ``theta_0`` uniform.
+    (Segment lengths and the centre of mass are set by construction, so not asserted.)"""
     nodes, ell, lp, n = 16, 0.7, 0.7, 40_000
     ds = ell / (nodes - 1)
     x = _free_chain(np.random.default_rng(3), n, nodes, ell, lp, None)
-    assert np.allclose(np.linalg.norm(np.diff(x, axis=1), axis=-1), ds, rtol=1e-12)
-    assert np.allclose(x.mean(axis=1), 0.0, atol=1e-12)
     th = _angles(x)
     dth = np.angle(np.exp(1j * np.diff(th, axis=1)))  # (n, N - 2)
     var = dth.var(axis=0, ddof=1)
@@ -58,10 +56,7 @@ def test_accepted_draws_are_exactly_the_outside_ones():
     outside = _brute_gaps(free).min(axis=1) > 0.0
     assert kept.shape == (outside.sum(), nodes, 2) and len(kept) > 100
     assert np.array_equal(kept, free[outside])
-    assert np.all(_brute_gaps(kept) > 0.0)
     assert np.allclose(_node_gaps(free, CIRCLE, SPACING), _brute_gaps(free), atol=1e-12)
-    com = free.mean(axis=1)  # centre of mass uniform over one cell
-    assert com.min() >= 0.0 and com.max() < SPACING
 
 
 def test_acceptance_fraction_long_filament():

@@ -5,10 +5,12 @@ import math
 import tomllib
 
 import h5netcdf
+import numpy as np
 import pytest
 
 from fiber.contact.stepper import ContactStepper
-from fiber.run import stepper_for
+from fiber.integrate import run_states
+from fiber.run import initial_states, stepper_for
 from fiber.scene import Scene
 from validation.cli import main
 from validation.contact_cases import CASES, STUDIES, case_scene, frame_gaps
@@ -115,13 +117,15 @@ def test_postarray_run_writes_contact_statistics(tmp_path, capsys):
                      "obstacles": {"spacing": math.inf}}).save(path)
     out = tmp_path / "r.nc"
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
+    scene = Scene.load(path)  # the same run in memory: the file must hold its statistics
+    st = stepper_for(scene)
+    i = scene.integrator
+    run_states(st, initial_states(scene), np.arange(scene.ensemble.size), i.n_steps,
+               i.save_every)
+    mem = st.stats
     with h5netcdf.File(out, "r") as f:
-        for key in ("contact_accepted", "contact_rejected", "contact_rejected_implicit",
-                    "contact_mean_dt", "contact_min_gap", "contact_gap_hist"):
-            assert key in f.variables
-        # the loop's minimum over every accepted step is at most that of the saved frames (a
-        # subset of them), measured here with the NumPy signed distance
-        frames = frame_gaps(Scene.load(path), f["x"][0])
-        assert 0 < f["contact_min_gap"][0] <= frames.min() * (1 + 1e-12)
-        assert f["contact_in_contact"][0] > 0  # it reached the pillar
-        assert 0 < f.attrs["contact_mean_accepted_dt"] <= 2e-7 * (1 + 1e-12)  # time / steps
+        for key in ("accepted", "rejected", "rejected_implicit", "mean_dt", "min_gap",
+                    "in_contact", "active_steps", "gap_hist", "ep_hist"):
+            np.testing.assert_array_equal(f[f"contact_{key}"][...], mem[key], err_msg=key)
+        assert f["contact_active_steps"][0] > 0  # it reached the pillar and was pushed
+        assert frame_gaps(scene, f["x"][0]).min() > 0  # NumPy signed distance

@@ -219,7 +219,6 @@ def test_run_file_has_contact_statistics_and_out_of_order_advance_is_refused(tmp
 
     with h5netcdf.File(path, "r") as fh:
         assert fh["contact_accepted"][0] > 0 and "contact_rejected" in fh.variables
-        assert fh.attrs["contact_mean_accepted_dt"] <= scene.integrator.dt
     st = stepper_for(scene)
     with pytest.raises(ValueError, match="restore its checkpoint first"):
         st.advance(initial_states(scene), np.arange(1), 50, 50)

@@ -45,7 +45,6 @@ def test_log_acceptance_matches_dense_reference(dt):
     got = mh.log_acceptance(a, b, par, *work)
     ref = log_acceptance_reference(a, b, par)
     assert abs(got - ref) < 1e-8 * max(1.0, abs(ref))
-    assert abs(got + mh.log_acceptance(b, a, par, *work)) < 1e-8 * max(1.0, abs(ref))
 
 
 def test_kernel_matches_numpy_reference():

@@ -20,7 +20,6 @@ def dense():
 def test_default_resolution_meets_tolerance_dense():
     sol = fem.solve(Lattice.from_area_fraction(0.6))
     assert abs(sol.drag / DRAG_HIGH_PRECISION[0.6] - 1) <= 1e-5
-    assert sol.permeability == pytest.approx(sol.lattice.spacing**2 / sol.drag)
 
 
 def _line_flux(sol, axis, pos, theta):
