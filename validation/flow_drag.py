@@ -161,7 +161,9 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     ax.set(xlabel="mesh size h / a", ylabel="relative drag error")
     ax.legend()
     return [f1, save_figure(fig, outdir / "flow_drag_convergence.png",
-                            "Relative drag error versus mesh size (self-similar meshes).")]
+                            "Relative drag error versus mesh size in the asymptotic range (self-similar "
+                            "meshes; coarser ones are pre-asymptotic at c = 0.4), against slope "
+                            "4: the fitted order is the check.")]
 
 
 @register("flow-drag", "Stokes drag of the square array (FEM)", __doc__.split("\n\n")[0],
