@@ -211,3 +211,23 @@ def shear_quasi_static_gain(solver: ExtensionStability, eta: float, angle: float
     gain = cumulative_simpson(rate, x=-u, initial=0.0)
     i = int(np.argmax(gain))
     return float(gain[i]), float(math.pi - math.atan2(1.0, u[i]))
+
+
+def shear_gain_bound(solver: ExtensionStability, eta: float, mode: int = 1,
+                     points: int = 400) -> tuple[float, float]:
+    """The largest quasi-static log-gain of bending mode ``mode`` over one flip in shear, over all
+    start angles, and the start angle that attains it: ``(gain, angle)``.
+
+    Along the rod's rotation the felt strain ``eta u / (1 + u^2)`` (``u = -cot theta``) first
+    rises, then falls, so the frozen growth rate is positive on one interval of ``u``. A flip
+    gains most if it starts where that interval begins, the larger root of
+    ``eta u / (1 + u^2) = eta_c,ext`` (earlier starts add decay first, later ones miss growth):
+    ``u* = (1 + sqrt(1 - 4 r^2)) / (2 r)``, ``r = eta_c,ext / eta``. At or below the shear
+    threshold (``r >= 1/2``) nothing grows: ``(0, nan)``.
+    """
+    r = solver.threshold(mode) / eta
+    if r >= 0.5:
+        return 0.0, math.nan
+    u_star = (1.0 + math.sqrt(1.0 - 4.0 * r * r)) / (2.0 * r)
+    angle = math.pi - math.atan2(1.0, u_star)
+    return shear_quasi_static_gain(solver, eta, angle, mode, points)[0], angle

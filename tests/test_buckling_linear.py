@@ -11,6 +11,8 @@ from fiber.buckling import (
     coefficients,
     compressional_strain,
     frozen_threshold,
+    shear_gain_bound,
+    shear_quasi_static_gain,
 )
 from fiber.buckling_bvp import bvp_growth_rate, bvp_threshold
 
@@ -136,3 +138,18 @@ def test_bad_arguments(leading, call, match):
 def test_rotation_has_no_compressional_axis():
     with pytest.raises(ValueError, match="compressional"):
         compressional_strain(np.array([[0.0, 1.0], [-1.0, 0.0]]))
+
+
+def test_shear_gain_bound_is_the_maximum_over_start_angles():
+    """At 2 eta_c the growth starts where u / (1 + u^2) = 1/4, u = 2 + sqrt(3) = cot 15 deg; no
+    start angle on a fine scan gains more than the bound's; below threshold nothing grows."""
+    solver = ExtensionStability(DEFAULT_C)
+    eta_c = frozen_threshold(SHEAR, solver)
+    gain, angle = shear_gain_bound(solver, 2 * eta_c)
+    assert angle == pytest.approx(math.radians(165.0), abs=1e-12)
+    for f in (2.0, 5.0):
+        gain, angle = shear_gain_bound(solver, f * eta_c)
+        scan = [shear_quasi_static_gain(solver, f * eta_c, a)[0]
+                for a in np.linspace(0.55 * math.pi, 0.995 * math.pi, 60)]
+        assert gain > 0 and max(scan) <= gain + 1e-6
+    assert shear_gain_bound(solver, 0.99 * eta_c)[0] == 0.0

@@ -18,7 +18,11 @@ REQUIRED = {
                  "buckling.extension.linear.mode3.c_inf",
                  "buckling.extension.linear.mode1.c_default",
                  "buckling.shear.linear.mode1.c_inf",
-                 "buckling.extension.simulation.mode1.c_default"),
+                 "buckling.extension.simulation.mode1.c_default",
+                 "buckling.shear.simulation.log_gain.eta2", "buckling.shear.simulation.log_gain.eta5",
+                 "buckling.shear.simulation.log_gain.eta10", "buckling.shear.simulation.gain_1e3",
+                 "buckling.shear.simulation.below.c_default",
+                 "buckling.shear.simulation.cshape.c_default"),
     "contact": tuple(f"contact.{case}.{k}" for case in ("head_on_1e4", "head_on_1e5",
                                                         "wrapping", "squeezing", "floppy_noisy",
                                                         "ellipse_squeezing", "vaulting")

@@ -79,41 +79,53 @@ def _rates_shear(data: dict, outdir: Path) -> Figure:
     ax1.set(xlabel="eta = 8 pi mu gamma L^4 / (B c)", ylabel="frozen growth rate / gamma",
             ylim=(-3, 2), title="filament frozen on the compressional axis")
     ax1.legend(fontsize=7)
-    qs = sh["qs_curve"]
-    ax2.plot(np.array(qs["eta"]) / sh["eta_c"], qs["log_amp_gain"], "k-",
-             label="quasi-static linear theory")
-    tab = sh["table"]
-    ax2.plot([r["factor"] for r in tab], [r["log_amp_gain"] for r in tab], "ro", mfc="none",
-             label="simulation")
-    ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="ln(max A / A0) over the flip",
-            title=f"start {np.degrees(sh['start']):.0f} deg, c = {data['c_default']:.4g}")
-    ax2.legend(fontsize=7)
+    colors = {"c_default": "C3", "c_second": "C0"}
+    for label, curve in sh["qs_curve"].items():
+        c = sh["c"][label]
+        ax2.plot(curve["eta_over_eta_c"], curve["log_amp_gain"], "-", color=colors[label],
+                 lw=1, label=f"quasi-static bound, c = {c:.3g}")
+        rows = [r for r in sh["table"] if r["label"] == label]
+        ax2.plot([r["factor"] for r in rows], [r["log_amp_gain"] for r in rows], "o",
+                 color=colors[label], mfc="none", ms=7, label=f"simulation, c = {c:.3g}")
+    g = sh["gain_1e3"]
+    ax2.axhline(np.log(1e3), color="gray", ls="--", lw=0.8, label="amplitude x 1e3")
+    ax2.plot([g["simulation"]], [np.log(1e3)], "kx", ms=8,
+             label=f"1e3 reached at {g['simulation']:.3f} eta_c (sim.), "
+                   f"{g['quasi_static']:.3f} (bound)")
+    ax2.set(xscale="log", xlabel="eta / eta_c (shear)", ylabel="ln(max |A| / |A0|) over a flip",
+            title="one flip from the best start angle")
+    ax2.legend(fontsize=6)
     path = outdir / "buckling_rate_shear.png"
     return save_figure(fig, path,
                        "Shear: (left) growth rate of a filament frozen on the compressional axis; "
-                       "(right) log-amplification of the mode-1 amplitude over one flip, "
-                       "simulation against the quasi-static linear theory.")
+                       "(right) log gain of the mode-1 amplitude over one flip started where the "
+                       "felt strain first exceeds the threshold (the start that maximises the "
+                       "quasi-static bound): simulated points should sit on the bound's curve, "
+                       "for both c; the cross marks where the flip first gains 1e3.")
 
 
 def _flip_energy(data: dict, outdir: Path) -> Figure:
     plt = pyplot()
     sh = data["simulation"]["shear"]
     fig, ax = plt.subplots(figsize=(5, 3.8))
-    qs = sh["qs_curve"]
-    ax.loglog(np.array(qs["eta"]) / sh["eta_c"], np.exp(2 * np.array(qs["log_amp_gain"])), "k-",
-              label="quasi-static linear, exp(2 G)")
-    tab = sh["table"]
-    ax.loglog([r["factor"] for r in tab], [r["energy_gain"] for r in tab], "ro", mfc="none",
-              label="simulation")
+    curve = sh["qs_curve"]["c_default"]
+    ax.loglog(curve["eta_over_eta_c"], np.exp(2 * np.array(curve["log_amp_gain"])), "k-",
+              label="quasi-static bound, exp(2 G)")
+    rows = [r for r in sh["table"] if r["label"] == "c_default"]
+    ax.loglog([r["factor"] for r in rows], [r["energy_gain"] for r in rows], "ro", mfc="none",
+              label="simulation (best start)")
+    b = sh["below"]
+    ax.loglog([b["factor"]], [b["energy_gain"]], "bs", mfc="none",
+              label=f"simulation, start {np.degrees(b['start']):.0f} deg")
     ax.axhline(1.0, color="gray", ls="--", lw=0.8, label="rigid rod (no growth)")
     ax.set(xlabel="eta / eta_c (shear)", ylabel="max bending energy per flip / initial")
     ax.legend(fontsize=7)
     path = outdir / "buckling_flip_energy.png"
     return save_figure(fig, path,
                        "Maximum bending energy over one flip in shear (deterministic, initial "
-                       "mode-1 end deflection 1e-6 L) versus eta; it leaves the rigid-rod value "
-                       "where the quasi-static linear gain turns positive (above eta_c: the "
-                       "amplitude first decays while the compression is weak).")
+                       "mode-1 end deflection 1e-6 L), reported beside the amplitude checks: "
+                       "it follows the square of the amplitude gain; below eta_c it never "
+                       "exceeds the initial value.")
 
 
 def _chord_frame(xk: np.ndarray):
@@ -137,7 +149,8 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
         label = f"gamma t = {snap['strain'][k]:.2f}, max dev {peak:.1e} L"
         ax1.plot(shown[:, 0], shown[:, 1], label=label)
         ax2.plot(s, dev / peak)
-    ax1.set(aspect="equal", title="shear, 5 eta_c (deflection shown as 0.15 L)",
+    ax1.set(aspect="equal", title=f"shear, 5 eta_c, start {np.degrees(snap['start']):.0f} deg "
+            "(deflection shown as 0.15 L)",
             xlabel="x / L", ylabel="y / L")
     ax1.legend(fontsize=6, loc="lower left")
     ax2.set(xlabel="s / L", ylabel="deflection from chord / max", title="C shape")

@@ -5,12 +5,17 @@
   the two points at +-5 % enter only the interpolation); the threshold where a cubic spline of
   the simulated rates in ``log eta`` crosses zero against the linear threshold (1 %). At the
   default ``c`` and at ``c`` of ``alpha = 0.05``.
-- Shear, deterministic, start at 171 degrees (9 degrees into the compressional quadrant): at
-  ``0.5 eta_c`` the bending energy never exceeds its initial value; at ``5 eta_c`` it grows by
-  >= 1e3 (the amplitude by ~68: the quasi-static linear theory allows at most ~90 for any start,
-  so "1e3 in amplitude" cannot be met), the log-amplification of the mode-1 amplitude matches
-  the quasi-static linear prediction (:func:`fiber.buckling.shear_quasi_static_gain`, 2 %), and
-  the shape at maximum energy is a C (curvature of one sign over the inner 80 %).
+- Shear, deterministic, one flip (Jeffery passage) from the start angle that maximises the
+  quasi-static linear bound (:func:`fiber.buckling.shear_gain_bound`: the flip starts where the
+  felt strain first exceeds the extension threshold): the simulated log gain
+  ``ln(max |A| / |A0|)`` of the mode-1 amplitude against the bound at 2, 5 and 10 ``eta_c``
+  (2 %), at the default ``c`` and at ``c`` of ``alpha = 0.05``; the smallest ``eta / eta_c``
+  whose flip gains 1e3 in amplitude, located by a bracketed root search in the simulation,
+  against the same root of the bound (5 %); at ``0.5 eta_c`` (start 171 degrees) the bending
+  energy never exceeds its initial value; at ``5 eta_c`` the shape at maximum energy is a C
+  (curvature of one sign over the inner 80 %). The bending-energy gain is reported, not
+  checked (the amplitude gain is what the linear theory predicts; the energy grows as its
+  square, with the higher modes' share).
 - Shear with thermal noise (``l_p/L = 20``): fraction of flips whose C reaches an end deflection
   of 0.2 L, versus ``eta`` (figure; bounds at the ends of the range, :func:`noise_checks`).
 """
@@ -28,7 +33,7 @@ from fiber.buckling import (
     SHEAR,
     ExtensionStability,
     frozen_threshold,
-    shear_quasi_static_gain,
+    shear_gain_bound,
 )
 from fiber.buckling_sim import (
     BUCKLED_AMPLITUDE,
@@ -46,7 +51,6 @@ RATE_TOL, THRESHOLD_TOL = 0.02, 0.01
 SECOND_ALPHA = 0.05
 SECOND_C = -math.log(SECOND_ALPHA**2 * math.e)
 SHEAR_START = 0.95 * math.pi
-SHEAR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 5.0, 7.0, 10.0)
 GAIN_TOL = 0.02
 LINEAR_SOURCE = "Legendre-Galerkin linear stability (fiber.buckling)"
 
@@ -104,54 +108,119 @@ def _curvature_sign_changes(x: np.ndarray) -> int:
     return int(np.count_nonzero(np.diff(np.sign(inner))))
 
 
+#: Shear factors ``eta / eta_c`` of the log-gain checks, and the amplitude gain whose smallest
+#: ``eta`` is located (in the simulation and in the quasi-static bound).
+GAIN_FACTORS = (2.0, 5.0, 10.0)
+TARGET_GAIN, TARGET_TOL = 1e3, 0.05
+#: Bracket of ``eta / eta_c`` for the 1e3 search, and its relative tolerance.
+TARGET_BRACKET, TARGET_XTOL = (5.0, 20.0), 1e-3
+
+
+def shear_settings(quick: bool) -> SimSettings:
+    """64 nodes; ``gamma dt = 5e-4`` (quick) or ``2.5e-4``."""
+    return SimSettings(nodes=64, dt_strain=5e-4 if quick else 2.5e-4)
+
+
+def _flip_gain(c: float, eta: float, angle: float, cfg: SimSettings):
+    run = shear_flip(c, eta, angle, settings=cfg)
+    amp = np.abs(run.amplitude)
+    return float(math.log(amp.max() / amp[0])), run
+
+
+def _gain_target(c: float, eta_c: float, gain_of) -> tuple[float, int]:
+    """Smallest ``eta / eta_c`` in :data:`TARGET_BRACKET` at which ``gain_of(eta)`` (a log gain,
+    increasing in ``eta``) reaches ``ln`` :data:`TARGET_GAIN`: Brent's bracketed root (bisection
+    safeguarded by secant steps), and the number of evaluations."""
+    calls = []
+
+    def f(log_factor):
+        calls.append(log_factor)
+        return gain_of(math.exp(log_factor) * eta_c) - math.log(TARGET_GAIN)
+
+    lo, hi = (math.log(b) for b in TARGET_BRACKET)
+    root = brentq(f, lo, hi, xtol=TARGET_XTOL / 2, rtol=1e-12)
+    return math.exp(root), len(calls)
+
+
 def shear_checks(quick: bool, data: dict) -> list:
-    t0 = time.perf_counter()
+    """One flip in shear: the simulated log gain of the mode-1 amplitude from the start angle
+    that maximises the quasi-static bound (:func:`fiber.buckling.shear_gain_bound`) against
+    that bound at 2, 5, 10 ``eta_c``, for two ``c``; the smallest ``eta`` whose flip gains
+    1e3 in amplitude, simulated against the bound's; below threshold no growth (start 171 deg);
+    above it a C shape at maximum energy."""
+    checks, table = [], []
+    cfg = shear_settings(quick)
+    common_cfg = {"nodes": cfg.nodes, "dt_strain": cfg.dt_strain}
+    runs5 = None
+    for c, label in ((DEFAULT_C, "c_default"), (SECOND_C, "c_second")):
+        solver = ExtensionStability(c)
+        eta_c = frozen_threshold(SHEAR, solver)
+        for f in GAIN_FACTORS:
+            t0 = time.perf_counter()
+            bound, angle = shear_gain_bound(solver, f * eta_c)
+            gain, run = _flip_gain(c, f * eta_c, angle, cfg)
+            wall = time.perf_counter() - t0
+            table.append({"c": c, "label": label, "factor": f, "eta": f * eta_c,
+                          "start": angle, "log_amp_gain": gain, "log_amp_gain_qs": bound,
+                          "energy_gain": float(run.energy.max() / run.energy[0])})
+            if label == "c_default" and f == 5.0:
+                runs5 = run
+            suffix = "" if label == "c_default" else ".c_second"
+            checks.append(compare(
+                f"buckling.shear.simulation.log_gain.eta{f:g}{suffix}",
+                f"log gain ln(max |A| / |A0|) of the mode-1 amplitude over one flip, "
+                f"eta = {f:g} eta_c", gain, bound,
+                "quasi-static linear bound on the Jeffery passage, maximised over the start "
+                "angle (fiber.buckling.shear_gain_bound)", GAIN_TOL, wall, eta=f * eta_c,
+                eta_over_eta_c=f, c=c, start_angle=angle,
+                start_angle_deg=math.degrees(angle), amplitude_gain=math.exp(gain),
+                energy_gain=table[-1]["energy_gain"], **common_cfg))
     solver = ExtensionStability(DEFAULT_C)
     eta_c = frozen_threshold(SHEAR, solver)
-    cfg = SimSettings(nodes=64, dt_strain=5e-4 if quick else 2.5e-4)
-    factors = (0.5, 2.0, 5.0) if quick else SHEAR_FACTORS
-    flips = {f: shear_flip(DEFAULT_C, f * eta_c, SHEAR_START, settings=cfg) for f in factors}
-    table = []
-    for f, run in flips.items():
-        gain_qs, orient_qs = shear_quasi_static_gain(solver, f * eta_c, SHEAR_START)
-        amp = np.abs(run.amplitude)
-        table.append({"factor": f, "eta": f * eta_c, "energy_gain": float(run.energy.max() /
-                                                                         run.energy[0]),
-                      "log_amp_gain": float(math.log(amp.max() / amp[0])),
-                      "log_amp_gain_qs": gain_qs, "orientation_qs": orient_qs,
-                      "orientation_max": float(run.orientation[np.argmax(run.energy)])})
+    t0 = time.perf_counter()
+    sim_target, n_sims = _gain_target(
+        DEFAULT_C, eta_c,
+        lambda eta: _flip_gain(DEFAULT_C, eta, shear_gain_bound(solver, eta)[1], cfg)[0])
     wall = time.perf_counter() - t0
-    big = flips[5.0]
-    i_max = int(np.argmax(big.energy))
-    qs_eta = eta_c * np.geomspace(0.9, 12.0, 12 if quick else 30)
+    qs_target, _ = _gain_target(DEFAULT_C, eta_c, lambda eta: shear_gain_bound(solver, eta)[0])
+    checks.append(compare(
+        "buckling.shear.simulation.gain_1e3",
+        "smallest eta / eta_c at which one flip multiplies the amplitude by 1e3 (simulation)",
+        sim_target, qs_target, "the same root of the quasi-static bound", TARGET_TOL, wall,
+        c=DEFAULT_C, simulations=n_sims, bracket=list(TARGET_BRACKET), xtol=TARGET_XTOL,
+        **common_cfg))
+    t0 = time.perf_counter()
+    below = shear_flip(DEFAULT_C, 0.5 * eta_c, SHEAR_START, settings=cfg)
+    wall_below = time.perf_counter() - t0
+    i_max = int(np.argmax(runs5.energy))
+    qs_eta = eta_c * np.geomspace(1.02, 15.0, 16 if quick else 40)
     data.setdefault("simulation", {})["shear"] = {
-        "eta_c": eta_c, "start": SHEAR_START, "table": table,
-        "qs_curve": {"eta": qs_eta.tolist(), "log_amp_gain": [
-            shear_quasi_static_gain(solver, e, SHEAR_START)[0] for e in qs_eta]},
-        "snapshots": {"strain": big.strain[::8].tolist(), "x": big.x[::8].tolist(),
-                      "orientation": big.orientation[::8].tolist(), "i_max": i_max // 8}}
-    row = {r["factor"]: r for r in table}
-    common = {"c": DEFAULT_C, "nodes": cfg.nodes, "dt_strain": cfg.dt_strain, "start_angle": SHEAR_START}
-    return [
+        "eta_c": eta_c, "table": table, "gain_1e3": {"simulation": sim_target,
+                                                     "quasi_static": qs_target,
+                                                     "simulations": n_sims},
+        "qs_curve": {label: {"eta_over_eta_c": (qs_eta / eta_c).tolist(), "log_amp_gain": [
+            shear_gain_bound(ExtensionStability(c), e / eta_c
+                             * frozen_threshold(SHEAR, ExtensionStability(c)))[0]
+            for e in qs_eta]} for c, label in ((DEFAULT_C, "c_default"),
+                                               (SECOND_C, "c_second"))},
+        "c": {"c_default": DEFAULT_C, "c_second": SECOND_C},
+        "below": {"factor": 0.5, "start": SHEAR_START,
+                  "energy_gain": float(below.energy.max() / below.energy[0])},
+        "snapshots": {"strain": runs5.strain[::8].tolist(), "x": runs5.x[::8].tolist(),
+                      "orientation": runs5.orientation[::8].tolist(), "i_max": i_max // 8,
+                      "start": table[1]["start"]}}
+    checks += [
         compare("buckling.shear.simulation.below.c_default",
                 "max bending energy over the flip / initial, eta = 0.5 eta_c",
-                row[0.5]["energy_gain"], 1.0, "no growth below threshold", 1e-9, wall,
-                mode="upper", eta=0.5 * eta_c, **common),
-        compare("buckling.shear.simulation.above.c_default",
-                "max bending energy over the flip / initial, eta = 5 eta_c",
-                row[5.0]["energy_gain"], 1e3, "issue 5: growth >= 1e3", 0.0, wall,
-                mode="lower", eta=5 * eta_c, amplitude_gain=math.exp(row[5.0]["log_amp_gain"]),
-                **common),
-        compare("buckling.shear.simulation.gain.c_default",
-                "log amplification of the mode-1 amplitude over the flip, eta = 5 eta_c",
-                row[5.0]["log_amp_gain"], row[5.0]["log_amp_gain_qs"],
-                "quasi-static linear theory on the Jeffery passage", GAIN_TOL, wall,
-                eta=5 * eta_c, **common),
+                below.energy.max() / below.energy[0], 1.0, "no growth below threshold", 1e-9,
+                wall_below, mode="upper", eta=0.5 * eta_c, c=DEFAULT_C,
+                start_angle=SHEAR_START, **common_cfg),
         compare("buckling.shear.simulation.cshape.c_default",
                 "curvature sign changes (inner 80 %) at maximum energy, eta = 5 eta_c",
-                _curvature_sign_changes(big.x[i_max]), 0, "C shape", 0.0, wall, mode="abs",
-                eta=5 * eta_c, **common),
+                _curvature_sign_changes(runs5.x[i_max]), 0, "C shape", 0.0, 0.0, mode="abs",
+                eta=5 * eta_c, c=DEFAULT_C, start_angle=table[1]["start"], **common_cfg),
     ]
+    return checks
 
 
 NOISE_LP = 20.0
