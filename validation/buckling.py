@@ -17,7 +17,9 @@ References (``shared/references.md`` section 5):
   definition of the frozen threshold, so no check repeats the extension one there.
 
 Direct simulation with the suite's integrator (:mod:`validation.buckling_simulation`): growth
-rates and threshold in extension at two ``c``, one flip in shear below and above threshold.
+rates and threshold in extension at two ``c``; in shear the log gain of one flip from the best
+start angle against the quasi-static bound at 2, 5, 10 ``eta_c`` (two ``c``), the smallest
+``eta`` whose flip gains 1e3 in amplitude, no growth below threshold and a C above it.
 
 ``eta = 8 pi mu rate L^4 / (B c) = rate tau`` with the suite's ``tau = 8 pi mu L^4/(B c)``;
 growth rates are plotted in units of the strain rate (shear: of ``gamma``).
