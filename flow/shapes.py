@@ -63,6 +63,15 @@ class Shape(ABC):
         """Parameters that define the shape (for metadata, scenes, cache keys)."""
         return {"shape": self.kind, **asdict(self)}  # type: ignore[call-overload]
 
+    def min_curvature_radius(self) -> float:
+        """Smallest radius of curvature of the boundary (0 where it has corners). The generic
+        implementation samples the curvature of :meth:`boundary`; shapes with a closed form
+        override it."""
+        t = np.linspace(0.0, 2 * math.pi, 4096, endpoint=False)
+        d1, d2 = self.boundary(t, 1), self.boundary(t, 2)
+        kappa = np.abs(d1[0] * d2[1] - d1[1] * d2[0]) / np.hypot(d1[0], d1[1]) ** 3
+        return float(1.0 / kappa.max())
+
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance ``g`` (positive in the fluid) and unit outward normal at the nearest
@@ -138,6 +147,9 @@ class Circle(Shape):
     def area(self) -> float:
         return math.pi * self.diameter**2 / 4
 
+    def min_curvature_radius(self) -> float:
+        return self.diameter / 2
+
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.circle_gap_reference, points)
@@ -173,6 +185,11 @@ class Ellipse(Shape):
 
     def area(self) -> float:
         return math.pi * self.semi_x * self.semi_y
+
+    def min_curvature_radius(self) -> float:
+        """``b^2 / a`` at the ends of the major axis ``a``."""
+        a, b = max(self.semi_x, self.semi_y), min(self.semi_x, self.semi_y)
+        return b * b / a
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         if self.semi_x >= self.semi_y:
@@ -246,6 +263,9 @@ class RoundedSquare(Shape):
 
     def area(self) -> float:
         return (2 * self.half_side) ** 2 - (4 - math.pi) * self.corner_radius**2
+
+    def min_curvature_radius(self) -> float:
+        return self.corner_radius
 
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
@@ -351,6 +371,9 @@ class Polygon(Shape):
 
     def area(self) -> float:
         return _shoelace(self._v)
+
+    def min_curvature_radius(self) -> float:
+        return 0.0  # the corners
 
     def params(self) -> dict[str, Any]:
         return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fiber.contact.audit import StateAudit, min_curvature_radius
+from fiber.contact.audit import StateAudit
 from fiber.contact.loop import _trace
 from fiber.contact.params import ObstacleParams
 from fiber.contact.stepper import ContactStepper
@@ -48,7 +48,7 @@ def test_corner_cut_has_no_curvature_bound():
     audit.add(_straight(0.99, -0.05, math.pi / 2, 1, 0.1)[None])
     assert audit.penetrating == 0
     assert audit.segment_depth == pytest.approx(0.01 / math.sqrt(2), rel=1e-6)
-    assert math.isinf(audit.sagitta_bound) and min_curvature_radius(shape) == 0.0
+    assert math.isinf(audit.sagitta_bound) and shape.min_curvature_radius() == 0.0
 
 
 def test_min_curvature_radius_of_the_ellipse_matches_the_generic_estimate():
@@ -56,7 +56,7 @@ def test_min_curvature_radius_of_the_ellipse_matches_the_generic_estimate():
     t = np.linspace(0.0, 2 * math.pi, 20001)
     d1, d2 = e.boundary(t, 1), e.boundary(t, 2)
     kappa = np.abs(d1[0] * d2[1] - d1[1] * d2[0]) / np.hypot(d1[0], d1[1]) ** 3
-    assert min_curvature_radius(e) == pytest.approx(1 / kappa.max(), rel=1e-8)
+    assert e.min_curvature_radius() == pytest.approx(1 / kappa.max(), rel=1e-8)
 
 
 def test_trace_stores_then_counts():

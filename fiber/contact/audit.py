@@ -6,7 +6,8 @@ cannot show a penetration: they read the acceptance test back. :class:`StateAudi
 check that can fail. A :class:`~fiber.contact.stepper.ContactStepper` with an audit attached
 hands it every accepted state (:attr:`ContactStepper.audit`), and the audit
 
-- rebuilds the node positions from the state's angles with NumPy (``cumsum``);
+- rebuilds the node positions from the state's angles with NumPy
+  (:func:`fiber.geometry.positions`);
 - measures node gaps with the shape's own NumPy signed distance
   (:meth:`flow.shapes.Shape.signed_distance`: closed forms, or boundary sampling polished by
   Newton for the ellipse), folded over the lattice here (home cell; the 8 neighbours as well for
@@ -23,7 +24,7 @@ length ``l`` with both ends outside enters at most the sagitta ``rho - sqrt(rho^
 (the disk of radius ``rho`` tangent inside at the deepest point's foot must be crossed by the
 segment, whose length is then at least that disk's shortest chord through the point):
 :meth:`StateAudit.sagitta_bound`, the reference of the validation's segment check. Polygons
-(``rho = 0``) have no such bound: a segment may cut a corner by up to about half its length.
+(``rho = 0``, :meth:`flow.shapes.Shape.min_curvature_radius`) have no such bound: a segment may cut a corner by up to about half its length.
 """
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ import numpy as np
 
 from flow.shapes import Shape
 
+from ..geometry import positions
+
 #: Golden-section iterations of the segment search: the bracket shrinks to 0.618^30 = 5e-7 of
 #: the segment, so the depth (quadratic at its maximum) is found to ~1e-13 ``l^2 / rho``.
 GOLDEN_ITERATIONS = 30
@@ -42,25 +45,6 @@ GOLDEN_ITERATIONS = 30
 SAMPLES = 64
 #: Points per signed-distance call (the generic shape distance holds 512 samples per point).
 CHUNK = 8192
-
-
-def min_curvature_radius(shape: Shape) -> float:
-    """Smallest radius of curvature of the pillar boundary (0 for a polygon's corners)."""
-    kind = shape.kind
-    if kind == "circle":
-        return shape.diameter / 2
-    if kind == "ellipse":
-        a, b = shape.semi_x, shape.semi_y
-        return min(a, b) ** 2 / max(a, b)
-    if kind == "rounded_square":
-        return shape.corner_radius
-    if kind == "polygon":
-        return 0.0
-    t = np.linspace(0.0, 2 * math.pi, 4096, endpoint=False)  # any other smooth shape
-    d1, d2 = shape.boundary(t, 1), shape.boundary(t, 2)
-    speed = np.hypot(d1[0], d1[1])
-    kappa = np.abs(d1[0] * d2[1] - d1[1] * d2[0]) / speed**3
-    return float(1.0 / kappa.max())
 
 
 class StateAudit:
@@ -90,7 +74,7 @@ class StateAudit:
     def sagitta_bound(self) -> float:
         """Deepest cut a segment of length ``ds`` with outside ends can make (units of ``a``);
         ``inf`` for shapes with corners."""
-        rho = min_curvature_radius(self.shape)
+        rho = self.shape.min_curvature_radius()
         if rho <= 0.0 or self.ds > 2 * rho:
             return math.inf
         return rho - math.sqrt(rho * rho - self.ds * self.ds / 4)
@@ -129,11 +113,8 @@ class StateAudit:
         q = np.asarray(q, dtype=float).reshape(-1, np.shape(q)[-1])
         if not len(q):
             return
-        th = q[:, 2:]
-        x = np.concatenate([q[:, :1], q[:, :1] + self.ds * np.cumsum(np.cos(th), axis=1)], 1)
-        y = np.concatenate([q[:, 1:2], q[:, 1:2] + self.ds * np.cumsum(np.sin(th), axis=1)], 1)
-        nodes = np.stack([x, y], axis=-1)  # (K, N, 2)
-        g = self._gap(self._fold(nodes.reshape(-1, 2))).reshape(x.shape)
+        nodes = positions(q, self.ds)  # (K, N, 2), NumPy
+        g = self._gap(self._fold(nodes.reshape(-1, 2))).reshape(nodes.shape[:2])
         self.states += len(q)
         self.penetrating += int(np.sum(np.any(~(g > 0.0), axis=1)))  # nan counts as inside
         self.min_gap = min(self.min_gap, float(np.nanmin(g)) if np.isfinite(g).any() else -math.inf)
