@@ -218,11 +218,10 @@ def run(quick: bool) -> Outcome:
 #: Columns of the per-case table in the report.
 TABLE_KEYS = ("name", "rule", "members", "accepted", "rejected", "rejection_rate", "repairs",
               "repaired_steps", "active_steps", "held", "rejected_lcp", "rejected_inside",
-              "rejected_implicit",
-              "rejected_push", "rejected_approach", "interactions", "vaulting_interactions",
-              "min_gap", "audited_min_gap", "segment_depth", "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
+              "rejected_implicit", "rejected_push", "rejected_approach", "interactions",
+              "vaulting_interactions", "min_gap", "audited_min_gap", "segment_depth",
+              "in_contact_fraction", "mean_dt", "min_dt", "cost_s_per_tau",
               "us_per_accepted_step", "wall_s")
-
 
 
 def _table_row(r: dict) -> dict:

@@ -127,8 +127,6 @@ def run_scene(name: str, scene: Scene, audit_states: bool = True) -> dict:
         "rejection_rate": float(rej / max(acc + rej, 1)),
         "penetrating_accepted": int(st["penetrating"].sum()),
         "audit": audit.summary() if audit else None,
-        "frames_penetrating": int(np.sum(fg <= 0.0)),
-        "frames_min_gap": float(fg[:, 1:].min()),
         "min_gap": float(st["min_gap"].min()),
         "in_contact_fraction": float(st["in_contact"].sum() / max(acc, 1)),
         "mean_dt": float(sim_time / max(acc, 1)), "min_dt": float(st["min_dt"].min()),

@@ -23,8 +23,6 @@ from fiber.integrate import run_states
 from fiber.run import initial_states, stepper_for
 from fiber.scene import Scene
 
-from .contact_cases import frame_gaps
-
 #: Pillar lattices of the sweep: (shape table, spacing).
 CIRCLE = {"shape": "circle", "diameter": 1.0}
 ELLIPSE = {"shape": "ellipse", "semi_x": 0.5, "semi_y": 0.35}
@@ -70,8 +68,8 @@ def run_sweep(count: int, geometries=GEOMETRIES) -> list[dict]:
         stepper = stepper_for(scene)
         audit = stepper.attach_audit()
         try:
-            traj = run_states(stepper, initial_states(scene), np.arange(MEMBERS), i.n_steps,
-                              i.save_every)
+            run_states(stepper, initial_states(scene), np.arange(MEMBERS), i.n_steps,
+                       i.save_every)
         except RuntimeError as exc:
             rows.append({**row, "completed": False, "failure": str(exc),
                          "wall_s": time.perf_counter() - t0})
@@ -82,7 +80,6 @@ def run_sweep(count: int, geometries=GEOMETRIES) -> list[dict]:
                      "audited": audit.states, "unchecked": audit.unchecked,
                      "penetrating": audit.penetrating, "min_gap": audit.min_gap,
                      "segment_depth": audit.segment_depth,
-                     "frame_min_gap": float(frame_gaps(scene, traj.x).min()),
                      "retry_rate": float(rej / max(acc + rej, 1)),
                      "min_dt_ratio": float(st["min_dt"].min() / i.dt),
                      "held": int(st["held"].sum()), "active_steps": int(st["active_steps"].sum())})

@@ -7,12 +7,12 @@ and ``c in {4, 8.2103}`` (``N = 32``) an ensemble starts from exact samples of t
 measure and is advanced for many mode-1 relaxation times. Error bars: the members are independent,
 so the standard error is the spread of the per-member time averages over ``sqrt(M)``; the
 effective sample size is ``Var(single frame) / stderr^2``, with a floor per case
-(:data:`ESS_MIN`, ``.ess_min``) so the z checks keep their resolution. Two checks per quantity: the
-statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs values,
-:mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
-``N = 32``), and ``|value / continuum - 1| <= 3 %`` (for ``<R^2>/L^2`` and the tangent correlation, both at most
-1, on their thermal parts ``1 - value``: at ``l_p/L = 20`` a rigid rod is within 1.2 % of the
-values themselves).
+(:data:`ESS_MIN`, ``.ess_min``) so the z checks keep their resolution. Two checks per quantity:
+the statistical one, ``|value - exact discrete value| <= 3 stderr`` (the discrete chain's Gibbs
+values, :mod:`fiber.statistics`, differ from the continuum by ``O(ds^2)``: 1.4 % for ``a_4`` at
+``N = 32``), and ``|value / continuum - 1| <= 3 %`` (for ``<R^2>/L^2`` and the tangent
+correlation, both at most 1, on their thermal parts ``1 - value``: at ``l_p/L = 20`` a rigid
+rod is within 1.2 % of the values themselves).
 
 Sampler: the plain dynamic step of :mod:`fiber.kernels`, the one every flow uses (Brownian
 default: backward-Euler bending with the compensating bending noise, exact Ito drift
