@@ -361,6 +361,9 @@ def run(quick: bool) -> Outcome:
     for name, lattice in geometries(quick).items():
         checks += _geometry(name, lattice, quick, data)
     _work_precision(Lattice(1.2), quick, data)
+    # what the figures draw beside the data (so the plot module needs nothing from this one)
+    data["plain_distances"] = list(PLAIN_DISTANCES)
+    data["tolerances"] = {"table": TABLE_TOL, "close": CLOSE_TOL}
     return Outcome(checks, data)
 
 

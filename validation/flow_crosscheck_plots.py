@@ -81,25 +81,26 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
             for region, mk in (("bulk", "o"), ("near", "s"), ("gap", "^")):
                 ax.loglog([r["n"] for r in rr], [max(r[region], 1e-16) for r in rr], mk + ls,
                           label=f"{interp}, {region}", ms=4)
-        ax.axhline(1e-4, color="gray", lw=0.8)
+        ax.axhline(d["tolerances"]["table"], color="gray", lw=0.8)
         ax.set(title=name, xlabel="grid intervals per quadrant side")
     np.atleast_1d(axes)[0].set_ylabel("max |u_table - u_BEM| / U")
     np.atleast_1d(axes)[0].legend(fontsize=6)
     p = outdir / "flow_crosscheck_table_error.png"
     return save_figure(fig, p,
                        "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
-                       "the pillar and in the narrowest gap; the grey line is the 1e-4 target.")
+                       "the pillar and in the narrowest gap; the grey line is the tolerance "
+                       f"({d['tolerances']['table']:g}) checked at the default grid.")
 
 
 def _close(d: dict, outdir: Path) -> Figure:
     plt = pyplot()
 
-    from .flow_crosscheck import PLAIN_DISTANCES
-
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for name, g in d["geometries"].items():
-        ax.loglog(PLAIN_DISTANCES, np.maximum(g["plain_trapezoid"], 1e-16), "o-", label=name)
-    ax.axhline(1e-8, color="gray", lw=0.8, label="upsampled evaluation: < 1e-8 (checked)")
+        ax.loglog(d["plain_distances"], np.maximum(g["plain_trapezoid"], 1e-16), "o-",
+                  label=name)
+    close = d["tolerances"]["close"]
+    ax.axhline(close, color="gray", lw=0.8, label=f"upsampled evaluation: < {close:g} (checked)")
     ax.set(xlabel="distance from the pillar wall (a)", ylabel="max velocity error / U",
            title="plain trapezoid evaluation, N = 256")
     ax.legend(fontsize=7)
