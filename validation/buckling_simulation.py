@@ -127,7 +127,7 @@ def _flip_gain(c: float, eta: float, angle: float, cfg: SimSettings):
     return float(math.log(amp.max() / amp[0])), run
 
 
-def _gain_target(c: float, eta_c: float, gain_of) -> tuple[float, int]:
+def _gain_target(eta_c: float, gain_of) -> tuple[float, int]:
     """Smallest ``eta / eta_c`` in :data:`TARGET_BRACKET` at which ``gain_of(eta)`` (a log gain,
     increasing in ``eta``) reaches ``ln`` :data:`TARGET_GAIN`: Brent's bracketed root (bisection
     safeguarded by secant steps), and the number of evaluations."""
@@ -148,13 +148,16 @@ def shear_checks(quick: bool, data: dict) -> list:
     that bound at 2, 5, 10 ``eta_c``, for two ``c``; the smallest ``eta`` whose flip gains
     1e3 in amplitude, simulated against the bound's; below threshold no growth (start 171 deg);
     above it a C shape at maximum energy."""
-    checks, table = [], []
+    checks, table, qs_curve = [], [], {}
     cfg = shear_settings(quick)
     common_cfg = {"nodes": cfg.nodes, "dt_strain": cfg.dt_strain}
     runs5 = None
+    factors_qs = np.geomspace(1.02, 15.0, 16 if quick else 40)
     for c, label in ((DEFAULT_C, "c_default"), (SECOND_C, "c_second")):
         solver = ExtensionStability(c)
         eta_c = frozen_threshold(SHEAR, solver)
+        qs_curve[label] = {"eta_over_eta_c": factors_qs.tolist(), "log_amp_gain": [
+            shear_gain_bound(solver, f * eta_c)[0] for f in factors_qs]}
         for f in GAIN_FACTORS:
             t0 = time.perf_counter()
             bound, angle = shear_gain_bound(solver, f * eta_c)
@@ -179,10 +182,9 @@ def shear_checks(quick: bool, data: dict) -> list:
     eta_c = frozen_threshold(SHEAR, solver)
     t0 = time.perf_counter()
     sim_target, n_sims = _gain_target(
-        DEFAULT_C, eta_c,
-        lambda eta: _flip_gain(DEFAULT_C, eta, shear_gain_bound(solver, eta)[1], cfg)[0])
+        eta_c, lambda eta: _flip_gain(DEFAULT_C, eta, shear_gain_bound(solver, eta)[1], cfg)[0])
     wall = time.perf_counter() - t0
-    qs_target, _ = _gain_target(DEFAULT_C, eta_c, lambda eta: shear_gain_bound(solver, eta)[0])
+    qs_target, _ = _gain_target(eta_c, lambda eta: shear_gain_bound(solver, eta)[0])
     checks.append(compare(
         "buckling.shear.simulation.gain_1e3",
         "smallest eta / eta_c at which one flip multiplies the amplitude by 1e3 (simulation)",
@@ -193,16 +195,11 @@ def shear_checks(quick: bool, data: dict) -> list:
     below = shear_flip(DEFAULT_C, 0.5 * eta_c, SHEAR_START, settings=cfg)
     wall_below = time.perf_counter() - t0
     i_max = int(np.argmax(runs5.energy))
-    qs_eta = eta_c * np.geomspace(1.02, 15.0, 16 if quick else 40)
     data.setdefault("simulation", {})["shear"] = {
         "eta_c": eta_c, "table": table, "gain_1e3": {"simulation": sim_target,
                                                      "quasi_static": qs_target,
                                                      "simulations": n_sims},
-        "qs_curve": {label: {"eta_over_eta_c": (qs_eta / eta_c).tolist(), "log_amp_gain": [
-            shear_gain_bound(ExtensionStability(c), e / eta_c
-                             * frozen_threshold(SHEAR, ExtensionStability(c)))[0]
-            for e in qs_eta]} for c, label in ((DEFAULT_C, "c_default"),
-                                               (SECOND_C, "c_second"))},
+        "qs_curve": qs_curve,
         "c": {"c_default": DEFAULT_C, "c_second": SECOND_C},
         "below": {"factor": 0.5, "start": SHEAR_START,
                   "energy_gain": float(below.energy.max() / below.energy[0])},

@@ -99,19 +99,22 @@ def _accuracy_checks(quick: bool, data: dict) -> list:
     checks = []
     cases = {"hard": (Filament(nodes=128, lp_over_L=math.inf), 1e5),
              "default": (Filament(nodes=32, lp_over_L=math.inf, L_over_a=0.7), 1e3)}
+    # the default scene's scan over dt / advertised dt (reported); its 1.0 entry is the check
+    factors = [0.1, 0.3, 1.0, 3.0, 10.0]
+    fil, mu = cases["default"]
+    t0 = time.perf_counter()
+    errs = [shape_error(fil, mu, f * advertised_dt(mu)) for f in factors]
+    scan_wall = time.perf_counter() - t0
     for name, (fil, mu) in cases.items():
         t0 = time.perf_counter()
         dt = advertised_dt(mu)
-        err = shape_error(fil, mu, dt)
+        err = errs[factors.index(1.0)] if name == "default" else shape_error(fil, mu, dt)
+        wall = scan_wall if name == "default" else time.perf_counter() - t0
         checks.append(compare(f"relaxation.accuracy.{name}", "max node error / L after "
                               f"{ACC_STRAIN:g} strain units at the advertised dt (vs dt/64)",
                               err, ACC_TOL, f"advertised dt = {ADVERTISED_STRAIN_PER_STEP}/mu_bar "
-                              f"keeps the shape within {ACC_TOL:g} L", 0.0,
-                              time.perf_counter() - t0, mode="upper", dt=dt, mu_bar=mu,
-                              nodes=fil.nodes, L_over_a=fil.L_over_a))
-    fil, mu = cases["default"]
-    factors = [0.1, 0.3, 1.0, 3.0, 10.0]
-    errs = [shape_error(fil, mu, f * advertised_dt(mu)) for f in factors]
+                              f"keeps the shape within {ACC_TOL:g} L", 0.0, wall, mode="upper",
+                              dt=dt, mu_bar=mu, nodes=fil.nodes, L_over_a=fil.L_over_a))
     ok = [f for f, e in zip(factors, errs) if e <= ACC_TOL]
     data["accuracy_scan"] = {"dt_over_advertised": factors, "shape_error": errs,
                              "largest_accurate": max(ok) if ok else 0.0, "tolerance": ACC_TOL}
