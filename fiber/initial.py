@@ -78,11 +78,12 @@ def equilibrium_states(scene: Scene, members: np.ndarray) -> np.ndarray:
     return out
 
 
-def initial_states(scene: Scene) -> np.ndarray:
-    """Initial states ``(size, N + 1)`` of a scene: ``filament.initial`` = ``shape`` (every
-    member the same bent shape) or ``equilibrium`` (:func:`equilibrium_states`)."""
+def initial_states(scene: Scene, members: np.ndarray | None = None) -> np.ndarray:
+    """Initial states ``(len(members), N + 1)`` of a scene (default members ``0..size-1``):
+    ``filament.initial`` = ``shape`` (every member the same bent shape) or ``equilibrium``
+    (:func:`equilibrium_states`, member ``m`` from its own stream)."""
     f = scene.filament
-    members = np.arange(scene.ensemble.size)
+    members = np.arange(scene.ensemble.size) if members is None else np.asarray(members)
     if f.initial == "equilibrium":
         return equilibrium_states(scene, members)
     q = bent_state(f.nodes, f.L_over_a, f.angle, f.mode, f.amplitude, f.center)

@@ -53,7 +53,8 @@ def _checkpoint(stepper: Stepper | ContactStepper, members: int) -> dict[str, np
     return stepper.checkpoint(members) if isinstance(stepper, ContactStepper) else {}
 
 
-def _create(path: Path, scene: Scene, q0: np.ndarray, state: dict[str, np.ndarray]) -> None:
+def _create(path: Path, scene: Scene, q0: np.ndarray, state: dict[str, np.ndarray],
+            members: np.ndarray) -> None:
     m, nq = q0.shape
     with h5netcdf.File(path, "w") as f:
         f.dimensions = {"member": m, "time": None, "node": nq - 1, "xy": 2, "dof": nq}
@@ -63,7 +64,7 @@ def _create(path: Path, scene: Scene, q0: np.ndarray, state: dict[str, np.ndarra
         f.create_variable("q", ("member", "time", "dof"), float, chunks=(m, 1, nq))
         f.create_variable("time", ("time",), float).attrs["units"] = "tau"
         f.create_variable("step", ("time",), np.int64)
-        f.create_variable("member", ("member",), np.int64)[:] = np.arange(m)
+        f.create_variable("member", ("member",), np.int64)[:] = members
         for name, value in state.items():
             extra = STATE_DIMS[name]
             for d, size in zip(extra, value.shape[1:]):
@@ -87,10 +88,13 @@ def _append(path: Path, q: np.ndarray, step: int, scene: Scene,
         f["step"][k] = step
 
 
-def _last_frame(path: Path, scene: Scene) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
+def _last_frame(path: Path, scene: Scene,
+                members: np.ndarray) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
     with h5netcdf.File(path, "r") as f:
         if f.attrs["scene_toml"] != scene.to_toml():
             raise ValueError(f"--resume: {path} was written for a different scene")
+        if not np.array_equal(np.asarray(f["member"][:]), members):
+            raise ValueError(f"--resume: {path} holds other ensemble members")
         k = f.dimensions["time"].size
         if k == 0:
             raise ValueError(f"--resume: {path} holds no frames")
@@ -99,8 +103,13 @@ def _last_frame(path: Path, scene: Scene) -> tuple[np.ndarray, int, dict[str, np
         return np.array(f["q"][:, k - 1, :]), int(f["step"][k - 1]), state
 
 
-def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=None) -> Path:
+def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=None,
+                members: np.ndarray | None = None) -> Path:
     """Run ``scene`` writing frames to ``path``; ``progress(n_steps_done)`` is called per frame.
+
+    ``members`` (default ``0..ensemble.size-1``) are the ensemble members to run: member ``m``
+    has its own random stream and initial draw, so a chunk of an ensemble run alone equals the
+    same members of the whole run (sweeps split ensembles this way).
 
     Raises :class:`~fiber.integrate.NonFiniteError` (member, step, time) if a filament blows up;
     every frame saved before that is kept in the file.
@@ -108,9 +117,10 @@ def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=N
     path = Path(path)
     integ = scene.integrator
     stepper = stepper_for(scene)
-    members = np.arange(scene.ensemble.size)
+    members = (np.arange(scene.ensemble.size) if members is None
+               else np.asarray(members, dtype=np.int64))
     if resume and path.exists():
-        q, step, state = _last_frame(path, scene)
+        q, step, state = _last_frame(path, scene, members)
         if isinstance(stepper, ContactStepper):
             if not state:
                 raise ValueError(f"--resume: {path} holds no adaptive step state (written "
@@ -120,9 +130,9 @@ def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=N
     else:
         if path.exists() and not resume:
             raise ValueError(f"{path} exists (use --resume to continue it)")
-        q, step = initial_states(scene), 0
+        q, step = initial_states(scene, members), 0
         path.parent.mkdir(parents=True, exist_ok=True)
-        _create(path, scene, q, _checkpoint(stepper, len(members)))
+        _create(path, scene, q, _checkpoint(stepper, len(members)), members)
     total = integ.n_steps
     while step < total:
         n = min(integ.save_every, total - step)

@@ -23,6 +23,20 @@ def stepper_for(scene: Scene) -> Stepper | ContactStepper:
     return Stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness, i.ito_drift)
 
 
+def scene_from_dict(d: dict) -> Scene:
+    """A scene from its TOML tables: a filament :class:`~fiber.scene.Scene` (``[filament]``)
+    or a point-tracer scene (``[tracer]``)."""
+    return Scene.from_dict(d)
+
+
+def load_scene(path) -> Scene:
+    """:func:`scene_from_dict` of a TOML file."""
+    import tomllib
+
+    with open(path, "rb") as fh:
+        return scene_from_dict(tomllib.load(fh))
+
+
 def simulate(scene: Scene) -> Trajectory:
     """Run a scene in memory (no file): frames every ``integrator.save_every`` steps."""
     i = scene.integrator
@@ -30,4 +44,4 @@ def simulate(scene: Scene) -> Trajectory:
     return run_states(stepper_for(scene), initial_states(scene), members, i.n_steps, i.save_every)
 
 
-__all__ = ["initial_states", "simulate", "stepper_for"]
+__all__ = ["initial_states", "load_scene", "scene_from_dict", "simulate", "stepper_for"]
