@@ -1,13 +1,23 @@
 """Run a scene into a NetCDF file (h5netcdf), frame by frame, resumable.
 
-Variables: ``x (member, time, node, xy)`` unwrapped node positions in units of ``a``,
-``q (member, time, dof)`` the integrator state (exact resume), ``time (time)`` in units of
-``tau``, ``step (time)``. Attributes: the scene as TOML (``scene_toml``), every scene parameter
-as ``section.key`` and the code version. The ``time`` dimension is unlimited and grows by one
-frame per save, so an interrupted run keeps every saved frame and ``resume`` continues from the
-last one with the same random streams (results identical to an uninterrupted run). Obstacle
-scenes also save, per frame, the adaptive step state (``state_<name> (member, time, ...)``,
-:meth:`fiber.contact.stepper.ContactStepper.checkpoint`) that their resume restores.
+Filament runs save two cadences. Every ``integrator.save_every`` steps (dimension ``time``):
+``com (member, time, xy)`` the unwrapped centre of mass, ``end_to_end (member, time, xy)``,
+``orientation (member, time)`` (:func:`track`), ``time`` in units of ``tau`` and ``step``.
+Every ``integrator.shape_every`` steps (dimension ``shape_time``; default every frame): the
+full shapes ``x (member, shape_time, node, xy)`` (unwrapped node positions, units of ``a``) and
+states ``q (member, shape_time, dof)``. So a run over hundreds of cells keeps its transport
+track at a fine cadence without storing every node of every frame. ``q_last (member, dof)``
+is the state after the last frame and, for obstacle scenes, ``state_<name> (member, ...)`` the
+adaptive step state (:meth:`fiber.contact.stepper.ContactStepper.checkpoint`); ``resume``
+continues from them with the same random streams (results identical to an uninterrupted run).
+
+Tracer runs (:mod:`fiber.tracer`) save ``x (member, time, xy)`` the unwrapped positions and
+``hits (member, time)`` the wall hits so far, time in units of ``a^2 / D_0``.
+
+Attributes: the scene as TOML (``scene_toml``), every scene parameter as ``section.key``,
+``kind`` (filament or tracer), ``time_unit``, ``length_unit`` and the code version. The
+``time`` dimension is unlimited and grows by one frame per save, so an interrupted run keeps
+every saved frame.
 """
 from __future__ import annotations
 
@@ -24,6 +34,7 @@ from .geometry import positions
 from .integrate import Stepper
 from .run import initial_states, stepper_for
 from .scene import Scene
+from .tracer import TracerScene, TracerStepper, tracer_initial
 
 log = logging.getLogger(__name__)
 
@@ -37,9 +48,13 @@ def code_version() -> str:
     return f"{v}+g{proc.stdout.strip()}" if proc.returncode == 0 else v
 
 
-def _attrs(scene: Scene) -> dict:
+def _attrs(scene) -> dict:
+    tracer = isinstance(scene, TracerScene)
     out = {"scene_toml": scene.to_toml(), "code_version": code_version(),
-           "units": "lengths in pillar diameters a; time in tau = 8 pi mu L^4/(B c)"}
+           "units": ("lengths in pillar diameters a; time in a^2/D0" if tracer else
+                     "lengths in pillar diameters a; time in tau = 8 pi mu L^4/(B c)"),
+           "length_unit": "a", "time_unit": "a^2/D0" if tracer else "tau",
+           "kind": "tracer" if tracer else "filament"}
     for sec, values in scene.to_dict().items():
         for k, v in values.items():
             out[f"{sec}.{k}"] = np.asarray(v, dtype=float) if isinstance(v, tuple) else (
@@ -47,49 +62,117 @@ def _attrs(scene: Scene) -> dict:
     return out
 
 
-def _checkpoint(stepper: Stepper | ContactStepper, members: int) -> dict[str, np.ndarray]:
-    """State beyond ``q`` that a resume needs: none for the plain stepper (its state is ``q``
-    and the step), the adaptive step state among obstacles."""
+def _checkpoint(stepper, members: int) -> dict[str, np.ndarray]:
+    """State beyond the positions that a resume needs: none for the plain stepper (its state
+    is ``q`` and the step), the adaptive step state among obstacles, the wall-hit counts of
+    tracers."""
     return stepper.checkpoint(members) if isinstance(stepper, ContactStepper) else {}
 
 
-def _create(path: Path, scene: Scene, q0: np.ndarray, state: dict[str, np.ndarray],
-            members: np.ndarray) -> None:
-    m, nq = q0.shape
-    with h5netcdf.File(path, "w") as f:
-        f.dimensions = {"member": m, "time": None, "node": nq - 1, "xy": 2, "dof": nq}
-        f.attrs.update(_attrs(scene))
-        f.create_variable("x", ("member", "time", "node", "xy"), float,
-                          chunks=(m, 1, nq - 1, 2)).attrs["units"] = "a"
-        f.create_variable("q", ("member", "time", "dof"), float, chunks=(m, 1, nq))
+def track(q: np.ndarray, ds: float) -> dict[str, np.ndarray]:
+    """Fine-cadence observables of states ``q (M, N + 1)``: centre of mass ``com (M, 2)``
+    (mean of the nodes), ``end_to_end (M, 2)`` (last node minus first) and ``orientation
+    (M,)``, the angle from the x axis of the gyration tensor's dominant eigenvector, in
+    ``(-pi/2, pi/2]`` (physics.md section 5 measures it from the flow direction: subtract
+    ``flow.theta``)."""
+    x = positions(q, ds)
+    com = x.mean(axis=1)
+    d = x - com[:, None, :]
+    gxx, gyy = np.mean(d[..., 0] ** 2, axis=1), np.mean(d[..., 1] ** 2, axis=1)
+    gxy = np.mean(d[..., 0] * d[..., 1], axis=1)
+    phi = 0.5 * np.arctan2(2.0 * gxy, gxx - gyy)
+    return {"com": com, "end_to_end": x[:, -1] - x[:, 0], "orientation": phi}
+
+
+class _FilamentFile:
+    """Layout of a filament run file (see the module docstring)."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        i = scene.integrator
+        self.shape_every = i.shape_every or i.save_every
+
+    def create(self, f, q0: np.ndarray, state: dict[str, np.ndarray], members) -> None:
+        m, nq = q0.shape
+        f.dimensions = {"member": m, "time": None, "shape_time": None, "node": nq - 1,
+                        "xy": 2, "dof": nq}
+        f.create_variable("member", ("member",), np.int64)[:] = members
         f.create_variable("time", ("time",), float).attrs["units"] = "tau"
         f.create_variable("step", ("time",), np.int64)
-        f.create_variable("member", ("member",), np.int64)[:] = members
+        f.create_variable("com", ("member", "time", "xy"), float,
+                          chunks=(m, 64, 2)).attrs["units"] = "a"
+        f.create_variable("end_to_end", ("member", "time", "xy"), float,
+                          chunks=(m, 64, 2)).attrs["units"] = "a"
+        f.create_variable("orientation", ("member", "time"), float,
+                          chunks=(m, 64)).attrs["units"] = "rad from the x axis"
+        f.create_variable("shape_time", ("shape_time",), float).attrs["units"] = "tau"
+        f.create_variable("shape_step", ("shape_time",), np.int64)
+        f.create_variable("x", ("member", "shape_time", "node", "xy"), float,
+                          chunks=(m, 1, nq - 1, 2)).attrs["units"] = "a"
+        f.create_variable("q", ("member", "shape_time", "dof"), float, chunks=(m, 1, nq))
+        f.create_variable("q_last", ("member", "dof"), float)
         for name, value in state.items():
             extra = STATE_DIMS[name]
             for d, size in zip(extra, value.shape[1:]):
                 if d not in f.dimensions:
                     f.dimensions[d] = size
-            f.create_variable(f"state_{name}", ("member", "time", *extra), value.dtype,
-                              chunks=(m, 1, *value.shape[1:]))
-    _append(path, q0, 0, scene, state)
+            f.create_variable(f"state_{name}", ("member", *extra), value.dtype)
 
-
-def _append(path: Path, q: np.ndarray, step: int, scene: Scene,
-            state: dict[str, np.ndarray]) -> None:
-    with h5netcdf.File(path, "a") as f:
+    def append(self, f, q: np.ndarray, step: int, state: dict[str, np.ndarray]) -> None:
+        for name, value in state.items():  # the state first: a frame never lacks its state
+            f[f"state_{name}"][...] = value
+        f["q_last"][...] = q
+        if step % self.shape_every == 0 or step == self.scene.integrator.n_steps:
+            k = f.dimensions["shape_time"].size
+            f.resize_dimension("shape_time", k + 1)
+            f["q"][:, k, :] = q
+            f["x"][:, k, :, :] = positions(q, self.scene.filament.ds)
+            f["shape_time"][k] = step * self.scene.integrator.dt
+            f["shape_step"][k] = step
         k = f.dimensions["time"].size
         f.resize_dimension("time", k + 1)
-        for name, value in state.items():  # before the frame's step: a frame has its state
-            f[f"state_{name}"][:, k, ...] = value
-        f["q"][:, k, :] = q
-        f["x"][:, k, :, :] = positions(q, scene.filament.ds)
-        f["time"][k] = step * scene.integrator.dt
+        for name, value in track(q, self.scene.filament.ds).items():
+            f[name][:, k, ...] = value
+        f["time"][k] = step * self.scene.integrator.dt
+        f["step"][k] = step  # last: a frame counts once its step is written
+
+    def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        state = {name[len("state_"):]: np.array(f[name][...])
+                 for name in f.variables if name.startswith("state_")}
+        return np.array(f["q_last"][...]), state
+
+
+class _TracerFile:
+    """Layout of a tracer run file: ``x (member, time, xy)`` unwrapped positions and
+    ``hits (member, time)`` the wall hits so far."""
+
+    def __init__(self, scene: TracerScene):
+        self.scene = scene
+
+    def create(self, f, x0: np.ndarray, state, members) -> None:
+        m = len(x0)
+        f.dimensions = {"member": m, "time": None, "xy": 2}
+        f.create_variable("member", ("member",), np.int64)[:] = members
+        f.create_variable("time", ("time",), float).attrs["units"] = "a^2/D0"
+        f.create_variable("step", ("time",), np.int64)
+        f.create_variable("x", ("member", "time", "xy"), float,
+                          chunks=(m, 256, 2)).attrs["units"] = "a"
+        f.create_variable("hits", ("member", "time"), np.int64, chunks=(m, 256))
+
+    def append(self, f, x: np.ndarray, step: int, state) -> None:
+        k = f.dimensions["time"].size
+        f.resize_dimension("time", k + 1)
+        f["x"][:, k, :] = x
+        f["hits"][:, k] = state["hits"]
+        f["time"][k] = step * self.scene.integrator.dt
         f["step"][k] = step
 
+    def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        k = f.dimensions["time"].size - 1
+        return np.array(f["x"][:, k, :]), {"hits": np.array(f["hits"][:, k])}
 
-def _last_frame(path: Path, scene: Scene,
-                members: np.ndarray) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
+
+def _last_frame(path: Path, scene, layout, members: np.ndarray):
     with h5netcdf.File(path, "r") as f:
         if f.attrs["scene_toml"] != scene.to_toml():
             raise ValueError(f"--resume: {path} was written for a different scene")
@@ -98,14 +181,14 @@ def _last_frame(path: Path, scene: Scene,
         k = f.dimensions["time"].size
         if k == 0:
             raise ValueError(f"--resume: {path} holds no frames")
-        state = {name[len("state_"):]: np.array(f[name][:, k - 1, ...])
-                 for name in f.variables if name.startswith("state_")}
-        return np.array(f["q"][:, k - 1, :]), int(f["step"][k - 1]), state
+        state, extra = layout.last(f)
+        return state, int(f["step"][k - 1]), extra
 
 
-def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=None,
+def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
                 members: np.ndarray | None = None) -> Path:
-    """Run ``scene`` writing frames to ``path``; ``progress(n_steps_done)`` is called per frame.
+    """Run ``scene`` (filament or tracer) writing frames to ``path``; ``progress(n_steps_done)``
+    is called per frame.
 
     ``members`` (default ``0..ensemble.size-1``) are the ensemble members to run: member ``m``
     has its own random stream and initial draw, so a chunk of an ensemble run alone equals the
@@ -116,34 +199,50 @@ def run_to_file(scene: Scene, path: str | Path, resume: bool = False, progress=N
     """
     path = Path(path)
     integ = scene.integrator
-    stepper = stepper_for(scene)
     members = (np.arange(scene.ensemble.size) if members is None
                else np.asarray(members, dtype=np.int64))
+    tracer = isinstance(scene, TracerScene)
+    if tracer:
+        stepper, layout = TracerStepper(scene), _TracerFile(scene)
+    else:
+        stepper, layout = stepper_for(scene), _FilamentFile(scene)
     if resume and path.exists():
-        q, step, state = _last_frame(path, scene, members)
+        q, step, extra = _last_frame(path, scene, layout, members)
         if isinstance(stepper, ContactStepper):
-            if not state:
+            if not extra:
                 raise ValueError(f"--resume: {path} holds no adaptive step state (written "
                                  "before obstacle runs saved it); start it again")
-            stepper.restore(state, step)
+            stepper.restore(extra, step)
         log.info("resuming %s at step %d", path, step)
     else:
         if path.exists() and not resume:
             raise ValueError(f"{path} exists (use --resume to continue it)")
-        q, step = initial_states(scene, members), 0
+        q = tracer_initial(scene, members) if tracer else initial_states(scene, members)
+        step = 0
+        extra = {"hits": np.zeros(len(members), np.int64)} if tracer else _checkpoint(
+            stepper, len(members))
         path.parent.mkdir(parents=True, exist_ok=True)
-        _create(path, scene, q, _checkpoint(stepper, len(members)), members)
+        with h5netcdf.File(path, "w") as f:
+            f.attrs.update(_attrs(scene))
+            layout.create(f, q, extra, members)
+            layout.append(f, q, 0, extra)
     total = integ.n_steps
-    while step < total:
-        n = min(integ.save_every, total - step)
-        stepper.advance(q, members, step, n)
-        step += n
-        _append(path, q, step, scene, _checkpoint(stepper, len(members)))
-        if progress is not None:
-            progress(n)
+    with h5netcdf.File(path, "a") as f:
+        while step < total:
+            n = min(integ.save_every, total - step)
+            if tracer:
+                stepper.advance(q, members, step, n, extra["hits"])
+            else:
+                stepper.advance(q, members, step, n)
+                extra = _checkpoint(stepper, len(members))
+            step += n
+            layout.append(f, q, step, extra)
+            f.flush()
+            if progress is not None:
+                progress(n)
     if isinstance(stepper, ContactStepper) and integ.n_steps > 0:
         write_stats(stepper, path)  # rejection counts, accepted-dt statistics, gap histograms
     return path
 
 
-__all__ = ["code_version", "run_to_file"]
+__all__ = ["code_version", "run_to_file", "track"]

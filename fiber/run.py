@@ -25,7 +25,13 @@ def stepper_for(scene: Scene) -> Stepper | ContactStepper:
 
 def scene_from_dict(d: dict) -> Scene:
     """A scene from its TOML tables: a filament :class:`~fiber.scene.Scene` (``[filament]``)
-    or a point-tracer scene (``[tracer]``)."""
+    or a point-tracer scene (``[tracer]``, :class:`fiber.tracer.TracerScene`)."""
+    if "tracer" in d:
+        if "filament" in d:
+            raise ValueError("a scene has either [filament] or [tracer], not both")
+        from .tracer import TracerScene
+
+        return TracerScene.from_dict(d)
     return Scene.from_dict(d)
 
 

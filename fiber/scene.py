@@ -132,9 +132,11 @@ class Integrator:
 
     dt: float = 1e-5
     t_end: float = 1e-2
-    #: Steps between saved frames.
+    #: Steps between saved frames (centre of mass, end-to-end vector, orientation).
     save_every: int = 100
     seed: int = 0
+    #: Steps between saved full shapes (a multiple of ``save_every``; 0: every frame).
+    shape_every: int = 0
     #: Weight of the new step in the bending force (1/2: Crank-Nicolson, 1: backward Euler with
     #: the compensating bending noise); "auto": 1/2 without noise, 1 with noise
     #: (:func:`fiber.integrate.resolve_implicitness`).
@@ -150,6 +152,9 @@ class Integrator:
                "integrator.save_every", "an integer >= 1", self.save_every)
         _check(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "integrator.seed",
                "an integer in [0, 2^63)", self.seed)
+        _check(isinstance(self.shape_every, int) and self.shape_every >= 0
+               and self.shape_every % self.save_every == 0, "integrator.shape_every",
+               "0 or a positive multiple of integrator.save_every", self.shape_every)
         _check(self.implicitness == "auto" or (not isinstance(self.implicitness, (str, bool))
                                                and 0.5 <= self.implicitness <= 1.0),
                "integrator.implicitness", "'auto' or a number in [0.5, 1]", self.implicitness)

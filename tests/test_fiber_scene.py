@@ -71,7 +71,8 @@ def test_netcdf_output_and_resume_equal_uninterrupted(tmp_path):
     run_to_file(scene, part, resume=True)
     a = xr.open_dataset(full, engine="h5netcdf")
     b = xr.open_dataset(part, engine="h5netcdf")
-    assert a.x.dims == ("member", "time", "node", "xy") and a.x.shape == (3, 7, 12, 2)
+    assert a.x.dims == ("member", "shape_time", "node", "xy") and a.x.shape == (3, 7, 12, 2)
+    assert a.com.dims == ("member", "time", "xy") and a.com.shape == (3, 7, 2)
     assert np.array_equal(a.x.values, b.x.values)
     assert np.allclose(a.time.values, np.arange(7) * 5e-4)
     assert a.attrs["flow.kind"] == "shear" and "code_version" in a.attrs

@@ -1,12 +1,13 @@
-"""``postarray run SCENE.toml --out RUN.nc [--resume]``: simulate a filament scene."""
+"""``postarray run SCENE.toml --out RUN.nc [--resume]``: simulate a filament or tracer scene."""
 from __future__ import annotations
 
 import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="simulate a filament scene (TOML) into a NetCDF file")
-    p.add_argument("scene", help="scene file (TOML: [filament] [flow] [integrator] [ensemble])")
+    p = sub.add_parser("run", help="simulate a filament or point-tracer scene (TOML) into a NetCDF file")
+    p.add_argument("scene", help="scene file (TOML: [filament] or [tracer], [flow] [integrator] [ensemble] "
+                   "[obstacles])")
     p.add_argument("--out", required=True, metavar="RUN.nc", help="output NetCDF file")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from its last saved frame")
@@ -19,9 +20,9 @@ def _run(args: argparse.Namespace) -> int:
 
     from fiber.integrate import NonFiniteError
     from fiber.output import run_to_file
-    from fiber.scene import Scene
+    from fiber.run import load_scene
 
-    scene = Scene.load(args.scene)
+    scene = load_scene(args.scene)
     total = scene.integrator.n_steps
     with tqdm(total=total, unit="step", disable=not args.progress) as bar:
         try:

@@ -1,0 +1,377 @@
+"""Brownian point tracers in the pillar lattice: the transport pipeline's exact test bed.
+
+A tracer scene has a ``[tracer]`` section instead of ``[filament]`` (physics.md section 6).
+Units: length ``a`` (pillar diameter), time ``a^2 / D_0``; the Peclet number
+``Pe = u_inf a / D_0`` (``u_inf`` the superficial velocity) sets the flow, so ``flow.mu_bar``
+(a filament parameter) is refused. Dynamics, one Euler-Maruyama step::
+
+    x' = x + Pe u(x) dt + sqrt(2 dt) xi,    xi ~ N(0, I),
+
+then, if ``x'`` lies inside a pillar (signed distance ``g < 0``, outward normal ``p`` at the
+nearest boundary point), the hard contact of physics.md section 4a for a single point:
+``reflection`` (default) mirrors the overshoot, ``x' - 2 g p`` (weak order 1; Bossy, Gobet &
+Talay 2004), ``projection`` puts it on the wall, ``x' - g p`` (order 1/2 in boundary
+statistics). Member ``m`` draws from its own counter-based stream ``(seed, m)``
+(:mod:`fiber.rng`) and starts from its own draw of the stationary density (uniform over the
+fluid of one cell), so a member's path does not depend on the ensemble, on chunking or on the
+thread count. Positions are never wrapped: the kernels fold them into the cell for the flow
+and gap lookups, and run files hold the unwrapped path.
+
+The kernel takes the flow and the pillar shape as integer kinds (no function arguments), so
+numba's on-disk cache serves every process.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+
+from flow import obstacle_kernels as ok
+from flow import table_kernels as TK
+
+from .contact.params import ObstacleParams
+from .initial import member_rng
+from .rng import fill_normals, stream_key
+from .scene import Ensemble, Flow, _check, _section, _toml_value
+
+#: ``[flow] kind`` values a tracer scene accepts.
+TRACER_FLOW_KINDS = ("none", "uniform", "lattice")
+#: ``[tracer] initial``: the stationary density (uniform over the fluid of one cell) or a point.
+TRACER_INITIAL = ("uniform", "point")
+#: Obstacle keys that mean something for a point (the rest belong to filament contact).
+TRACER_OBSTACLE_KEYS = ("shape", "spacing", "rule", "scheme")
+#: Wall treatments (``[obstacles] scheme``; ``auto`` is reflection).
+TRACER_SCHEMES = ("auto", "reflection", "projection")
+
+# flow and shape kinds of the kernel
+FLOW_NONE, FLOW_UNIFORM, FLOW_BICUBIC, FLOW_BILINEAR = 0, 1, 2, 3
+SHAPE_NONE, SHAPE_CIRCLE, SHAPE_ELLIPSE, SHAPE_ROUNDED, SHAPE_POLYGON = 0, 1, 2, 3, 4
+_SHAPE_KINDS = {"circle": SHAPE_CIRCLE, "ellipse": SHAPE_ELLIPSE,
+                "rounded_square": SHAPE_ROUNDED, "polygon": SHAPE_POLYGON}
+_FLOW_INTERP = {"bicubic-band": FLOW_BICUBIC, "bilinear": FLOW_BILINEAR}
+#: Reflections tried before a step falls back to the projection (a mirrored point can land in
+#: a neighbouring pillar only if the overshoot exceeds the gap between pillars).
+MAX_REFLECTIONS = 4
+
+
+@dataclass(frozen=True)
+class Tracer:
+    """``[tracer]``: a Brownian point (``D_0 = 1``)."""
+
+    #: ``Pe = u_inf a / D_0``; 0 is pure diffusion.
+    peclet: float = 0.0
+    #: ``uniform``: each member drawn uniformly over the fluid of one cell (stationary);
+    #: ``point``: every member starts at ``position``.
+    initial: str = "uniform"
+    #: Start of every member when ``initial = "point"`` (units of ``a``).
+    position: tuple[float, float] = (0.6, 0.6)
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", tuple(float(v) for v in self.position))
+        _check(0 <= self.peclet < math.inf, "tracer.peclet", ">= 0 and finite", self.peclet)
+        _check(self.initial in TRACER_INITIAL, "tracer.initial", f"one of {TRACER_INITIAL}",
+               self.initial)
+        _check(len(self.position) == 2, "tracer.position", "a pair [x, y]", self.position)
+
+
+@dataclass(frozen=True)
+class TracerIntegrator:
+    """``[integrator]`` of a tracer scene (times in units of ``a^2 / D_0``)."""
+
+    dt: float = 1e-4
+    t_end: float = 1.0
+    #: Steps between saved positions.
+    save_every: int = 100
+    seed: int = 0
+
+    def __post_init__(self):
+        _check(0 < self.dt < math.inf, "integrator.dt", "> 0", self.dt)
+        _check(self.dt <= self.t_end < math.inf, "integrator.t_end", ">= dt and finite",
+               self.t_end)
+        _check(isinstance(self.save_every, int) and self.save_every >= 1,
+               "integrator.save_every", "an integer >= 1", self.save_every)
+        _check(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "integrator.seed",
+               "an integer in [0, 2^63)", self.seed)
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.t_end / self.dt)
+
+
+@dataclass(frozen=True)
+class TracerScene:
+    """A point-tracer scene: ``[tracer] [flow] [integrator] [ensemble] [obstacles]``.
+
+    A ``lattice`` flow brings its own pillars (hard, reflecting) unless ``[obstacles]`` says
+    otherwise; ``[obstacles]`` takes ``shape`` (and its parameters), ``spacing``, ``rule``
+    (``hard`` or ``none``) and ``scheme`` (:data:`TRACER_SCHEMES`).
+    """
+
+    tracer: Tracer = field(default_factory=Tracer)
+    flow: Flow = field(default_factory=Flow)
+    integrator: TracerIntegrator = field(default_factory=TracerIntegrator)
+    ensemble: Ensemble = field(default_factory=Ensemble)
+    obstacles: ObstacleParams | None = None
+
+    #: Units written into run files.
+    time_unit = "a^2/D0"
+    length_unit = "a"
+
+    def __post_init__(self):
+        fl, ob = self.flow, self.obstacles
+        _check(fl.kind in TRACER_FLOW_KINDS, "flow.kind", f"one of {TRACER_FLOW_KINDS} for a "
+               "tracer", fl.kind)
+        if ob is None and fl.kind == "lattice":
+            object.__setattr__(self, "obstacles", ObstacleParams(spacing=fl.spacing))
+            ob = self.obstacles
+        if ob is not None:
+            _check(ob.rule in ("hard", "none"), "obstacles.rule", "'hard' or 'none' for a "
+                   "tracer", ob.rule)
+            _check(ob.scheme in TRACER_SCHEMES, "obstacles.scheme",
+                   f"one of {TRACER_SCHEMES} for a tracer", ob.scheme)
+            if fl.kind == "lattice" and not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
+                raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing "
+                                 f"= {ob.spacing!r} for a lattice flow")
+        if self.tracer.initial == "uniform" and (ob is None or not math.isfinite(ob.spacing)):
+            raise ValueError("tracer.initial = 'uniform' needs a pillar lattice (a finite "
+                             "obstacles.spacing); use 'point' otherwise")
+
+    @property
+    def walls(self) -> bool:
+        """Whether pillars reflect tracers."""
+        return self.obstacles is not None and self.obstacles.rule == "hard"
+
+    @property
+    def reflects(self) -> bool:
+        return self.obstacles is None or self.obstacles.scheme in ("auto", "reflection")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TracerScene:
+        sections = {f.name: f for f in fields(cls)}
+        unknown = set(d) - set(sections)
+        if unknown:
+            raise ValueError(f"unknown section(s) {sorted(unknown)} in a tracer scene; allowed "
+                             f"{sorted(sections)}")
+        flow = d.get("flow", {})
+        if isinstance(flow, dict) and "mu_bar" in flow:
+            raise ValueError("flow.mu_bar is refused for tracers: their flow strength is "
+                             "tracer.peclet (Pe = u_inf a / D_0)")
+        ob = d.get("obstacles")
+        if ob is not None:
+            if not isinstance(ob, dict):
+                raise ValueError("[obstacles] must be a table")
+            from flow.shapes import SHAPES
+
+            kind = ob.get("shape", "circle")
+            shape_keys = {f.name for f in fields(SHAPES[kind])} if kind in SHAPES else set()
+            bad = set(ob) - set(TRACER_OBSTACLE_KEYS) - shape_keys
+            if bad:
+                raise ValueError(f"obstacles key(s) {sorted(bad)} apply to filaments only; a "
+                                 f"tracer scene allows {sorted(set(TRACER_OBSTACLE_KEYS))} and "
+                                 "the shape's parameters")
+        tracer = _section(Tracer, "tracer", d.get("tracer", {}))
+        return cls(tracer=tracer, flow=_section(Flow, "flow", flow),
+                   integrator=_section(TracerIntegrator, "integrator", d.get("integrator", {})),
+                   ensemble=_section(Ensemble, "ensemble", d.get("ensemble", {})),
+                   obstacles=None if ob is None else ObstacleParams.from_dict(ob))
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        out = {name: {g.name: getattr(getattr(self, name), g.name)
+                      for g in fields(getattr(self, name))}
+               for name in ("tracer", "flow", "integrator", "ensemble")}
+        del out["flow"]["mu_bar"]
+        if self.obstacles is not None:
+            full = self.obstacles.to_dict()
+            shape_keys = set(full) - {"spacing", "rule", "delta", "search_radius", "scheme",
+                                      "eps_c", "m", "push_limit"}
+            out["obstacles"] = {k: v for k, v in full.items()
+                                if k in TRACER_OBSTACLE_KEYS or k in shape_keys}
+        return out
+
+    def to_toml(self) -> str:
+        return "\n".join(f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n"
+                                                  for k, v in sec.items())
+                         for name, sec in self.to_dict().items())
+
+    def save(self, path) -> None:
+        from pathlib import Path
+
+        Path(path).write_text(self.to_toml())
+
+
+# --------------------------------------------------------------------------- kernel
+
+
+@njit(cache=True)
+def _velocity(kind, data, x, y):
+    if kind == FLOW_BICUBIC:
+        return TK.bicubic_band(data, x, y)
+    if kind == FLOW_BILINEAR:
+        return TK.bilinear(data, x, y)
+    if kind == FLOW_UNIFORM:
+        return data[0], data[1]
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def _gap(kind, params, spacing, reach, x, y):
+    if kind == SHAPE_CIRCLE:
+        return ok.lattice_gap(ok.circle_gap, params, spacing, reach, x, y)
+    if kind == SHAPE_ELLIPSE:
+        return ok.lattice_gap(ok.ellipse_gap, params, spacing, reach, x, y)
+    if kind == SHAPE_ROUNDED:
+        return ok.lattice_gap(ok.rounded_square_gap, params, spacing, reach, x, y)
+    if kind == SHAPE_POLYGON:
+        return ok.lattice_gap(ok.polygon_gap, params, spacing, reach, x, y)
+    return np.inf, 0.0, 0.0
+
+
+@njit(cache=True)
+def tracer_gaps(shape_kind, oparams, spacing, reach, pts, g):
+    """Signed distance of every row of ``pts (n, 2)`` to the nearest pillar into ``g``."""
+    for i in range(pts.shape[0]):
+        g[i] = _gap(shape_kind, oparams, spacing, reach, pts[i, 0], pts[i, 1])[0]
+
+
+@njit(cache=True, parallel=True)
+def advance_tracers(x, members, seed, step0, n_steps, par, flow_kind, fdata, shape_kind,
+                    oparams, spacing, reach, hits):
+    """Advance tracers ``x (M, 2)`` by ``n_steps`` steps in place (parallel over members).
+
+    ``par = [dt, Pe, reflect]``; member ``m`` draws the two normals of global step
+    ``step0 + k`` from stream ``members[m]``. ``hits[m]`` counts the steps that ended inside a
+    pillar and were sent back (reflected or projected).
+    """
+    dt, pe, reflect = par[0], par[1], par[2] != 0.0
+    amp = math.sqrt(2.0 * dt)
+    for m in prange(x.shape[0]):
+        key = stream_key(seed, members[m])
+        z = np.empty(2)
+        px, py = x[m, 0], x[m, 1]
+        count = 0
+        for k in range(n_steps):
+            fill_normals(key, step0 + k, z)
+            ux, uy = 0.0, 0.0
+            if flow_kind != FLOW_NONE:
+                ux, uy = _velocity(flow_kind, fdata, px, py)
+            nx = px + pe * ux * dt + amp * z[0]
+            ny = py + pe * uy * dt + amp * z[1]
+            if shape_kind != SHAPE_NONE:
+                g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                if g < 0.0:
+                    count += 1
+                    if reflect:
+                        for _ in range(MAX_REFLECTIONS):
+                            nx -= 2.0 * g * gx
+                            ny -= 2.0 * g * gy
+                            g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                            if g >= 0.0:
+                                break
+                    for _ in range(MAX_REFLECTIONS):  # projection (or a reflection that
+                        if g >= -1e-14:              # kept landing inside): onto the wall
+                            break
+                        nx -= g * gx
+                        ny -= g * gy
+                        g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+            px, py = nx, ny
+        x[m, 0], x[m, 1] = px, py
+        hits[m] += count
+
+
+def advance_tracers_reference(x, members, seed, step0, n_steps, dt, pe, reflect, velocity,
+                              gap):
+    """NumPy reference of :func:`advance_tracers` (one reflection or projection per step):
+    ``velocity(pts) -> (n, 2)``, ``gap(pts) -> (g, normal)`` vectorised callables."""
+    from .rng import normals_reference
+
+    x = np.array(x, dtype=float)
+    z = np.array([[normals_reference(seed, int(m), step0 + k, 2) for k in range(n_steps)]
+                  for m in members])
+    for k in range(n_steps):
+        new = x + pe * velocity(x) * dt + math.sqrt(2 * dt) * z[:, k]
+        g, p = gap(new)
+        inside = g < 0
+        new[inside] -= (2.0 if reflect else 1.0) * g[inside, None] * p[inside]
+        x = new
+    return x
+
+
+# --------------------------------------------------------------------------- stepper
+
+
+class TracerStepper:
+    """Constants of one tracer scene and the kernel call ``advance(x, members, step0, n)``."""
+
+    def __init__(self, scene: TracerScene):
+        self.scene = scene
+        i, fl = scene.integrator, scene.flow
+        self.dt, self.seed = float(i.dt), int(i.seed)
+        pe = scene.tracer.peclet
+        self.flow_kind, self.fdata = FLOW_NONE, np.zeros(1)
+        if pe > 0 and fl.kind == "uniform":
+            self.flow_kind = FLOW_UNIFORM
+            self.fdata = np.array([math.cos(fl.theta), math.sin(fl.theta)])
+        elif pe > 0 and fl.kind == "lattice":
+            field_ = lattice_field(scene)
+            self.flow_kind = _FLOW_INTERP[field_.interpolation]
+            self.fdata = field_.kernel()[1]
+        self.shape_kind, self.oparams, self.spacing, self.reach = SHAPE_NONE, np.zeros(1), 1.0, 0
+        if scene.walls:
+            ob = scene.obstacles
+            self.shape_kind = _SHAPE_KINDS[ob.shape]
+            self.oparams = ob.obstacle.distance_kernel()[1]
+            self.spacing = float(ob.spacing)
+            self.reach = 0 if ob.obstacle.mirror_symmetric else 1
+        self.par = np.array([self.dt, pe, 1.0 if scene.reflects else 0.0])
+
+    def gaps(self, pts: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``(n, 2)`` to the nearest pillar (``inf`` without walls)."""
+        pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 2)
+        g = np.empty(len(pts))
+        tracer_gaps(self.shape_kind, self.oparams, self.spacing, self.reach, pts, g)
+        return g
+
+    def advance(self, x: np.ndarray, members: np.ndarray, step0: int, n_steps: int,
+                hits: np.ndarray) -> None:
+        """Advance ``x (M, 2)`` in place; ``hits (M,)`` accumulates wall hits."""
+        advance_tracers(x, np.asarray(members, dtype=np.int64), self.seed, int(step0),
+                        int(n_steps), self.par, self.flow_kind, self.fdata, self.shape_kind,
+                        self.oparams, self.spacing, self.reach, hits)
+        if not np.all(np.isfinite(x)):
+            m = int(np.flatnonzero(~np.isfinite(x).all(axis=1))[0])
+            raise RuntimeError(f"tracer member {int(members[m])} became non-finite")
+
+
+def lattice_field(scene: TracerScene):
+    """The tabulated lattice flow of a tracer scene (built by BEM once, then cached)."""
+    from flow.table import LatticeFlow
+    from flow.table_store import cached_table
+
+    return LatticeFlow(cached_table(scene.obstacles.lattice()), scene.flow.theta)
+
+
+def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
+    """Initial positions ``(len(members), 2)``: uniform over the fluid of the cell
+    ``[0, spacing)^2`` (member ``m`` from its own stream), or ``tracer.position``."""
+    tr = scene.tracer
+    members = np.asarray(members, dtype=np.int64)
+    if tr.initial == "point":
+        x = np.repeat(np.asarray(tr.position, dtype=float)[None], len(members), axis=0)
+        if scene.walls and np.any(TracerStepper(scene).gaps(x) < 0):
+            raise ValueError(f"tracer.position {tr.position} lies inside a pillar")
+        return x
+    stepper = TracerStepper(scene)
+    S = scene.obstacles.spacing
+    out = np.empty((len(members), 2))
+    for k, m in enumerate(members):
+        rng = member_rng(scene.integrator.seed, int(m))
+        while True:
+            p = rng.uniform(0.0, S, (64, 2))
+            ok_ = stepper.gaps(p) >= 0.0 if scene.walls else np.ones(64, bool)
+            if ok_.any():
+                out[k] = p[np.argmax(ok_)]
+                break
+    return out
