@@ -26,6 +26,8 @@ Scenes with obstacles (an ``[obstacles]`` section, or a ``lattice`` flow) run on
 :class:`fiber.contact.stepper.ContactStepper` (same ``advance``; hard contact solved inside the
 implicit step, or the paper's rule, with a per-member adaptive ``dt``; :mod:`fiber.contact`).
 """
+import flow as _flow  # noqa: F401  (first: keys numba's cache by the code version)
+
 from .geometry import beam_beta, beam_mode, bent_state, positions, state_from_positions
 from .integrate import NonFiniteError, Stepper, Trajectory, integrate
 from .run import simulate

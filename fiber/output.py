@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import subprocess
+import time
 from importlib.metadata import version
 from pathlib import Path
 
@@ -31,7 +32,6 @@ import numpy as np
 
 from .contact.stepper import STATE_DIMS, ContactStepper, write_stats
 from .geometry import positions
-from .integrate import Stepper
 from .run import initial_states, stepper_for
 from .scene import Scene
 from .tracer import TracerScene, TracerStepper, tracer_initial
@@ -160,16 +160,57 @@ class _TracerFile:
         f.create_variable("hits", ("member", "time"), np.int64, chunks=(m, 256))
 
     def append(self, f, x: np.ndarray, step: int, state) -> None:
-        k = f.dimensions["time"].size
-        f.resize_dimension("time", k + 1)
-        f["x"][:, k, :] = x
-        f["hits"][:, k] = state["hits"]
-        f["time"][k] = step * self.scene.integrator.dt
-        f["step"][k] = step
+        self.append_block(f, x[:, None], state["hits"][:, None], np.array([step]))
+
+    def append_block(self, f, xs: np.ndarray, hits: np.ndarray, steps: np.ndarray) -> None:
+        k, n = f.dimensions["time"].size, len(steps)
+        f.resize_dimension("time", k + n)
+        f["x"][:, k:k + n, :] = xs
+        f["hits"][:, k:k + n] = hits
+        f["time"][k:k + n] = steps * self.scene.integrator.dt
+        f["step"][k:k + n] = steps
 
     def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         k = f.dimensions["time"].size - 1
         return np.array(f["x"][:, k, :]), {"hits": np.array(f["hits"][:, k])}
+
+
+#: Frames are written in blocks, at least every ``FLUSH_SECONDS`` of wall time: a killed run
+#: loses at most that much work; any exception flushes what was computed.
+FLUSH_SECONDS, FLUSH_FRAMES = 2.0, 4096
+
+
+def _flush(f, layout, buffer: list) -> None:
+    for q, step, state in buffer:
+        layout.append(f, q, step, state)
+    buffer.clear()
+    f.flush()
+
+
+#: Tracer steps (members x steps) per kernel call of a tracer run: one block of frames.
+TRACER_BLOCK_STEPS = 20_000_000
+
+
+def _run_tracers(stepper, layout, path, x, members, step, hits, progress) -> None:
+    """Tracer frames in blocks of about :data:`TRACER_BLOCK_STEPS` steps, one kernel call and
+    one write each (a killed run loses at most the block in progress)."""
+    integ = stepper.scene.integrator
+    every, total = integ.save_every, integ.n_steps
+    per_block = max(1, TRACER_BLOCK_STEPS // max(1, len(members) * every))
+    with h5netcdf.File(path, "a") as f:
+        while step < total:
+            n_frames = min(per_block, (total - step) // every)
+            if n_frames == 0:  # a last, shorter frame
+                xs, hs = stepper.frames(x, members, step, 1, total - step, hits)
+                steps = np.array([total])
+            else:
+                xs, hs = stepper.frames(x, members, step, n_frames, every, hits)
+                steps = step + every * np.arange(1, n_frames + 1)
+            layout.append_block(f, xs, hs, steps)
+            f.flush()
+            if progress is not None:
+                progress(int(steps[-1] - step))
+            step = int(steps[-1])
 
 
 def _last_frame(path: Path, scene, layout, members: np.ndarray):
@@ -227,19 +268,26 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
             layout.create(f, q, extra, members)
             layout.append(f, q, 0, extra)
     total = integ.n_steps
+    if tracer:
+        _run_tracers(stepper, layout, path, q, members, step, extra["hits"], progress)
+        return path
+    buffer: list = []
+    last_flush = time.monotonic()
     with h5netcdf.File(path, "a") as f:
-        while step < total:
-            n = min(integ.save_every, total - step)
-            if tracer:
-                stepper.advance(q, members, step, n, extra["hits"])
-            else:
+        try:
+            while step < total:
+                n = min(integ.save_every, total - step)
                 stepper.advance(q, members, step, n)
                 extra = _checkpoint(stepper, len(members))
-            step += n
-            layout.append(f, q, step, extra)
-            f.flush()
-            if progress is not None:
-                progress(n)
+                step += n
+                buffer.append((q.copy(), step, {k: v.copy() for k, v in extra.items()}))
+                if time.monotonic() - last_flush > FLUSH_SECONDS or len(buffer) >= FLUSH_FRAMES:
+                    _flush(f, layout, buffer)
+                    last_flush = time.monotonic()
+                if progress is not None:
+                    progress(n)
+        finally:  # an exception (or Ctrl-C) keeps every frame computed so far
+            _flush(f, layout, buffer)
     if isinstance(stepper, ContactStepper) and integ.n_steps > 0:
         write_stats(stepper, path)  # rejection counts, accepted-dt statistics, gap histograms
     return path

@@ -7,7 +7,10 @@ Units: length ``a`` (pillar diameter), time ``a^2 / D_0``; the Peclet number
 
     x' = x + Pe u(x) dt + sqrt(2 dt) xi,    xi ~ N(0, I),
 
-then, if ``x'`` lies inside a pillar (signed distance ``g < 0``, outward normal ``p`` at the
+with, by default (``[integrator] drift = "heun"``), the trapezoidal flow term
+``Pe (u(x) + u(x*)) dt / 2`` at the predictor ``x*`` above (same noise): the Euler flow term
+biases the mean velocity by O(dt) (measured: -1 % across the flow at ``Pe = 10``,
+``Theta = pi/6``, ``dt = 2.5e-4``). Then, if ``x'`` lies inside a pillar (signed distance ``g < 0``, outward normal ``p`` at the
 nearest boundary point), the hard contact of physics.md section 4a for a single point:
 ``reflection`` (default) mirrors the overshoot, ``x' - 2 g p`` (weak order 1; Bossy, Gobet &
 Talay 2004), ``projection`` puts it on the wall, ``x' - g p`` (order 1/2 in boundary
@@ -43,6 +46,8 @@ TRACER_FLOW_KINDS = ("none", "uniform", "lattice")
 TRACER_INITIAL = ("uniform", "point")
 #: Obstacle keys that mean something for a point (the rest belong to filament contact).
 TRACER_OBSTACLE_KEYS = ("shape", "spacing", "rule", "scheme")
+#: Flow-term schemes (``[integrator] drift``).
+DRIFTS = ("heun", "euler")
 #: Wall treatments (``[obstacles] scheme``; ``auto`` is reflection).
 TRACER_SCHEMES = ("auto", "reflection", "projection")
 
@@ -86,8 +91,11 @@ class TracerIntegrator:
     #: Steps between saved positions.
     save_every: int = 100
     seed: int = 0
+    #: Flow term: ``heun`` (predictor-corrector, second order for the drift) or ``euler``.
+    drift: str = "heun"
 
     def __post_init__(self):
+        _check(self.drift in DRIFTS, "integrator.drift", f"one of {DRIFTS}", self.drift)
         _check(0 < self.dt < math.inf, "integrator.dt", "> 0", self.dt)
         _check(self.dt <= self.t_end < math.inf, "integrator.t_end", ">= dt and finite",
                self.t_end)
@@ -237,52 +245,68 @@ def tracer_gaps(shape_kind, oparams, spacing, reach, pts, g):
 
 
 @njit(cache=True, parallel=True)
-def advance_tracers(x, members, seed, step0, n_steps, par, flow_kind, fdata, shape_kind,
-                    oparams, spacing, reach, hits):
-    """Advance tracers ``x (M, 2)`` by ``n_steps`` steps in place (parallel over members).
+def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fdata,
+                    shape_kind, oparams, spacing, reach, hits, out_x, out_hits):
+    """Advance tracers ``x (M, 2)`` by ``n_frames * every`` steps in place (parallel over
+    members), recording the positions ``out_x (M, n_frames, 2)`` and the wall hits so far
+    ``out_hits (M, n_frames)`` after every ``every`` steps.
 
-    ``par = [dt, Pe, reflect]``; member ``m`` draws the two normals of global step
+    ``par = [dt, Pe, reflect, heun]``; member ``m`` draws the two normals of global step
     ``step0 + k`` from stream ``members[m]``. ``hits[m]`` counts the steps that ended inside a
     pillar and were sent back (reflected or projected).
     """
-    dt, pe, reflect = par[0], par[1], par[2] != 0.0
+    dt, pe, reflect, heun = par[0], par[1], par[2] != 0.0, par[3] != 0.0
     amp = math.sqrt(2.0 * dt)
     for m in prange(x.shape[0]):
         key = stream_key(seed, members[m])
         z = np.empty(2)
         px, py = x[m, 0], x[m, 1]
-        count = 0
-        for k in range(n_steps):
-            fill_normals(key, step0 + k, z)
-            ux, uy = 0.0, 0.0
-            if flow_kind != FLOW_NONE:
-                ux, uy = _velocity(flow_kind, fdata, px, py)
-            nx = px + pe * ux * dt + amp * z[0]
-            ny = py + pe * uy * dt + amp * z[1]
-            if shape_kind != SHAPE_NONE:
-                g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
-                if g < 0.0:
-                    count += 1
-                    if reflect:
-                        for _ in range(MAX_REFLECTIONS):
+        count = hits[m]
+        for f in range(n_frames):
+            for j in range(every):
+                fill_normals(key, step0 + f * every + j, z)
+                ux, uy = 0.0, 0.0
+                if flow_kind != FLOW_NONE:
+                    ux, uy = _velocity(flow_kind, fdata, px, py)
+                nx = px + pe * ux * dt + amp * z[0]
+                ny = py + pe * uy * dt + amp * z[1]
+                if heun and flow_kind != FLOW_NONE:
+                    # predictor (brought back into the fluid if it landed in a pillar), then
+                    # the trapezoidal drift with the same noise (weak order 2 for additive noise)
+                    if shape_kind != SHAPE_NONE:
+                        g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                        if g < 0.0:
                             nx -= 2.0 * g * gx
                             ny -= 2.0 * g * gy
-                            g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
-                            if g >= 0.0:
+                    vx, vy = _velocity(flow_kind, fdata, nx, ny)
+                    nx = px + 0.5 * pe * (ux + vx) * dt + amp * z[0]
+                    ny = py + 0.5 * pe * (uy + vy) * dt + amp * z[1]
+                if shape_kind != SHAPE_NONE:
+                    g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                    if g < 0.0:
+                        count += 1
+                        if reflect:
+                            for _ in range(MAX_REFLECTIONS):
+                                nx -= 2.0 * g * gx
+                                ny -= 2.0 * g * gy
+                                g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                                if g >= 0.0:
+                                    break
+                        for _ in range(MAX_REFLECTIONS):  # projection (or a reflection that
+                            if g >= -1e-14:              # kept landing inside): onto the wall
                                 break
-                    for _ in range(MAX_REFLECTIONS):  # projection (or a reflection that
-                        if g >= -1e-14:              # kept landing inside): onto the wall
-                            break
-                        nx -= g * gx
-                        ny -= g * gy
-                        g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
-            px, py = nx, ny
+                            nx -= g * gx
+                            ny -= g * gy
+                            g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                px, py = nx, ny
+            out_x[m, f, 0], out_x[m, f, 1] = px, py
+            out_hits[m, f] = count
         x[m, 0], x[m, 1] = px, py
-        hits[m] += count
+        hits[m] = count
 
 
 def advance_tracers_reference(x, members, seed, step0, n_steps, dt, pe, reflect, velocity,
-                              gap):
+                              gap, heun=True):
     """NumPy reference of :func:`advance_tracers` (one reflection or projection per step):
     ``velocity(pts) -> (n, 2)``, ``gap(pts) -> (g, normal)`` vectorised callables."""
     from .rng import normals_reference
@@ -291,7 +315,13 @@ def advance_tracers_reference(x, members, seed, step0, n_steps, dt, pe, reflect,
     z = np.array([[normals_reference(seed, int(m), step0 + k, 2) for k in range(n_steps)]
                   for m in members])
     for k in range(n_steps):
-        new = x + pe * velocity(x) * dt + math.sqrt(2 * dt) * z[:, k]
+        u = velocity(x)
+        noise = math.sqrt(2 * dt) * z[:, k]
+        new = x + pe * u * dt + noise
+        if heun:
+            g, p = gap(new)
+            pred = new - 2.0 * np.minimum(g, 0.0)[:, None] * p
+            new = x + 0.5 * pe * (u + velocity(pred)) * dt + noise
         g, p = gap(new)
         inside = g < 0
         new[inside] -= (2.0 if reflect else 1.0) * g[inside, None] * p[inside]
@@ -325,7 +355,8 @@ class TracerStepper:
             self.oparams = ob.obstacle.distance_kernel()[1]
             self.spacing = float(ob.spacing)
             self.reach = 0 if ob.obstacle.mirror_symmetric else 1
-        self.par = np.array([self.dt, pe, 1.0 if scene.reflects else 0.0])
+        self.par = np.array([self.dt, pe, 1.0 if scene.reflects else 0.0,
+                             1.0 if i.drift == "heun" else 0.0])
 
     def gaps(self, pts: np.ndarray) -> np.ndarray:
         """Signed distance of points ``(n, 2)`` to the nearest pillar (``inf`` without walls)."""
@@ -336,13 +367,24 @@ class TracerStepper:
 
     def advance(self, x: np.ndarray, members: np.ndarray, step0: int, n_steps: int,
                 hits: np.ndarray) -> None:
-        """Advance ``x (M, 2)`` in place; ``hits (M,)`` accumulates wall hits."""
-        advance_tracers(x, np.asarray(members, dtype=np.int64), self.seed, int(step0),
-                        int(n_steps), self.par, self.flow_kind, self.fdata, self.shape_kind,
-                        self.oparams, self.spacing, self.reach, hits)
+        """Advance ``x (M, 2)`` by ``n_steps`` in place; ``hits (M,)`` accumulates wall hits."""
+        self.frames(x, members, step0, 1, n_steps, hits)
+
+    def frames(self, x: np.ndarray, members: np.ndarray, step0: int, n_frames: int,
+               every: int, hits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance ``x`` by ``n_frames * every`` steps in place in one kernel call; returns the
+        positions ``(M, n_frames, 2)`` and cumulative wall hits ``(M, n_frames)`` after every
+        ``every`` steps."""
+        members = np.asarray(members, dtype=np.int64)
+        out_x = np.empty((len(x), n_frames, 2))
+        out_h = np.empty((len(x), n_frames), dtype=np.int64)
+        advance_tracers(x, members, self.seed, int(step0), int(n_frames), int(every),
+                        self.par, self.flow_kind, self.fdata, self.shape_kind, self.oparams,
+                        self.spacing, self.reach, hits, out_x, out_h)
         if not np.all(np.isfinite(x)):
             m = int(np.flatnonzero(~np.isfinite(x).all(axis=1))[0])
             raise RuntimeError(f"tracer member {int(members[m])} became non-finite")
+        return out_x, out_h
 
 
 def lattice_field(scene: TracerScene):

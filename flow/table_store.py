@@ -93,9 +93,9 @@ def load(path: str | Path, expect: Lattice | None = None):
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("POSTARRAY_CACHE")
-    root = Path(env) if env else Path(__file__).resolve().parent.parent / ".postarray-cache"
-    return root / "tables"
+    from ._numba_cache import cache_root
+
+    return cache_root() / "tables"
 
 
 def cache_key(lattice: Lattice, n: int, bem_settings) -> str:

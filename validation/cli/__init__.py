@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     "validation.cli.validate",
     "validation.cli.report",
     "validation.cli.run",
+    "validation.cli.transport",
 ]
 
 
@@ -36,6 +37,20 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # ``postarray ... | head``: the reader left; end quietly
+        _silence_stdout()
+        return 141  # 128 + SIGPIPE, as a shell reports a command killed by the broken pipe
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"postarray: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot raise again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass

@@ -1,0 +1,40 @@
+"""``postarray transport RUN.nc [RUN2.nc ...] --json OUT [--figure PNG]``: transport figures."""
+from __future__ import annotations
+
+import argparse
+
+from .common import write_json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("transport", help="mean velocity, MSD tensor and dispersion of a run "
+                       "(bootstrap errors over members)")
+    p.add_argument("runs", nargs="+", metavar="RUN.nc",
+                   help="run file(s) of one ensemble (several: chunks of it)")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the figures here")
+    p.add_argument("--figure", default=None, metavar="PNG",
+                   help="Sigma(t) with its 95%% band and the fitted MSD (default: beside --json)")
+    p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
+                   help="MSD estimator of the reported dispersion (default: time-averaged)")
+    p.add_argument("--skip", type=float, default=0.0, metavar="T",
+                   help="drop the first T time units (a transient) before fitting")
+    p.set_defaults(func=_transport)
+
+
+def _transport(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from transport.observables import fit_dispersion, load_track, plot_msd, summarize
+
+    if args.skip < 0:
+        raise ValueError(f"--skip must be >= 0, got {args.skip!r}")
+    track = load_track(args.runs)
+    if args.skip > 0:
+        track = track.skip(args.skip)
+    out = summarize(track, args.estimator)
+    figure = args.figure or (str(Path(args.json).with_suffix(".png")) if args.json else None)
+    if figure:
+        plot_msd(track, figure, fit=fit_dispersion(track, args.estimator))
+        out["figure"] = figure
+    print(write_json(out, args.json))
+    return 0
