@@ -32,6 +32,8 @@ from typing import Any
 import h5netcdf
 import numpy as np
 
+from .tensors import d_max
+
 #: Bootstrap replicates and the generator seed of their resampling.
 N_BOOT, BOOT_SEED = 400, 20261215
 #: Largest lag of the time-averaged estimator as a fraction of the run.
@@ -184,17 +186,6 @@ def _tensor(v: np.ndarray) -> np.ndarray:
     out[..., 0, 0], out[..., 1, 1] = v[..., 0], v[..., 1]
     out[..., 0, 1] = out[..., 1, 0] = v[..., 2]
     return out
-
-
-def d_max(D: np.ndarray) -> tuple[float, float]:
-    """Largest eigenvalue of ``D (2, 2)`` and its direction (radians in ``(-pi/2, pi/2]``)."""
-    w, v = np.linalg.eigh(np.asarray(D, dtype=float))
-    phi = math.atan2(v[1, -1], v[0, -1])
-    if phi <= -math.pi / 2:
-        phi += math.pi
-    elif phi > math.pi / 2:
-        phi -= math.pi
-    return float(w[-1]), phi
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,397 @@
+"""Parameter sweeps: a base scene over a full-factorial grid of scene keys, run in chunks.
+
+A sweep file (TOML)::
+
+    base = "scene.toml"        # relative to the sweep file; or inline tables [scene.filament] ...
+    members_per_task = 16      # ensemble members per task (default 16)
+    [grid]                     # full factorial; the last key varies fastest
+    "flow.theta" = [0.0, 0.5236]
+    "filament.L_over_a" = [0.7, 1.7]
+
+Grid point ``p`` is the base scene with its keys set (``itertools.product`` order). Its ensemble
+is split into chunks of ``members_per_task`` members, one task each, run into
+``DIR/point-PPPP/chunk-CCCC.nc`` by :func:`fiber.output.run_to_file`. Member ``m`` has its own
+random stream and initial draw, so a chunk equals the same members of the whole run and the
+files do not depend on how many workers ran them, or in which order. Every point uses the base
+seed: points differ only by their parameters (common random numbers).
+
+A chunk runs into ``chunk-CCCC.partial.nc`` with ``resume=True`` and is renamed when finished: a
+killed sweep loses what its running chunks did since their last saved frame, and running it
+again skips finished chunks and resumes partial ones. ``DIR/sweep.json`` (:meth:`Sweep.manifest`)
+pins the sweep to its directory; another sweep is refused there.
+"""
+from __future__ import annotations
+
+import asyncio
+import itertools
+import json
+import logging
+import tomllib
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+SWEEP_KEYS = ("base", "scene", "members_per_task", "grid")
+MANIFEST = "sweep.json"
+
+
+class Task(NamedTuple):
+    """One chunk: ensemble members ``start..stop-1`` of grid point ``point``."""
+
+    point: int
+    chunk: int
+    start: int
+    stop: int
+
+    def path(self, out: Path) -> Path:
+        """The finished run file of this chunk under the sweep directory ``out``."""
+        return out / f"point-{self.point:04d}" / f"chunk-{self.chunk:04d}.nc"
+
+    def __str__(self) -> str:
+        return f"point {self.point} chunk {self.chunk} (members {self.start}..{self.stop - 1})"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A base scene (its TOML tables) over a full-factorial grid of ``section.key`` values."""
+
+    #: The base scene's TOML tables, as written (a point sets its grid keys in them).
+    base: dict[str, dict[str, Any]]
+    #: Dotted scene key -> the values it takes (scalars, no repeats).
+    grid: dict[str, tuple]
+    #: Ensemble members per task (the last chunk of a point may hold fewer).
+    members_per_task: int = 16
+    #: Each point's scene, built (and so validated) on construction.
+    scenes: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        from fiber.run import scene_from_dict
+
+        n = self.members_per_task
+        if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+            raise ValueError(f"members_per_task must be an integer >= 1, got {n!r}")
+        for key, values in self.grid.items():
+            _check_axis(key, values)
+            for v in values:  # one key at a time first, so an error names that key
+                _build(scene_from_dict, _with(self.base, {key: v}), f"grid {key} = {v!r}")
+        scenes = tuple(_build(scene_from_dict, _with(self.base, p), f"grid point {i} {p}")
+                       for i, p in enumerate(self.points()))
+        object.__setattr__(self, "scenes", scenes)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for v in self.grid.values())
+
+    def points(self) -> list[dict[str, Any]]:
+        """Grid key -> value of every point, in point order."""
+        return [dict(zip(self.grid, combo)) for combo in itertools.product(*self.grid.values())]
+
+    def tasks(self) -> list[Task]:
+        """Every chunk of every point, point by point."""
+        n = self.members_per_task
+        return [Task(p, c, start, min(start + n, scene.ensemble.size))
+                for p, scene in enumerate(self.scenes)
+                for c, start in enumerate(range(0, scene.ensemble.size, n))]
+
+    def manifest(self) -> dict[str, Any]:
+        """The sweep as ``sweep.json`` holds it (JSON-able), without the code version."""
+        by_point = itertools.groupby(self.tasks(), key=lambda t: t.point)
+        return {"grid": {k: list(v) for k, v in self.grid.items()},
+                "members_per_task": self.members_per_task,
+                "base_toml": _from_tables(self.base).to_toml(),
+                "points": [{"point": p, "params": params, "scene_toml": scene.to_toml(),
+                            "chunks": [[t.start, t.stop] for t in tasks]}
+                           for (p, tasks), params, scene in zip(by_point, self.points(),
+                                                                self.scenes)]}
+
+
+def _check_axis(key: Any, values: Any) -> None:
+    section, _, name = str(key).partition(".")
+    if not (section and name):
+        raise ValueError(f"grid key {key!r} must be 'section.key' (e.g. 'flow.theta')")
+    if not (isinstance(values, (list, tuple)) and values):
+        raise ValueError(f"grid {key} must be a non-empty array of values, got {values!r}")
+    for v in values:
+        _require(isinstance(v, (bool, int, float, str)),
+                 f"grid {key} values must be numbers, booleans or strings, got {v!r}")
+    _require(len(set(map(repr, values))) == len(values), f"grid {key} repeats a value: {values}")
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
+
+
+def _with(base: dict, params: dict[str, Any]) -> dict:
+    """The tables ``base`` with the dotted keys of ``params`` set."""
+    tables = {name: dict(table) if isinstance(table, dict) else table
+              for name, table in base.items()}
+    for key, value in params.items():
+        section, _, name = key.partition(".")
+        table = tables.setdefault(section, {})
+        _require(isinstance(table, dict), f"grid {key}: [{section}] must be a table")
+        table[name] = value
+    return tables
+
+
+def _build(scene_from_dict, tables: dict, where: str):
+    try:
+        return scene_from_dict(tables)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+def _from_tables(tables: dict):
+    from fiber.run import scene_from_dict
+
+    return _build(scene_from_dict, tables, "base scene")
+
+
+def sweep_from_dict(d: dict[str, Any], root: str | Path = ".") -> Sweep:
+    """A sweep from its TOML tables; a ``base`` path is relative to ``root``."""
+    unknown = sorted(set(d) - set(SWEEP_KEYS))
+    if unknown:
+        raise ValueError(f"unknown sweep key(s) {unknown}; allowed {list(SWEEP_KEYS)}")
+    if ("base" in d) == ("scene" in d):
+        raise ValueError("a sweep needs exactly one of base = 'scene.toml' or a [scene] table")
+    if "base" in d:
+        if not isinstance(d["base"], str):
+            raise ValueError(f"base must be a path to a scene file, got {d['base']!r}")
+        with open(Path(root) / d["base"], "rb") as fh:
+            base = tomllib.load(fh)
+    else:
+        base = d["scene"]
+        _require(isinstance(base, dict), "[scene] must be a table of scene tables")
+    grid = d.get("grid", {})
+    _require(isinstance(grid, dict), "[grid] must be a table of 'section.key' = [values]")
+    return Sweep(base, {k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()},
+                 d.get("members_per_task", Sweep.members_per_task))
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """:func:`sweep_from_dict` of a sweep file (a ``base`` path is relative to it)."""
+    path = Path(path)
+    with open(path, "rb") as fh:
+        return sweep_from_dict(tomllib.load(fh), path.parent)
+
+
+def claim(sweep: Sweep, out: str | Path) -> Path:
+    """Write ``out/sweep.json``, or check that the one there describes ``sweep``."""
+    from fiber.output import code_version
+
+    out = Path(out).resolve()
+    path = out / MANIFEST
+    if path.exists():
+        _check_same(sweep, out)
+        return out
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({**sweep.manifest(), "code_version": code_version()}, indent=1))
+    tmp.replace(path)
+    return out
+
+
+def _check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
+    """The manifest in ``out``, which must describe ``sweep``."""
+    from fiber.output import code_version
+
+    path = out / MANIFEST
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: {out} holds no sweep")
+    theirs = json.loads(path.read_text())
+    mine = sweep.manifest()
+    differ = [k for k in mine if theirs.get(k) != mine[k]]
+    if differ:
+        raise ValueError(f"{path} describes another sweep ({', '.join(differ)} differ); "
+                         "use a new --out directory, or restore the sweep file and base scene")
+    if theirs.get("code_version") != code_version():
+        log.warning("%s was started with code %s, this is %s", path, theirs.get("code_version"),
+                    code_version())
+    return theirs
+
+
+def run_chunk(scene_toml: str, path: str, start: int, stop: int,
+              numba_threads: int | None = None) -> str:
+    """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``.
+
+    Resumes a partial file left by an interrupted run; a finished ``path`` is left as it is.
+    ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
+    """
+    import numba
+
+    from fiber.output import run_to_file
+    from fiber.run import scene_from_dict
+
+    final = Path(path)
+    if final.exists():
+        return str(final)
+    if numba_threads is not None:
+        numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
+    partial = final.with_suffix(".partial.nc")
+    run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
+                members=np.arange(start, stop))
+    partial.replace(final)
+    return str(final)
+
+
+def _run_here(jobs: list[tuple[Task, tuple]]) -> Iterator[tuple[Task, BaseException | None]]:
+    """Each job in this process, in order; a failure is yielded, not raised."""
+    for task, args in jobs:
+        try:
+            run_chunk(*args)
+        except Exception as exc:  # noqa: BLE001 - one chunk's failure must not stop the others
+            yield task, exc
+        else:
+            yield task, None
+
+
+def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
+              scheduler: str | None) -> Iterator[tuple[Task, BaseException | None]]:
+    """Each job as one dask task, yielded as it finishes (successfully or not)."""
+    from distributed import as_completed
+
+    with _client(min(workers or _cores(), len(jobs)), scheduler) as client:
+        futures = {client.submit(run_chunk, *args, 1, pure=False): task for task, args in jobs}
+        for future in as_completed(futures):
+            try:
+                future.result()
+            except (Exception, asyncio.CancelledError) as exc:  # noqa: BLE001 - see _run_here
+                yield futures[future], exc
+            else:
+                yield futures[future], None
+            future.release()
+
+
+def _cores() -> int:
+    from dask.system import CPU_COUNT
+
+    return CPU_COUNT
+
+
+@contextmanager
+def _client(workers: int, scheduler: str | None):
+    """A client of the cluster at ``scheduler``, or of a local one: ``workers`` processes of one
+    thread, numba capped at one thread per process (the kernels parallelise over members)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            yield client
+        return
+    with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                       env={"NUMBA_NUM_THREADS": "1"}) as cluster,
+          Client(cluster) as client):
+        yield client
+
+
+def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True) -> list[Path]:
+    """Run every unfinished chunk of ``sweep`` into the directory ``out``; the run files.
+
+    ``workers``: dask worker processes on this machine (default: its cores); ``0``: in this
+    process, without dask. ``scheduler``: the address of a running dask cluster instead (its
+    workers must see ``out``). A failed chunk does not stop the others; afterwards
+    :class:`RuntimeError` names every failed one. Finished chunks are kept either way.
+    """
+    from tqdm import tqdm
+
+    if scheduler is not None and workers is not None:
+        raise ValueError("give either workers (a local cluster) or scheduler, not both")
+    out = claim(sweep, out)
+    tasks = sweep.tasks()
+    todo = [t for t in tasks if not t.path(out).exists()]
+    jobs = [(t, (sweep.scenes[t.point].to_toml(), str(t.path(out)), t.start, t.stop))
+            for t in todo]
+    failed = []
+    if jobs:
+        outcomes = (_run_here(jobs) if workers == 0 and scheduler is None
+                    else _run_dask(jobs, workers, scheduler))
+        with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="chunk",
+                  disable=not progress) as bar:
+            for task, exc in outcomes:
+                if exc is not None:
+                    log.error("%s failed: %s: %s", task, type(exc).__name__, exc)
+                    failed.append(f"{task}: {type(exc).__name__}: {exc}")
+                bar.update()
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(tasks)} chunks failed (the others are kept; "
+                           "run the sweep again to retry them):\n  " + "\n  ".join(failed))
+    return [t.path(out) for t in tasks]
+
+
+#: Variables of ``sweep.nc``: name -> (path in :func:`transport.observables.summarize`'s
+#: figures, dimensions beyond the grid's).
+FIGURES = {
+    "members": (("members",), ()),
+    "duration": (("duration",), ()),
+    "mean_velocity": (("mean_velocity",), ("i",)),
+    "mean_velocity_stderr": (("mean_velocity_stderr",), ("i",)),
+    "dispersion": (("dispersion",), ("i", "j")),
+    "dispersion_stderr": (("dispersion_stderr",), ("i", "j")),
+    "d_max": (("d_max",), ()),
+    "d_max_stderr": (("d_max_stderr",), ()),
+    "d_max_direction": (("d_max_direction",), ()),
+    "fit_window": (("fit_window",), ("bound",)),
+    "linearity_z": (("linearity", "z"), ()),
+    "linear": (("linearity", "linear"), ()),
+    "cells_traversed": (("cells_traversed",), ()),
+}
+#: Figures the same at every point, kept as attributes.
+FIGURE_ATTRS = ("estimator", "time_unit", "length_unit")
+COMPONENTS = {"i": ["x", "y"], "j": ["x", "y"], "bound": ["start", "end"]}
+
+
+def unfinished(sweep: Sweep, out: str | Path) -> list[Task]:
+    """The chunks of ``sweep`` without a finished run file in ``out``."""
+    out = Path(out).resolve()
+    return [t for t in sweep.tasks() if not t.path(out).exists()]
+
+
+def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
+            skip: float = 0.0):
+    """The transport figures of every point of a finished sweep, one :class:`xarray.Dataset`.
+
+    One dimension per grid key (its values the coordinate), the variables of :data:`FIGURES`
+    (:func:`transport.observables.summarize` of each point's chunks, ``estimator`` and ``skip``
+    passed on); attributes: ``sweep.json`` and the code versions. Raises :class:`RuntimeError`
+    naming the missing chunks of an unfinished sweep.
+    """
+    import xarray as xr
+
+    from fiber.output import code_version
+    from transport.observables import summarize
+
+    out = Path(out).resolve()
+    manifest = _check_same(sweep, out)
+    missing = unfinished(sweep, out)
+    if missing:
+        listed = "\n  ".join(map(str, missing[:20]))
+        more = f"\n  ... and {len(missing) - 20} more" if len(missing) > 20 else ""
+        raise RuntimeError(f"{out}: sweep not finished, {len(missing)} of {len(sweep.tasks())} "
+                           f"chunks missing (run the sweep again):\n  {listed}{more}")
+    by_point = itertools.groupby(sweep.tasks(), key=lambda t: t.point)
+    figures = [summarize([t.path(out) for t in tasks], estimator, skip) for _, tasks in by_point]
+    dims = tuple(sweep.grid)
+    data = {}
+    for name, (keys, extra) in FIGURES.items():
+        values = np.array([_dig(f, keys) for f in figures], dtype=float)
+        data[name] = (dims + extra, values.reshape(sweep.shape + values.shape[1:]))
+    data["members"] = (dims, data["members"][1].astype(np.int64))
+    data["linear"] = (dims, data["linear"][1].astype(bool))
+    coords = {k: np.asarray(v) for k, v in sweep.grid.items()} | COMPONENTS
+    attrs = {k: figures[0][k] for k in FIGURE_ATTRS} | {
+        "sweep_json": json.dumps(manifest), "base_toml": manifest["base_toml"],
+        "code_version": code_version(), "sweep_code_version": manifest["code_version"]}
+    return xr.Dataset(data, coords, attrs)
+
+
+def _dig(figures: dict, keys: tuple[str, ...]):
+    for k in keys:
+        figures = figures[k]
+    return np.nan if figures is None else figures
