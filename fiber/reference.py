@@ -161,3 +161,16 @@ def advance_metropolis_reference(q, members, seed, step0, n_steps, par, flags, f
             if np.log(ndtr(z[n2])) < log_a:
                 q[m] = new
                 accepted[m] += 1
+
+
+def com_mobility_reference(q: np.ndarray, ell: float, c: float) -> np.ndarray:
+    """Mobility ``(2, 2)`` of the centre of mass (mean of the nodes) of the free filament in
+    state ``q`` (units of ``tau`` and ``a``): ``C J R^{-1} J^T C^T`` with ``R = J^T K J`` the
+    generalised resistance and ``C`` the node average. The short-time COM diffusivity is
+    ``kT`` times it (the step's noise has covariance ``2 kT dt R^{-1}`` to leading order)."""
+    q = np.asarray(q, dtype=float)
+    n = len(q) - 1
+    J, K, _, _, _ = _matrices(q[2:], ell, ell / (n - 1), c)
+    C = np.tile(np.eye(2), n) / n
+    CJ = C @ J
+    return CJ @ np.linalg.solve(J.T @ K @ J, CJ.T)

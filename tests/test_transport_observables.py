@@ -66,7 +66,7 @@ def test_bootstrap_errors_are_calibrated():
 
 def test_automatic_window_starts_after_the_transient():
     tau_c = 0.5
-    track = _brownian(7, members=200, frames=4001, dt=0.01, tau_c=tau_c, amp=1.0)
+    track = _brownian(7, members=200, frames=16001, dt=0.01, tau_c=tau_c, amp=1.0)
     fit = fit_dispersion(track)
     assert fit.linear
     assert fit.window[0] >= 2 * tau_c  # the bounded part still bends the MSD before that
@@ -74,6 +74,10 @@ def test_automatic_window_starts_after_the_transient():
     # a window forced onto the transient is flagged non-linear
     early = fit_dispersion(track, window=(0.01, 0.4))
     assert not early.linear
+    late = fit_dispersion(track, min_start=3.0)
+    assert late.window[0] >= 3.0 and np.all(np.abs(late.D - D_TRUE) < 3.5 * late.stderr)
+    with pytest.raises(ValueError, match="min_start"):
+        fit_dispersion(track, min_start=1e3)
 
 
 def test_d_max_direction_convention():

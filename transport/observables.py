@@ -42,6 +42,9 @@ MAX_LAG_FRACTION = 0.25
 N_LAGS = 40
 #: Automatic fit windows span lags ``[t0, WINDOW_SPAN t0]``.
 WINDOW_SPAN = 4.0
+#: Agreement (standard errors of the difference) of a window's slope with the windows that
+#: start 2x and 4x later: the plateau test of the automatic window.
+PLATEAU_Z = 1.5
 #: Agreement of the half-window slopes that accepts a fit window (standard errors).
 LINEARITY_Z = 2.0
 ESTIMATORS = ("time-averaged", "ensemble")
@@ -212,8 +215,14 @@ class DispersionFit:
 
 
 def fit_dispersion(track: Track, estimator: str = "time-averaged",
-                   window: tuple[float, float] | None = None) -> DispersionFit:
-    """Dispersion tensor of a track (module docstring); ``window`` overrides the automatic one."""
+                   window: tuple[float, float] | None = None,
+                   min_start: float = 0.0) -> DispersionFit:
+    """Dispersion tensor of a track (module docstring); ``window`` overrides the automatic one,
+    ``min_start`` bounds its start from below (a time the physics says the transient lasts,
+    e.g. the diffusion time across a cell: the plateau test can only see transients larger
+    than the statistical error)."""
+    if not (min_start >= 0 and math.isfinite(min_start)):
+        raise ValueError(f"min_start must be >= 0 and finite, got {min_start!r}")
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
     M, T = track.com.shape[:2]
@@ -235,7 +244,12 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
     mean = per.mean(axis=0)                                 # (L, 3)
     boot = np.einsum("bm,mlc->blc", W, per)                 # (B, L, 3)
     if window is None:
-        i0, i1, z, ok = _auto_window(tau, mean, boot)
+        first = int(np.searchsorted(tau, min_start * (1 - 1e-9)))
+        if first >= len(tau):
+            raise ValueError(f"min_start = {min_start!r} is beyond the longest lag "
+                             f"{tau[-1]:.4g} ({track.time_unit})")
+        i0, i1, z, ok = _auto_window(tau[first:], mean[first:], boot[:, first:])
+        i0, i1 = i0 + first, i1 + first
     else:
         t0, t1 = window
         sel = np.flatnonzero((tau >= t0 - 1e-12) & (tau <= t1 + 1e-12))
@@ -284,40 +298,59 @@ def _window_end(tau: np.ndarray, i0: int) -> int:
 
 
 def _auto_window(tau, mean, boot) -> tuple[int, int, float, bool]:
-    """First window ``[t0, WINDOW_SPAN t0]`` that is linear, and so is the next one."""
+    """The first window ``[t0, WINDOW_SPAN t0]`` whose slope agrees with those of the windows
+    starting at ``2 t0`` and ``4 t0`` (where they fit in the run) within
+    :data:`PLATEAU_Z` standard errors of the difference, and which is linear itself: a
+    transient bends the MSD monotonically, so an early window's slope differs from the later
+    ones by its bias, and later windows are tried until none is detected."""
     candidates = [i for i in range(len(tau)) if WINDOW_SPAN * tau[i] <= tau[-1] * (1 + 1e-9)
                   and _window_end(tau, i) - i >= 4]
-    results = []
+    slopes, boots, ends = {}, {}, {}
     for i0 in candidates:
         i1 = _window_end(tau, i0)
-        z, ok = _linearity(tau[i0:i1], mean[i0:i1], boot[:, i0:i1])
-        results.append((i0, i1, z, ok))
-    for k, (i0, i1, z, ok) in enumerate(results):
-        nxt = [r for r in results[k + 1:] if tau[r[0]] >= 2 * tau[i0] * (1 - 1e-9)]
-        if ok and (not nxt or nxt[0][3]):
-            return i0, i1, z, True
-    if not results:
+        w = _slope_weights(tau[i0:i1])
+        slopes[i0] = w @ (mean[i0:i1, 0] + mean[i0:i1, 1])
+        boots[i0] = (boot[:, i0:i1, 0] + boot[:, i0:i1, 1]) @ w
+        ends[i0] = i1
+
+    def later(i0, factor):
+        j = [k for k in candidates if tau[k] >= factor * tau[i0] * (1 - 1e-9)]
+        return j[0] if j else None
+
+    for i0 in candidates:
+        nxt = [j for j in (later(i0, 2.0), later(i0, 4.0)) if j is not None]
+        if not nxt:
+            break
+        agree = all(abs(slopes[i0] - slopes[j]) <= PLATEAU_Z * np.std(boots[i0] - boots[j],
+                                                                     ddof=1) for j in nxt)
+        z, ok = _linearity(tau[i0:ends[i0]], mean[i0:ends[i0]], boot[:, i0:ends[i0]])
+        if agree and ok:
+            return i0, ends[i0], z, True
+    if not candidates:
         return 0, len(tau), math.nan, False
-    i0, i1, z, _ = results[-1]
-    return i0, i1, z, False
+    i0 = candidates[-1]
+    z, ok = _linearity(tau[i0:ends[i0]], mean[i0:ends[i0]], boot[:, i0:ends[i0]])
+    return i0, ends[i0], z, False
 
 
 def summarize(paths_or_track, estimator: str = "time-averaged", skip: float = 0.0,
-              window: tuple[float, float] | None = None) -> dict[str, Any]:
+              window: tuple[float, float] | None = None,
+              min_start: float = 0.0) -> dict[str, Any]:
     """The transport figures of an ensemble (``postarray transport --json``)."""
     track = paths_or_track if isinstance(paths_or_track, Track) else load_track(paths_or_track)
     if skip > 0:
         track = track.skip(skip)
     U, Ue = mean_velocity(track)
-    fit = fit_dispersion(track, estimator, window)
-    other = fit_dispersion(track, ESTIMATORS[1 - ESTIMATORS.index(estimator)])
+    fit = fit_dispersion(track, estimator, window, min_start)
+    other = fit_dispersion(track, ESTIMATORS[1 - ESTIMATORS.index(estimator)],
+                           min_start=min_start)
     return {"members": int(track.com.shape[0]), "time_unit": track.time_unit,
             "length_unit": track.length_unit, "duration": track.duration,
             "mean_velocity": U.tolist(), "mean_velocity_stderr": Ue.tolist(),
             "dispersion": fit.D.tolist(), "dispersion_stderr": fit.stderr.tolist(),
             "d_max": fit.d_max, "d_max_stderr": fit.d_max_stderr,
             "d_max_direction": fit.direction, "fit_window": list(fit.window),
-            "estimator": estimator,
+            "estimator": estimator, "min_start": min_start,
             "linearity": {"z": fit.linearity_z, "linear": fit.linear,
                           "threshold": LINEARITY_Z},
             "cells_traversed": track.cells_traversed(), "spacing": track.spacing,

@@ -18,11 +18,11 @@ seed: points differ only by their parameters (common random numbers).
 A chunk runs into ``chunk-CCCC.partial.nc`` with ``resume=True`` and is renamed when finished: a
 killed sweep loses what its running chunks did since their last saved frame, and running it
 again skips finished chunks and resumes partial ones. ``DIR/sweep.json`` (:meth:`Sweep.manifest`)
-pins the sweep to its directory; another sweep is refused there.
+pins the sweep to its directory; another sweep is refused there. :func:`collect` gathers the
+transport figures of every point (:func:`transport.observables.summarize`) into one dataset.
 """
 from __future__ import annotations
 
-import asyncio
 import itertools
 import json
 import logging
@@ -71,16 +71,14 @@ class Sweep:
     scenes: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        from fiber.run import scene_from_dict
-
         n = self.members_per_task
         if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
             raise ValueError(f"members_per_task must be an integer >= 1, got {n!r}")
         for key, values in self.grid.items():
             _check_axis(key, values)
             for v in values:  # one key at a time first, so an error names that key
-                _build(scene_from_dict, _with(self.base, {key: v}), f"grid {key} = {v!r}")
-        scenes = tuple(_build(scene_from_dict, _with(self.base, p), f"grid point {i} {p}")
+                _scene(_with(self.base, {key: v}), f"grid {key} = {v!r}")
+        scenes = tuple(_scene(_with(self.base, p), f"grid point {i} {p}")
                        for i, p in enumerate(self.points()))
         object.__setattr__(self, "scenes", scenes)
 
@@ -92,23 +90,23 @@ class Sweep:
         """Grid key -> value of every point, in point order."""
         return [dict(zip(self.grid, combo)) for combo in itertools.product(*self.grid.values())]
 
+    def chunks(self, point: int) -> list[Task]:
+        """The chunks of one point: ``members_per_task`` members each, the last maybe fewer."""
+        n, size = self.members_per_task, self.scenes[point].ensemble.size
+        return [Task(point, c, a, min(a + n, size)) for c, a in enumerate(range(0, size, n))]
+
     def tasks(self) -> list[Task]:
         """Every chunk of every point, point by point."""
-        n = self.members_per_task
-        return [Task(p, c, start, min(start + n, scene.ensemble.size))
-                for p, scene in enumerate(self.scenes)
-                for c, start in enumerate(range(0, scene.ensemble.size, n))]
+        return [t for p in range(len(self.scenes)) for t in self.chunks(p)]
 
     def manifest(self) -> dict[str, Any]:
         """The sweep as ``sweep.json`` holds it (JSON-able), without the code version."""
-        by_point = itertools.groupby(self.tasks(), key=lambda t: t.point)
         return {"grid": {k: list(v) for k, v in self.grid.items()},
                 "members_per_task": self.members_per_task,
-                "base_toml": _from_tables(self.base).to_toml(),
+                "base_toml": _scene(self.base, "base scene").to_toml(),
                 "points": [{"point": p, "params": params, "scene_toml": scene.to_toml(),
-                            "chunks": [[t.start, t.stop] for t in tasks]}
-                           for (p, tasks), params, scene in zip(by_point, self.points(),
-                                                                self.scenes)]}
+                            "chunks": [[t.start, t.stop] for t in self.chunks(p)]}
+                           for p, (params, scene) in enumerate(zip(self.points(), self.scenes))]}
 
 
 def _check_axis(key: Any, values: Any) -> None:
@@ -140,17 +138,14 @@ def _with(base: dict, params: dict[str, Any]) -> dict:
     return tables
 
 
-def _build(scene_from_dict, tables: dict, where: str):
+def _scene(tables: dict, where: str):
+    """The scene of ``tables`` (:func:`fiber.run.scene_from_dict`); errors say ``where``."""
+    from fiber.run import scene_from_dict
+
     try:
         return scene_from_dict(tables)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{where}: {exc}") from exc
-
-
-def _from_tables(tables: dict):
-    from fiber.run import scene_from_dict
-
-    return _build(scene_from_dict, tables, "base scene")
 
 
 def sweep_from_dict(d: dict[str, Any], root: str | Path = ".") -> Sweep:
@@ -220,7 +215,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
               numba_threads: int | None = None) -> str:
     """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``.
 
-    Resumes a partial file left by an interrupted run; a finished ``path`` is left as it is.
+    Resumes a partial file left by an interrupted run (one that HDF5 cannot open, killed while
+    being created, is started again); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
     """
     import numba
@@ -234,10 +230,31 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     if numba_threads is not None:
         numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     partial = final.with_suffix(".partial.nc")
-    run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
-                members=np.arange(start, stop))
+    if partial.exists() and not _readable(partial):
+        log.warning("%s is not a readable HDF5 file (killed while being created?): "
+                    "starting the chunk again", partial)
+        partial.unlink()
+    try:
+        run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
+                    members=np.arange(start, stop))
+    except BlockingIOError as exc:  # HDF5's lock: another process writes this chunk
+        raise RuntimeError(f"{partial} is open in another process (is a sweep into this "
+                           "directory still running?)") from exc
     partial.replace(final)
     return str(final)
+
+
+def _readable(path: Path) -> bool:
+    """Whether HDF5 can open ``path`` (a file killed before its first close cannot be)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r"):
+            return True
+    except BlockingIOError:
+        return True  # locked by its writer: run_to_file reports it
+    except OSError:
+        return False
 
 
 def _run_here(jobs: list[tuple[Task, tuple]]) -> Iterator[tuple[Task, BaseException | None]]:
@@ -256,36 +273,31 @@ def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
     """Each job as one dask task, yielded as it finishes (successfully or not)."""
     from distributed import as_completed
 
-    with _client(min(workers or _cores(), len(jobs)), scheduler) as client:
+    with _client(workers, len(jobs), scheduler) as client:
         futures = {client.submit(run_chunk, *args, 1, pure=False): task for task, args in jobs}
         for future in as_completed(futures):
             try:
                 future.result()
-            except (Exception, asyncio.CancelledError) as exc:  # noqa: BLE001 - see _run_here
+            except Exception as exc:  # noqa: BLE001 - also a lost (cancelled) task
                 yield futures[future], exc
             else:
                 yield futures[future], None
-            future.release()
-
-
-def _cores() -> int:
-    from dask.system import CPU_COUNT
-
-    return CPU_COUNT
 
 
 @contextmanager
-def _client(workers: int, scheduler: str | None):
-    """A client of the cluster at ``scheduler``, or of a local one: ``workers`` processes of one
-    thread, numba capped at one thread per process (the kernels parallelise over members)."""
+def _client(workers: int | None, n_tasks: int, scheduler: str | None):
+    """A client of the cluster at ``scheduler``, or of a local one of ``workers`` processes
+    (default: the cores; no more than the tasks) of one thread each. The kernels parallelise
+    over members with numba: one thread per process (its pool too), not cores squared."""
+    from dask.system import CPU_COUNT
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         with Client(scheduler) as client:
             yield client
         return
-    with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                       env={"NUMBA_NUM_THREADS": "1"}) as cluster,
+    with (LocalCluster(n_workers=min(workers or CPU_COUNT, n_tasks), threads_per_worker=1,
+                       processes=True, env={"NUMBA_NUM_THREADS": "1"}) as cluster,
           Client(cluster) as client):
         yield client
 
@@ -296,16 +308,17 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
 
     ``workers``: dask worker processes on this machine (default: its cores); ``0``: in this
     process, without dask. ``scheduler``: the address of a running dask cluster instead (its
-    workers must see ``out``). A failed chunk does not stop the others; afterwards
-    :class:`RuntimeError` names every failed one. Finished chunks are kept either way.
+    workers must see ``out`` at the same path). A failed chunk does not stop the others;
+    afterwards :class:`RuntimeError` names every failed one; finished chunks are kept. Local
+    workers are spawned processes: a script calling this needs ``if __name__ == "__main__":``.
     """
     from tqdm import tqdm
 
-    if scheduler is not None and workers is not None:
-        raise ValueError("give either workers (a local cluster) or scheduler, not both")
+    _require(scheduler is None or workers is None,
+             "give either workers (a local cluster) or scheduler, not both")
+    _require(workers is None or workers >= 0, f"workers must be >= 0, got {workers}")
     out = claim(sweep, out)
-    tasks = sweep.tasks()
-    todo = [t for t in tasks if not t.path(out).exists()]
+    tasks, todo = sweep.tasks(), unfinished(sweep, out)
     jobs = [(t, (sweep.scenes[t.point].to_toml(), str(t.path(out)), t.start, t.stop))
             for t in todo]
     failed = []
@@ -325,22 +338,22 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
     return [t.path(out) for t in tasks]
 
 
-#: Variables of ``sweep.nc``: name -> (path in :func:`transport.observables.summarize`'s
-#: figures, dimensions beyond the grid's).
+#: Variables of ``sweep.nc``: name -> (where in :func:`transport.observables.summarize`'s
+#: figures, dimensions beyond the grid's, type, units in the run's length L and time T).
 FIGURES = {
-    "members": (("members",), ()),
-    "duration": (("duration",), ()),
-    "mean_velocity": (("mean_velocity",), ("i",)),
-    "mean_velocity_stderr": (("mean_velocity_stderr",), ("i",)),
-    "dispersion": (("dispersion",), ("i", "j")),
-    "dispersion_stderr": (("dispersion_stderr",), ("i", "j")),
-    "d_max": (("d_max",), ()),
-    "d_max_stderr": (("d_max_stderr",), ()),
-    "d_max_direction": (("d_max_direction",), ()),
-    "fit_window": (("fit_window",), ("bound",)),
-    "linearity_z": (("linearity", "z"), ()),
-    "linear": (("linearity", "linear"), ()),
-    "cells_traversed": (("cells_traversed",), ()),
+    "members": (("members",), (), np.int64, "1"),
+    "duration": (("duration",), (), float, "{T}"),
+    "mean_velocity": (("mean_velocity",), ("i",), float, "{L}/{T}"),
+    "mean_velocity_stderr": (("mean_velocity_stderr",), ("i",), float, "{L}/{T}"),
+    "dispersion": (("dispersion",), ("i", "j"), float, "{L}^2/{T}"),
+    "dispersion_stderr": (("dispersion_stderr",), ("i", "j"), float, "{L}^2/{T}"),
+    "d_max": (("d_max",), (), float, "{L}^2/{T}"),
+    "d_max_stderr": (("d_max_stderr",), (), float, "{L}^2/{T}"),
+    "d_max_direction": (("d_max_direction",), (), float, "rad"),
+    "fit_window": (("fit_window",), ("bound",), float, "{T}"),
+    "linearity_z": (("linearity", "z"), (), float, "1"),
+    "linear": (("linearity", "linear"), (), bool, "1"),
+    "cells_traversed": (("cells_traversed",), (), float, "1"),
 }
 #: Figures the same at every point, kept as attributes.
 FIGURE_ATTRS = ("estimator", "time_unit", "length_unit")
@@ -365,7 +378,6 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
     import xarray as xr
 
     from fiber.output import code_version
-    from transport.observables import summarize
 
     out = Path(out).resolve()
     manifest = _check_same(sweep, out)
@@ -375,20 +387,28 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
         more = f"\n  ... and {len(missing) - 20} more" if len(missing) > 20 else ""
         raise RuntimeError(f"{out}: sweep not finished, {len(missing)} of {len(sweep.tasks())} "
                            f"chunks missing (run the sweep again):\n  {listed}{more}")
-    by_point = itertools.groupby(sweep.tasks(), key=lambda t: t.point)
-    figures = [summarize([t.path(out) for t in tasks], estimator, skip) for _, tasks in by_point]
-    dims = tuple(sweep.grid)
+    figures = [_summary(sweep, out, p, estimator, skip) for p in range(len(sweep.scenes))]
+    dims, first = tuple(sweep.grid), figures[0]
     data = {}
-    for name, (keys, extra) in FIGURES.items():
-        values = np.array([_dig(f, keys) for f in figures], dtype=float)
-        data[name] = (dims + extra, values.reshape(sweep.shape + values.shape[1:]))
-    data["members"] = (dims, data["members"][1].astype(np.int64))
-    data["linear"] = (dims, data["linear"][1].astype(bool))
+    for name, (keys, extra, dtype, units) in FIGURES.items():
+        values = np.array([_dig(f, keys) for f in figures], dtype=dtype)
+        units = units.format(L=first["length_unit"], T=first["time_unit"])
+        data[name] = (dims + extra, values.reshape(sweep.shape + values.shape[1:]),
+                      {"units": units})
     coords = {k: np.asarray(v) for k, v in sweep.grid.items()} | COMPONENTS
-    attrs = {k: figures[0][k] for k in FIGURE_ATTRS} | {
+    attrs = {k: first[k] for k in FIGURE_ATTRS} | {
         "sweep_json": json.dumps(manifest), "base_toml": manifest["base_toml"],
         "code_version": code_version(), "sweep_code_version": manifest["code_version"]}
     return xr.Dataset(data, coords, attrs)
+
+
+def _summary(sweep: Sweep, out: Path, point: int, estimator: str, skip: float) -> dict:
+    from transport.observables import summarize
+
+    try:
+        return summarize([t.path(out) for t in sweep.chunks(point)], estimator=estimator, skip=skip)
+    except ValueError as exc:
+        raise ValueError(f"grid point {point} {sweep.points()[point]}: {exc}") from exc
 
 
 def _dig(figures: dict, keys: tuple[str, ...]):

@@ -51,6 +51,8 @@ def _jsonable(v: Any) -> Any:
         return {str(k): _jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [_jsonable(x) for x in v]
+    if getattr(v, "ndim", 0) > 0 and hasattr(v, "tolist"):  # numpy array
+        return _jsonable(v.tolist())
     if hasattr(v, "item") and callable(v.item):  # numpy scalar
         v = v.item()
     if isinstance(v, float) and not math.isfinite(v):

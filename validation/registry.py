@@ -23,6 +23,7 @@ VALIDATION_MODULES = [
     "validation.equilibrium",
     "validation.relaxation",
     "validation.contact",
+    "validation.transport",
 ]
 
 

@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "validation.cli.report",
     "validation.cli.run",
     "validation.cli.transport",
+    "validation.cli.sweep",
 ]
 
 

@@ -18,6 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="MSD estimator of the reported dispersion (default: time-averaged)")
     p.add_argument("--skip", type=float, default=0.0, metavar="T",
                    help="drop the first T time units (a transient) before fitting")
+    p.add_argument("--min-start", type=float, default=0.0, metavar="T",
+                   help="earliest start of the automatic fit window (a transient time)")
     p.set_defaults(func=_transport)
 
 
@@ -31,10 +33,11 @@ def _transport(args: argparse.Namespace) -> int:
     track = load_track(args.runs)
     if args.skip > 0:
         track = track.skip(args.skip)
-    out = summarize(track, args.estimator)
+    out = summarize(track, args.estimator, min_start=args.min_start)
     figure = args.figure or (str(Path(args.json).with_suffix(".png")) if args.json else None)
     if figure:
-        plot_msd(track, figure, fit=fit_dispersion(track, args.estimator))
+        plot_msd(track, figure, fit=fit_dispersion(track, args.estimator,
+                                                   min_start=args.min_start))
         out["figure"] = figure
     print(write_json(out, args.json))
     return 0

@@ -1,0 +1,60 @@
+"""``postarray sweep SWEEP.toml --out DIR [--workers N | --scheduler ADDRESS] [--collect]``."""
+from __future__ import annotations
+
+import argparse
+
+EPILOG = """\
+Each (grid point, chunk of members_per_task members) is one task writing
+DIR/point-PPPP/chunk-CCCC.nc; the files do not depend on the number of workers. Running
+the same command again skips finished chunks and resumes interrupted ones.
+With --scheduler, the cluster's workers must import postarray and see DIR at the same
+path (a shared file system), e.g. a dask-jobqueue SLURMCluster(cores=16, processes=16,
+...) scaled with cluster.scale(jobs=4): pass its cluster.scheduler_address."""
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run a scene over a parameter grid (dask), or --collect it",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("sweep", metavar="SWEEP.toml",
+                   help="sweep file: base = 'scene.toml' (or a [scene] table), "
+                        "members_per_task, [grid] 'section.key' = [values]")
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep directory")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="local dask worker processes (default: this machine's cores); "
+                            "0: run in this process without dask")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on the dask cluster at ADDRESS (e.g. tcp://host:8786) instead")
+    p.add_argument("--collect", action="store_true",
+                   help="run nothing: gather the finished sweep's transport figures into "
+                        "DIR/sweep.nc")
+    p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
+                   help="with --collect: MSD estimator of the dispersion (default: time-averaged)")
+    p.add_argument("--skip", type=float, default=0.0, metavar="T",
+                   help="with --collect: drop the first T time units (a transient)")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.set_defaults(func=_sweep)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    import logging
+    from pathlib import Path
+
+    import distributed  # noqa: F401 - its import sets its loggers' levels, quieted here
+
+    from transport.sweep import collect, load_sweep, run_sweep
+
+    # dask logs every worker start and stop at INFO: only with --verbose
+    logging.getLogger("distributed").setLevel(logging.INFO if args.verbose else logging.WARNING)
+
+    if args.skip < 0:
+        raise ValueError(f"--skip must be >= 0, got {args.skip!r}")
+    sweep = load_sweep(args.sweep)
+    if args.collect:
+        path = Path(args.out) / "sweep.nc"
+        collect(sweep, args.out, args.estimator, args.skip).to_netcdf(path, engine="h5netcdf")
+        print(f"wrote {path} ({len(sweep.points())} points over {', '.join(sweep.grid)})")
+        return 0
+    files = run_sweep(sweep, args.out, args.workers, args.scheduler, args.progress)
+    print(f"{args.out}: {len(sweep.points())} points, {len(files)} chunks finished")
+    return 0

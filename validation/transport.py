@@ -1,0 +1,409 @@
+"""Validation ``transport``: the transport pipeline on Brownian point tracers, where exact
+answers exist (physics.md section 6, references.md section 2).
+
+- **Pure diffusion** among reflecting circular pillars: ``D_eff / D_0 = sigma* / eps`` (the
+  references.md table) at ``c = 0.1, 0.2, 0.4, 0.6`` (quick: 0.1 and 0.6) within 1 %, the 95 %
+  CI half-width (bootstrap over members) below 0.5 %. ``D_eff`` is the mean of ``D_xx`` and
+  ``D_yy`` from the time-averaged MSD on the automatic window. The step is chosen per ``c``
+  so that the measured bias of the reflection scheme is a fraction of the tolerance (the bias
+  grows with the wall area per fluid area: measured +2.1 % at ``c = 0.1, dt = 1e-2`` and +2.6 %
+  at ``c = 0.6, dt = 1e-3``).
+- **Observed order of the bias in** ``dt`` at ``c = 0.6`` (three steps a factor 2 apart,
+  bias against the exact value): reflection of the overshoot has weak order 1 (Bossy, Gobet &
+  Talay 2004), within 0.25; full mode also the projection onto the wall, order 1/2 (Asmussen,
+  Glynn & Pitman 1995), within 0.15.
+- **Mean velocity with flow** (the tabulated BEM flow at ``lambda/a = 1.2``): the uniform
+  density is stationary, so ``U = Pe e_Theta / eps`` exactly; along and across the flow within
+  3 standard errors at ``Pe = 10, 100`` and ``Theta = 0, pi/6``, with a standard error below 1 %
+  of ``|U|`` so the comparison has teeth.
+- **Dispersion with flow** against Brenner's cell problem (:mod:`transport.cell_problem`,
+  finite elements on the suite's periodic mesh with the FEM Stokes flow: independent of every
+  trajectory and of the BEM table): ``D_xx, D_yy, D_xy`` at ``Pe = 1, 10`` (full: also 100) and
+  ``Theta = 0, pi/6`` within a 95 % family-wise CI (Sidak over all compared components, so the
+  family, not each component, has 95 % coverage), with the relative CI half-width of ``D_max``
+  below 8 %; the cell problem's own convergence in ``h`` (observed order, fourth for P2) and
+  its ``Pe = 0`` limit against the references.md table.
+- **The filament pipeline on a known case**: a Brownian filament among the pillars without
+  flow (hard contact, Gibbs start) has a short-time COM diffusivity equal to the free
+  filament's, ``kT tr(C J R^-1 J^T C^T) / 2`` from the mobility of the discrete model, within
+  3 standard errors.
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fiber.output import run_to_file
+from fiber.run import scene_from_dict
+from flow.lattice import Lattice
+from transport import cell_problem as cp
+from transport.observables import Track, fit_dispersion, load_track, mean_velocity
+
+from .check import compare
+from .plotting import pyplot, save_figure
+from .registry import Figure, Outcome, register
+
+#: references.md section 2: ``D_eff / D_0`` of point tracers among insulating cylinders.
+D_EFF_TABLE = {0.1: 0.9090852922, 0.2: 0.8331633472, 0.4: 0.7089187111, 0.6: 0.5757948642}
+SRC_DEFF = "references.md s2: sigma*/eps (Rayleigh with Perrins, McKenzie & McPhedran 1979)"
+DEFF_TOL = 0.01
+#: CI half-width bound of D_eff: the acceptance's 0.5 % in full mode; quick mode runs a third
+#: of the samples and asserts the resolution it has (1 %).
+DEFF_CI_TOL = {False: 0.005, True: 0.01}
+#: Measured bias of the reflection scheme, D_eff(dt)/D_eff - 1 = K dt (order 1): K = 2.1, 4,
+#: 10, 21 at c = 0.1, 0.2, 0.4, 0.6 (256 members; validation order check and the scans in the
+#: issue notes). Steps are chosen for K dt = 0.5 %, half the tolerance; run sizes (members,
+#: duration) for a 95 % CI half-width of 0.5 % (full; quick: a third of the duration).
+BIAS_K = {0.1: 2.1, 0.2: 4.0, 0.4: 10.0, 0.6: 21.0}
+DIFFUSION_RUNS = {0.1: (2.4e-3, 256, 1350.0), 0.2: (1.2e-3, 256, 1100.0),
+                  0.4: (5e-4, 256, 640.0), 0.6: (2.4e-4, 256, 460.0)}
+ORDER_C, ORDER_DTS, ORDER_RUN = 0.6, (4e-3, 2e-3, 1e-3), (256, 400.0)
+ORDER_TOL = {"reflection": (1.0, 0.25), "projection": (0.5, 0.15)}
+#: Flow cases at lambda/a = 1.2 (Heun drift). Mean velocity runs: the reflection's O(dt) bias
+#: at dt = 2.5e-4 is -0.22 % of U (Pe = 10, Theta = 0; -0.51 % at 1e-3, -2.1 % at 4e-3: 512
+#: members x 100, measured), below one standard error of these runs. Dispersion runs: the
+#: fit window starts at the cell's diffusion time S^2/D0 at the earliest (MIN_START: at
+#: Pe = 1, Theta = 0, MSD/2t still rises between 0.1 and 6 a^2/D0, and 128 x 32 runs cannot
+#: see it, measured); quick mode steps at 1e-3 (bias of D_yy +2 %, under one standard error
+#: of its runs), full at 2.5e-4. (dt, members, duration) per Pe.
+FLOW_SPACING = 1.2
+MIN_START = FLOW_SPACING**2
+VELOCITY_PE = (10.0, 100.0)
+THETAS = (0.0, math.pi / 6)
+DISPERSION_PE_QUICK, DISPERSION_PE_FULL = (1.0, 10.0), (1.0, 10.0, 100.0)
+VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
+                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 128, 24.0)}}
+DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
+                   False: {1.0: (2.5e-4, 256, 128.0), 10.0: (2.5e-4, 256, 128.0),
+                           100.0: (2.5e-5, 128, 24.0)}}
+VELOCITY_Z, VELOCITY_PRECISION = 3.0, 0.01
+FAMILY_COVERAGE, DMAX_CI_TOL = 0.95, 0.08
+#: Cell problem: the h of the compared values and the convergence sequence.
+CELL_H = {True: 0.07, False: 0.05}
+#: Mesh sizes of the order fit, against h = 0.025 (quick) or 0.02 (full); measured 4.41.
+CELL_ORDER_HS = (0.1, 0.07, 0.05)
+CELL_ORDER, CELL_ORDER_TOL = 4.0, 0.5
+SRC_CELL = "Brenner cell problem, periodic P2 FEM on the FEM Stokes flow (transport.cell_problem)"
+SEED = 2026
+#: Filament pipeline check: a Brownian filament among pillars without flow (hard contact),
+#: COM increments over one step against ``kT`` times the free filament's COM mobility
+#: (:func:`fiber.reference.com_mobility_reference`) averaged over the same states.
+FILAMENT = {"L_over_a": 0.7, "lp_over_L": 20.0, "nodes": 16, "initial": "equilibrium"}
+FILAMENT_RUN = {True: (1e-6, 256, 200), False: (1e-6, 512, 400)}  # dt (tau), members, steps
+FILAMENT_Z = 3.0
+#: Lags (steps) of the fitted short-time slope. Not one step: grid-scale modes that relax
+#: within a step are redrawn by the implicit step each time (fiber.integrate) and add a
+#: constant to the MSD at every lag; their coupling to the COM made the one-step MSD / 2 dt
+#: 1.1-1.6 % high (z = 4.5-6.3, 512 members x 400 steps, three seeds: measured).
+FILAMENT_LAGS = (5, 40)
+
+
+def _spacing(c: float) -> float:
+    return math.sqrt(math.pi / (4 * c))
+
+
+def _run(d: dict, tmp: Path, name: str) -> tuple[Track, float]:
+    scene = scene_from_dict(d)
+    t0 = time.perf_counter()
+    path = run_to_file(scene, tmp / f"{name}.nc")
+    return load_track(path), time.perf_counter() - t0
+
+
+def _tracer(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto", save_dt=0.02):
+    every = max(1, round(save_dt / dt))
+    d = {"tracer": {"peclet": peclet},
+         "integrator": {"dt": dt, "t_end": t_end, "save_every": every, "seed": SEED},
+         "ensemble": {"size": members}}
+    if peclet > 0:
+        d["flow"] = {"kind": "lattice", "spacing": spacing, "theta": theta}
+        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
+    else:
+        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
+    return d
+
+
+def _isotropic(fit) -> tuple[float, float]:
+    """``(D_xx + D_yy) / 2`` and its bootstrap standard error (from the fit's components)."""
+    return 0.5 * (fit.D[0, 0] + fit.D[1, 1]), 0.5 * math.hypot(fit.stderr[0, 0], fit.stderr[1, 1])
+
+
+def _diffusion_checks(quick: bool, tmp: Path, data: dict) -> list:
+    checks, rows = [], []
+    for c in ((0.1, 0.6) if quick else tuple(DIFFUSION_RUNS)):
+        dt, m, t_end = DIFFUSION_RUNS[c]
+        t_end = t_end / 3 if quick else t_end
+        track, wall = _run(_tracer(_spacing(c), dt, m, t_end), tmp, f"diff{c}")
+        fit = fit_dispersion(track)
+        d, se = _isotropic(fit)
+        ref = D_EFF_TABLE[c]
+        common = {"c": c, "spacing": _spacing(c), "dt": dt, "members": m, "duration": t_end,
+                      "stderr": se, "ci_half_width": 1.96 * se, "fit_window": fit.window,
+                      "linearity_z": fit.linearity_z, "D": fit.D}
+        checks.append(compare(f"transport.diffusion.c{c:g}", "D_eff / D_0 of point tracers "
+                              "among reflecting pillars (no flow)", d, ref, SRC_DEFF, DEFF_TOL,
+                              wall, **common))
+        checks.append(compare(f"transport.diffusion.c{c:g}.ci", "95 % CI half-width of D_eff "
+                              "over D_eff (bootstrap over members)", 1.96 * se / ref,
+                              DEFF_CI_TOL[quick], "acceptance: CI half-width below 0.5 % "
+                              "(quick: 1 %)", 0.0, 0.0, mode="upper",
+                              **common))
+        rows.append({"c": c, "value": d, "stderr": se, "reference": ref})
+    data["diffusion"] = rows
+    return checks
+
+
+def _order_checks(quick: bool, tmp: Path, data: dict) -> list:
+    checks, out = [], {}
+    ref = D_EFF_TABLE[ORDER_C]
+    for scheme in (("reflection",) if quick else ("reflection", "projection")):
+        t0 = time.perf_counter()
+        bias, err = [], []
+        for dt in ORDER_DTS:
+            track, _ = _run(_tracer(_spacing(ORDER_C), dt, *ORDER_RUN, scheme=scheme), tmp,
+                            f"order-{scheme}-{dt}")
+            d, se = _isotropic(fit_dispersion(track))
+            bias.append(d / ref - 1.0)
+            err.append(se / ref)
+        bias, err = np.array(bias), np.array(err)
+        if np.any(bias <= 0):
+            order = math.nan
+        else:
+            order = float(np.polyfit(np.log(ORDER_DTS), np.log(bias), 1)[0])
+        expect, tol = ORDER_TOL[scheme]
+        out[scheme] = {"dt": list(ORDER_DTS), "bias": bias.tolist(), "stderr": err.tolist(),
+                       "order": order}
+        checks.append(compare(f"transport.diffusion.order.{scheme}", "observed order of the "
+                              f"D_eff bias in dt ({scheme}, c = {ORDER_C})", order, expect,
+                              "Bossy, Gobet & Talay 2004 (reflection: 1); Asmussen, Glynn & "
+                              "Pitman 1995 (projection: 1/2)", tol, time.perf_counter() - t0,
+                              mode="abs", dt=list(ORDER_DTS), bias=bias.tolist(),
+                              bias_stderr=err.tolist(), members=ORDER_RUN[0],
+                              duration=ORDER_RUN[1]))
+    data["order"] = out
+    return checks
+
+
+def _sidak_z(n: int, coverage: float = FAMILY_COVERAGE) -> float:
+    from scipy.stats import norm
+
+    return float(norm.ppf(0.5 + 0.5 * coverage ** (1.0 / n)))
+
+
+def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
+    lattice = Lattice(FLOW_SPACING)
+    eps = lattice.porosity
+    disp_pes = DISPERSION_PE_QUICK if quick else DISPERSION_PE_FULL
+    t0 = time.perf_counter()
+    h = CELL_H[quick]
+    flow = cp.fem.solve(lattice, h, use_symmetry=False)
+    cell = {(pe, th): cp.solve_cell_problem(lattice, pe, th, h, flow=flow)
+            for pe in disp_pes for th in THETAS}
+    cell_wall = time.perf_counter() - t0
+    runs = {}
+    plan = {(pe, th, VELOCITY_RUNS[quick][pe]) for pe in VELOCITY_PE for th in THETAS} | {
+        (pe, th, DISPERSION_RUNS[quick][pe]) for pe in disp_pes for th in THETAS}
+    for pe, th, (dt, m, t_end) in sorted(plan):
+        track, wall = _run(_tracer(FLOW_SPACING, dt, m, t_end, pe, th, save_dt=0.01), tmp,
+                           f"flow-{pe}-{th:.3f}-{dt}")
+        runs[(pe, th, dt, m, t_end)] = (track, wall, dt, m, t_end)
+    checks = []
+    rows = []
+    for pe in VELOCITY_PE:
+        for th in THETAS:
+            track, wall, dt, m, t_end = runs[(pe, th, *VELOCITY_RUNS[quick][pe])]
+            U, se = mean_velocity(track)
+            e = np.array([math.cos(th), math.sin(th)])
+            n = np.array([-e[1], e[0]])
+            ref = pe / eps
+            par, perp = float(U @ e), float(U @ n)
+            se_par, se_perp = float(math.sqrt(se**2 @ e**2)), float(math.sqrt(se**2 @ n**2))
+            tag = f"pe{pe:g}.theta{_theta_tag(th)}"
+            common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
+                          "mean_velocity": U, "stderr": se, "porosity": eps}
+            src = "exact: the uniform density is stationary, U = Pe e_Theta / eps"
+            checks.append(compare(f"transport.velocity.{tag}.along", "mean velocity along "
+                                  "e_Theta (D0/a)", par, ref, src, VELOCITY_Z * se_par / ref,
+                                  wall, stderr_along=se_par, z=(par - ref) / se_par, **common))
+            checks.append(compare(f"transport.velocity.{tag}.across", "mean velocity across "
+                                  "e_Theta (D0/a)", perp, 0.0, src, VELOCITY_Z * se_perp, 0.0,
+                                  mode="abs", stderr_across=se_perp, z=perp / se_perp, **common))
+            checks.append(compare(f"transport.velocity.{tag}.precision", "standard error of "
+                                  "the mean velocity over |U|", se_par / ref, VELOCITY_PRECISION,
+                                  "acceptance: a comparison with teeth", 0.0, 0.0, mode="upper",
+                                  **common))
+            rows.append({"peclet": pe, "theta": th, "U": U.tolist(), "stderr": se.tolist(),
+                         "reference": (ref * e).tolist()})
+    data["velocity"] = rows
+    n_comp = 3 * len(disp_pes) * len(THETAS)
+    z = _sidak_z(n_comp)
+    table = []
+    for pe in disp_pes:
+        for th in THETAS:
+            track, wall, dt, m, t_end = runs[(pe, th, *DISPERSION_RUNS[quick][pe])]
+            fit = fit_dispersion(track, min_start=MIN_START)
+            ref = cell[(pe, th)]
+            tag = f"pe{pe:g}.theta{_theta_tag(th)}"
+            common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
+                          "fit_window": fit.window, "linearity_z": fit.linearity_z, "family_z": z, "min_start": MIN_START,
+                          "family_size": n_comp, "cell_h": h, "cell_dofs": ref.dofs}
+            for comp, (i, j) in (("xx", (0, 0)), ("yy", (1, 1)), ("xy", (0, 1))):
+                checks.append(compare(
+                    f"transport.cell.{tag}.{comp}", f"tracer dispersion D_{comp} / D_0",
+                    fit.D[i, j], ref.dispersion[i, j], SRC_CELL, z * fit.stderr[i, j], wall,
+                    mode="abs", stderr=fit.stderr[i, j],
+                    z=(fit.D[i, j] - ref.dispersion[i, j]) / fit.stderr[i, j], **common))
+            dmax_ref, _ = cp.d_max(ref.dispersion)
+            checks.append(compare(f"transport.cell.{tag}.precision", "95 % CI half-width of "
+                                  "D_max over D_max", 1.96 * fit.d_max_stderr / fit.d_max,
+                                  DMAX_CI_TOL, "acceptance: a comparison with teeth", 0.0, 0.0,
+                                  mode="upper", d_max=fit.d_max, d_max_ref=dmax_ref, **common))
+            table.append({"peclet": pe, "theta": th, "D": fit.D.tolist(),
+                          "stderr": fit.stderr.tolist(), "cell": ref.dispersion.tolist(),
+                          "d_max": fit.d_max, "d_max_stderr": fit.d_max_stderr,
+                          "d_max_cell": dmax_ref, "lag": fit.lag.tolist(),
+                          "msd": fit.msd.tolist(), "msd_lo": fit.msd_lo.tolist(),
+                          "msd_hi": fit.msd_hi.tolist(), "window": list(fit.window)})
+    data["dispersion"] = table
+    data["cell_wall_s"] = cell_wall
+    return checks
+
+
+def _theta_tag(th: float) -> str:
+    return "0" if th == 0 else "pi6" if math.isclose(th, math.pi / 6) else f"{th:.4f}"
+
+
+def _cell_checks(quick: bool, data: dict) -> list:
+    """The cell problem itself: order in h at Pe = 10, Theta = pi/6 (a case without symmetry
+    zeros) and its Pe = 0 limit against the references.md table."""
+    checks = []
+    t0 = time.perf_counter()
+    lattice = Lattice(FLOW_SPACING)
+    hs = CELL_ORDER_HS
+    finest = cp.solve_cell_problem(lattice, 10.0, math.pi / 6, 0.025 if quick else 0.02)
+    errs = [float(np.max(np.abs(cp.solve_cell_problem(lattice, 10.0, math.pi / 6, h).dispersion
+                                - finest.dispersion))) for h in hs]
+    order = float(np.polyfit(np.log(hs), np.log(errs), 1)[0])
+    checks.append(compare("transport.cell.order_h", "observed order in h of the cell problem "
+                          "(Pe = 10, Theta = pi/6, against the finest mesh)", order, CELL_ORDER,
+                          "P2 finite elements: energy error O(h^2), D* (a quadratic functional) "
+                          "O(h^4)", CELL_ORDER_TOL, time.perf_counter() - t0, mode="abs", h=hs,
+                          errors=errs, h_finest=finest.h))
+    data["cell_order"] = {"h": list(hs), "errors": errs}
+    for c in ((0.6,) if quick else tuple(D_EFF_TABLE)):
+        t0 = time.perf_counter()
+        res = cp.solve_cell_problem(Lattice(_spacing(c)), 0.0, 0.0, 0.05)
+        checks.append(compare(f"transport.cell.pe0.c{c:g}", "cell problem D*_xx / D_0 at Pe = 0",
+                              res.dispersion[0, 0], D_EFF_TABLE[c], SRC_DEFF, 1e-6,
+                              time.perf_counter() - t0, h=0.05, dofs=res.dofs))
+    return checks
+
+
+def _filament_check(quick: bool, tmp: Path, data: dict) -> list:
+    """Short-time COM diffusivity of a Brownian filament among pillars (no flow) against the
+    free filament's, from the mobility: half the slope of the run's time-averaged MSD (trace
+    over 2) at lags of :data:`FILAMENT_LAGS` steps against the mean of ``kT tr(M_com(q)) / 2``
+    over the saved states."""
+    import h5netcdf
+
+    from fiber.reference import com_mobility_reference
+    from fiber.scene import Filament
+
+    dt, m, steps = FILAMENT_RUN[quick]
+    d = {"filament": FILAMENT, "obstacles": {"spacing": FLOW_SPACING},
+         "integrator": {"dt": dt, "t_end": steps * dt, "save_every": 1, "shape_every": 0,
+                        "seed": SEED}, "ensemble": {"size": m}}
+    fil = Filament(**{k: v for k, v in FILAMENT.items()})
+    track, wall = _run(d, tmp, "filament")
+    t0 = time.perf_counter()
+    fit = fit_dispersion(track, window=(FILAMENT_LAGS[0] * dt, FILAMENT_LAGS[1] * dt))
+    value, se = _isotropic(fit)
+    with h5netcdf.File(tmp / "filament.nc") as f:
+        qs = np.array(f["q"][:, ::max(1, steps // 20)])
+    mob = np.array([[np.trace(com_mobility_reference(q, fil.L_over_a, fil.c)) / 2
+                     for q in member] for member in qs])
+    ref = float(fil.kT * mob.mean())
+    return [compare("transport.filament.short_time_com", "short-time COM diffusivity "
+                    "(a^2/tau) of a Brownian filament among pillars, no flow", value, ref,
+                    "kT x the free filament's COM mobility C J (J^T K J)^-1 J^T C^T "
+                    "(local slender-body drag, physics.md s.3), averaged over the states",
+                    FILAMENT_Z * se / ref, wall + time.perf_counter() - t0, stderr=se,
+                    z=(value - ref) / se, dt=dt, members=m, steps=steps, **FILAMENT,
+                    fit_window=fit.window, linearity_z=fit.linearity_z,
+                    spacing=FLOW_SPACING)]
+
+
+def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
+    plt = pyplot()
+    figs = []
+    d = outcome.data
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    rows = d.get("diffusion", [])
+    cs = [r["c"] for r in rows]
+    ax.errorbar(cs, [r["value"] for r in rows], yerr=[1.96 * r["stderr"] for r in rows],
+                fmt="o", capsize=3, label="tracers (95 % CI)")
+    cc = np.linspace(0.05, 0.65, 100)
+    table = sorted(D_EFF_TABLE.items())
+    ax.plot([t[0] for t in table], [t[1] for t in table], "k--", lw=1, label="references.md")
+    ax.set_xlabel("area fraction c")
+    ax.set_ylabel(r"$D_{eff}/D_0$")
+    ax.set_xlim(cc[0], cc[-1])
+    ax.legend(fontsize=8)
+    ax.set_title("pure diffusion among pillars", fontsize=9)
+    ax = axes[1]
+    for scheme, o in d.get("order", {}).items():
+        ax.errorbar(o["dt"], np.abs(o["bias"]), yerr=1.96 * np.array(o["stderr"]), fmt="o-",
+                    capsize=3, label=f"{scheme}: order {o['order']:.2f}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$dt$ [$a^2/D_0$]")
+    ax.set_ylabel(r"bias of $D_{eff}$ (relative)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"bias in dt at c = {ORDER_C} (95 % CI)", fontsize=9)
+    figs.append(Figure(save_figure(fig, outdir / "transport_diffusion.png"),
+                       "Left: tracer D_eff/D_0 with 95 % CI against the references.md table "
+                       "(points should sit on the dashed line). Right: the bias in dt at c = 0.6, "
+                       "slope 1 for reflection and 1/2 for projection."))
+    table = d.get("dispersion", [])
+    if table:
+        fig, axes = plt.subplots(1, len(table), figsize=(3.2 * len(table), 3.4), squeeze=False)
+        for ax, r in zip(axes[0], table):
+            lag = np.array(r["lag"])
+            for k, (comp, (i, j)) in enumerate((("xx", (0, 0)), ("yy", (1, 1)),
+                                               ("xy", (0, 1)))):
+                y = np.array(r["msd"])[:, k] / (2 * lag)
+                lo, hi = np.array(r["msd_lo"])[:, k] / (2 * lag), np.array(r["msd_hi"])[:, k] / (
+                    2 * lag)
+                ax.plot(lag, y, color=f"C{k}", lw=1, label=f"S_{comp}/2t")
+                ax.fill_between(lag, lo, hi, color=f"C{k}", alpha=0.25, lw=0)
+                ax.axhline(r["cell"][i][j], color=f"C{k}", ls="--", lw=0.9)
+            ax.axvspan(*r["window"], color="0.9", zorder=-1)
+            ax.set_xscale("log")
+            ax.set_title(f"Pe = {r['peclet']:g}, Theta = {r['theta']:.3f}", fontsize=9)
+            ax.set_xlabel("lag")
+        axes[0][0].legend(fontsize=7)
+        figs.append(Figure(save_figure(fig, outdir / "transport_dispersion.png"),
+                           "Time-averaged MSD over 2 x lag per component with 95 % bands; dashed: "
+                           "the cell problem's D*. The curves should flatten onto the dashed lines "
+                           "inside the grey fit window (the slope fitted there is D)."))
+    return figs
+
+
+@register("transport", "Transport pipeline on point tracers",
+          "Tracer D_eff among pillars against the references.md table and the bias order in "
+          "dt; mean velocity with flow against the exact Pe e_Theta/eps; the dispersion tensor "
+          "against Brenner's cell problem solved by finite elements.", plot=plot)
+def run(quick: bool) -> Outcome:
+    data: dict = {}
+    with tempfile.TemporaryDirectory(prefix="postarray-transport-") as tmp:
+        tmp = Path(tmp)
+        checks = _diffusion_checks(quick, tmp, data)
+        checks += _order_checks(quick, tmp, data)
+        checks += _flow_checks(quick, tmp, data)
+        checks += _cell_checks(quick, data)
+        checks += _filament_check(quick, tmp, data)
+    return Outcome(checks, data)
