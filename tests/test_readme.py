@@ -19,3 +19,22 @@ def test_readme_scene_parses(tmp_path):
 def test_readme_opens_with_the_two_commands():
     lines = [ln for ln in README.read_text().splitlines() if ln.startswith("python3 tasks.py")]
     assert [ln.split("#")[0].split()[2] for ln in lines[:2]] == ["report", "test"]
+
+
+def test_readme_tracer_scene_parses_and_shipped_studies_load(tmp_path):
+    from fiber.run import load_scene
+    from transport.sweep import load_sweep
+
+    blocks = re.findall(r"```toml\n(.*?)```", README.read_text(), re.S)
+    tracer = [b for b in blocks if "[tracer]" in b]
+    assert tracer, "the README shows a tracer scene"
+    path = tmp_path / "tracer.toml"
+    path.write_text(tracer[0])
+    scene = load_scene(path)
+    assert scene.tracer.peclet == 10.0 and scene.walls
+    root = README.parent / "studies"
+    for toml in sorted(root.rglob("*.toml")):
+        if toml.name.endswith("_sweep.toml"):
+            assert load_sweep(toml).tasks()
+        else:
+            load_scene(toml)

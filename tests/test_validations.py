@@ -30,6 +30,14 @@ REQUIRED = {
     "equilibrium": tuple(f"equilibrium.lp{lp}.c{c}.ess_min" for lp in ("20", "1")
                          for c in ("4", "8.2103")),
     "flow-drag": ("flow_drag.fem.order_h",),
+    "transport": ("transport.diffusion.c0.1", "transport.diffusion.c0.6",
+                  "transport.diffusion.c0.1.ci", "transport.diffusion.c0.6.ci",
+                  "transport.diffusion.order.reflection", "transport.cell.order_h",
+                  "transport.cell.pe0.c0.6", "transport.filament.short_time_com",
+                  *(f"transport.velocity.pe{pe}.theta{th}.{k}" for pe in ("10", "100")
+                    for th in ("0", "pi6") for k in ("along", "across", "precision")),
+                  *(f"transport.cell.pe{pe}.theta{th}.{k}" for pe in ("1", "10")
+                    for th in ("0", "pi6") for k in ("xx", "yy", "xy", "precision"))),
 }
 
 

@@ -12,10 +12,16 @@ of tracers, never wrapped into the cell. Definitions (physics.md section 5):
   from the uniform density, a filament from the Gibbs measure) it estimates ``Sigma(tau)``
   with far less noise;
 - dispersion tensor ``D = 1/2 dSigma/dt``, fitted by least squares as ``S = A + 2 D tau`` on a
-  window ``[t0, t1]`` found automatically: ``t1`` the longest lag (a quarter of the run for the
-  time-averaged estimator), ``t0`` the first lag at which the slopes of the two halves of
-  ``[t0, t1]`` (split at the geometric mean) agree within two standard errors; that difference
-  in units of its standard error is reported as the window's linearity ``z``;
+  window ``[t0, 4 t0]`` found automatically (lags up to a quarter of the run for the
+  time-averaged estimator): the first ``t0`` (not before ``min_start``) whose slope agrees with
+  those of the windows starting at ``2 t0`` and ``4 t0`` within three standard errors of the
+  difference (a plateau: a transient bends the MSD one way) and whose halves (split at the
+  geometric mean) agree within three; that half-window difference in units of its standard
+  error is reported as the window's linearity ``z`` (``linear``: the window passed). Errors are
+  those of the chosen window (:class:`_WindowSearch` says why). The window is short on
+  purpose: the variance of a time-averaged MSD grows like ``tau^3``, so the slope's error grows
+  with ``t1`` while a transient's bias falls with ``t0``. Where statistics are thin a transient
+  can hide inside the errors: ``min_start``, a time the physics sets, bounds ``t0``;
 - ``D_max`` the largest eigenvalue of ``D`` and the direction of its eigenvector (radians from
   the x axis, in ``(-pi/2, pi/2]``).
 
@@ -44,9 +50,9 @@ N_LAGS = 40
 WINDOW_SPAN = 4.0
 #: Agreement (standard errors of the difference) of a window's slope with the windows that
 #: start 2x and 4x later: the plateau test of the automatic window.
-PLATEAU_Z = 1.5
+PLATEAU_Z = 3.0
 #: Agreement of the half-window slopes that accepts a fit window (standard errors).
-LINEARITY_Z = 2.0
+LINEARITY_Z = 3.0
 ESTIMATORS = ("time-averaged", "ensemble")
 #: Time origins of the time-averaged MSD at lag ``k`` frames: every ``max(1, k // 8)``-th.
 ORIGIN_STRIDE = 8
@@ -248,8 +254,7 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
         if first >= len(tau):
             raise ValueError(f"min_start = {min_start!r} is beyond the longest lag "
                              f"{tau[-1]:.4g} ({track.time_unit})")
-        i0, i1, z, ok = _auto_window(tau[first:], mean[first:], boot[:, first:])
-        i0, i1 = i0 + first, i1 + first
+        i0, i1, z, ok = _WindowSearch(tau, mean, boot, first).choice
     else:
         t0, t1 = window
         sel = np.flatnonzero((tau >= t0 - 1e-12) & (tau <= t1 + 1e-12))
@@ -297,40 +302,74 @@ def _window_end(tau: np.ndarray, i0: int) -> int:
     return int(np.searchsorted(tau, WINDOW_SPAN * tau[i0] * (1 + 1e-9), side="right"))
 
 
-def _auto_window(tau, mean, boot) -> tuple[int, int, float, bool]:
-    """The first window ``[t0, WINDOW_SPAN t0]`` whose slope agrees with those of the windows
-    starting at ``2 t0`` and ``4 t0`` (where they fit in the run) within
-    :data:`PLATEAU_Z` standard errors of the difference, and which is linear itself: a
-    transient bends the MSD monotonically, so an early window's slope differs from the later
-    ones by its bias, and later windows are tried until none is detected."""
-    candidates = [i for i in range(len(tau)) if WINDOW_SPAN * tau[i] <= tau[-1] * (1 + 1e-9)
-                  and _window_end(tau, i) - i >= 4]
-    slopes, boots, ends = {}, {}, {}
-    for i0 in candidates:
-        i1 = _window_end(tau, i0)
-        w = _slope_weights(tau[i0:i1])
-        slopes[i0] = w @ (mean[i0:i1, 0] + mean[i0:i1, 1])
-        boots[i0] = (boot[:, i0:i1, 0] + boot[:, i0:i1, 1]) @ w
-        ends[i0] = i1
+class _WindowSearch:
+    """The automatic window (module docstring), as a rule applied to any sample of the MSD.
 
-    def later(i0, factor):
-        j = [k for k in candidates if tau[k] >= factor * tau[i0] * (1 - 1e-9)]
+    Candidates start at lags ``i >= first`` whose window ``[tau_i, 4 tau_i]`` fits with at
+    least four lags. A sample (the data, or one bootstrap replicate) accepts candidate ``c``
+    when its slope of ``tr S`` agrees with those of the candidates starting 2x and 4x later
+    within :data:`PLATEAU_Z` standard errors of the difference and its two halves agree within
+    :data:`LINEARITY_Z`; the standard errors come from the bootstrap replicates. The first
+    accepted candidate is the window. The thresholds are wide (3 standard errors) so that
+    where no transient is resolved the first candidate is taken and the errors, those of that
+    window, stay calibrated: a data-driven choice among many windows makes them optimistic
+    (2-sigma thresholds: the spread of D over 48 ensembles of drifting Brownian motion was
+    1.27x the mean bootstrap error; repeating the choice on every replicate overshot, 0.48x;
+    measured). Transients the data cannot resolve are the job of ``min_start``.
+    """
+
+    def __init__(self, tau, mean, boot, first: int = 0):
+        self.tau, self.mean, self.boot = tau, mean, boot
+        cands = [i for i in range(first, len(tau))
+                 if WINDOW_SPAN * tau[i] <= tau[-1] * (1 + 1e-9) and _window_end(tau, i) - i >= 4]
+        self.cands = cands
+        self.ends = [_window_end(tau, i) for i in cands]
+        n, B = len(cands), boot.shape[0]
+        self.slope = np.empty((B + 1, n, 3))    # row 0: the data, rows 1..B: the replicates
+        self.half = np.empty((B + 1, n))
+        samples = np.concatenate([mean[None], boot])
+        for k, (i0, i1) in enumerate(zip(cands, self.ends)):
+            t = tau[i0:i1]
+            self.slope[:, k] = 0.5 * np.einsum("l,blc->bc", _slope_weights(t), samples[:, i0:i1])
+            tm = math.sqrt(t[0] * t[-1]) if t[0] > 0 else 0.5 * (t[0] + t[-1])
+            a, b = t <= tm, t >= tm
+            tr = samples[:, i0:i1, 0] + samples[:, i0:i1, 1]
+            self.half[:, k] = (tr[:, a] @ _slope_weights(t[a]) - tr[:, b] @ _slope_weights(t[b])
+                               if a.sum() >= 2 and b.sum() >= 2 else np.nan)
+        trace = self.slope[..., 0] + self.slope[..., 1]
+        self.later = []
+        ok = np.ones((B + 1, n), dtype=bool)
+        for k, i0 in enumerate(cands):
+            nxt = [j for j in (self._later(k, 2.0), self._later(k, 4.0)) if j is not None]
+            self.later.append(nxt)
+            if not nxt:
+                ok[:, k] = False
+                continue
+            for j in nxt:
+                diff = trace[:, k] - trace[:, j]
+                ok[:, k] &= np.abs(diff) <= PLATEAU_Z * np.std(diff[1:], ddof=1)
+            sd = np.std(self.half[1:, k], ddof=1)
+            ok[:, k] &= np.abs(self.half[:, k]) <= LINEARITY_Z * sd
+        self.ok = ok
+        self.half_sd = np.std(self.half[1:], axis=0, ddof=1) if n else np.zeros(0)
+
+    def _later(self, k: int, factor: float):
+        j = [m for m, i in enumerate(self.cands)
+             if self.tau[i] >= factor * self.tau[self.cands[k]] * (1 - 1e-9)]
         return j[0] if j else None
 
-    for i0 in candidates:
-        nxt = [j for j in (later(i0, 2.0), later(i0, 4.0)) if j is not None]
-        if not nxt:
-            break
-        agree = all(abs(slopes[i0] - slopes[j]) <= PLATEAU_Z * np.std(boots[i0] - boots[j],
-                                                                     ddof=1) for j in nxt)
-        z, ok = _linearity(tau[i0:ends[i0]], mean[i0:ends[i0]], boot[:, i0:ends[i0]])
-        if agree and ok:
-            return i0, ends[i0], z, True
-    if not candidates:
-        return 0, len(tau), math.nan, False
-    i0 = candidates[-1]
-    z, ok = _linearity(tau[i0:ends[i0]], mean[i0:ends[i0]], boot[:, i0:ends[i0]])
-    return i0, ends[i0], z, False
+    def _pick(self, row: int) -> tuple[int, bool]:
+        hits = np.flatnonzero(self.ok[row])
+        return (int(hits[0]), True) if hits.size else (len(self.cands) - 1, False)
+
+    @property
+    def choice(self) -> tuple[int, int, float, bool]:
+        """``(i0, i1, z, linear)`` of the data's window (the last candidate if none passes)."""
+        if not self.cands:
+            return 0, len(self.tau), math.nan, False
+        k, found = self._pick(0)
+        z = self.half[0, k] / self.half_sd[k] if self.half_sd[k] > 0 else math.nan
+        return self.cands[k], self.ends[k], float(z), found
 
 
 def summarize(paths_or_track, estimator: str = "time-averaged", skip: float = 0.0,

@@ -10,7 +10,6 @@ from __future__ import annotations
 import html
 import json
 import logging
-import subprocess
 import sys
 import time
 import traceback
@@ -28,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: "caption"}]}`` through :func:`write_benchmark_result`.
 BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py",
               "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py",
-              "benchmarks/contact_speed.py"]
+              "benchmarks/contact_speed.py", "benchmarks/transport_speed.py"]
 
 
 @dataclass
@@ -65,15 +64,37 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
 
 
 def run_benchmark(script: str, quick: bool, outdir: Path) -> Section:
+    """Run a benchmark script in this process (its ``__main__``, argv set as on the command
+    line), so the kernels the validations compiled are reused: kernels that take a flow or
+    shape function compile per process (numba cannot cache them), about 40 s per scene kind.
+    numba's thread count is restored after it; a failure is reported in the section."""
+    import contextlib
+    import io
+    import runpy
+
+    import numba
+
     bdir = outdir / Path(script).stem
     bdir.mkdir(parents=True, exist_ok=True)
     sec = Section(Path(script).stem, Path(script).stem, "")
     t0 = time.perf_counter()
-    cmd = [sys.executable, str(ROOT / script), "--out", str(bdir)] + (["--quick"] if quick else [])
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    argv = [str(ROOT / script), "--out", str(bdir)] + (["--quick"] if quick else [])
+    saved_argv, threads = sys.argv, numba.get_num_threads()
+    err = io.StringIO()
+    try:
+        sys.argv = argv
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            runpy.run_path(str(ROOT / script), run_name="__main__")
+    except SystemExit as exc:
+        if exc.code not in (0, None):
+            sec.error = f"{' '.join(argv)} exited {exc.code}\n{err.getvalue()[-4000:]}"
+    except Exception:  # noqa: BLE001 -- a broken benchmark is reported, not fatal
+        sec.error = f"{' '.join(argv)} raised\n{traceback.format_exc()[-4000:]}"
+    finally:
+        sys.argv = saved_argv
+        numba.set_num_threads(threads)
     sec.wall_s = time.perf_counter() - t0
-    if proc.returncode != 0:
-        sec.error = f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stderr[-4000:]}"
+    if sec.error:
         return sec
     res = json.loads((bdir / "result.json").read_text())
     sec.title, sec.description = res["title"], res.get("description", "")

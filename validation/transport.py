@@ -56,11 +56,17 @@ DEFF_TOL = 0.01
 DEFF_CI_TOL = {False: 0.005, True: 0.01}
 #: Measured bias of the reflection scheme, D_eff(dt)/D_eff - 1 = K dt (order 1): K = 2.1, 4,
 #: 10, 21 at c = 0.1, 0.2, 0.4, 0.6 (256 members; validation order check and the scans in the
-#: issue notes). Steps are chosen for K dt = 0.5 %, half the tolerance; run sizes (members,
-#: duration) for a 95 % CI half-width of 0.5 % (full; quick: a third of the duration).
+#: issue notes). Steps are chosen for K dt = 0.25 %, a quarter of the tolerance (at 0.5 % a
+#: quick run came within 0.02 % of it at c = 0.6); run sizes (members, duration) for a 95 % CI
+#: half-width of 0.5 % (full; quick: a third of the duration).
 BIAS_K = {0.1: 2.1, 0.2: 4.0, 0.4: 10.0, 0.6: 21.0}
-DIFFUSION_RUNS = {0.1: (2.4e-3, 256, 1350.0), 0.2: (1.2e-3, 256, 1100.0),
-                  0.4: (5e-4, 256, 640.0), 0.6: (2.4e-4, 256, 460.0)}
+DIFFUSION_RUNS = {0.1: (1.2e-3, 256, 2700.0), 0.2: (6e-4, 256, 2200.0),
+                  0.4: (2.5e-4, 256, 1280.0), 0.6: (1.2e-4, 256, 920.0)}
+#: The fit window of pure diffusion starts at five relaxation times of the slowest cell mode,
+#: 5 S^2 / (4 pi^2 D0), at the earliest: MSD/2t falls from D0 to D_eff, and in a third of these
+#: runs the plateau test alone accepted windows from 1.6 relaxation times on, 1.2 % high at
+#: c = 0.1 and 0.6 (z = 2, measured).
+DIFFUSION_RELAXATIONS = 5.0
 ORDER_C, ORDER_DTS, ORDER_RUN = 0.6, (4e-3, 2e-3, 1e-3), (256, 400.0)
 ORDER_TOL = {"reflection": (1.0, 0.25), "projection": (0.5, 0.15)}
 #: Flow cases at lambda/a = 1.2 (Heun drift). Mean velocity runs: the reflection's O(dt) bias
@@ -93,7 +99,7 @@ SEED = 2026
 #: COM increments over one step against ``kT`` times the free filament's COM mobility
 #: (:func:`fiber.reference.com_mobility_reference`) averaged over the same states.
 FILAMENT = {"L_over_a": 0.7, "lp_over_L": 20.0, "nodes": 16, "initial": "equilibrium"}
-FILAMENT_RUN = {True: (1e-6, 256, 200), False: (1e-6, 512, 400)}  # dt (tau), members, steps
+FILAMENT_RUN = {True: (1e-6, 2048, 400), False: (1e-6, 4096, 400)}  # dt (tau), members, steps
 FILAMENT_Z = 3.0
 #: Lags (steps) of the fitted short-time slope. Not one step: grid-scale modes that relax
 #: within a step are redrawn by the implicit step each time (fiber.integrate) and add a
@@ -135,9 +141,10 @@ def _diffusion_checks(quick: bool, tmp: Path, data: dict) -> list:
     checks, rows = [], []
     for c in ((0.1, 0.6) if quick else tuple(DIFFUSION_RUNS)):
         dt, m, t_end = DIFFUSION_RUNS[c]
-        t_end = t_end / 3 if quick else t_end
+        t_end = t_end / 3 if quick else t_end  # quick: a third of the samples
         track, wall = _run(_tracer(_spacing(c), dt, m, t_end), tmp, f"diff{c}")
-        fit = fit_dispersion(track)
+        start = DIFFUSION_RELAXATIONS * _spacing(c) ** 2 / (4 * math.pi**2)
+        fit = fit_dispersion(track, min_start=start)
         d, se = _isotropic(fit)
         ref = D_EFF_TABLE[c]
         common = {"c": c, "spacing": _spacing(c), "dt": dt, "members": m, "duration": t_end,
@@ -165,7 +172,8 @@ def _order_checks(quick: bool, tmp: Path, data: dict) -> list:
         for dt in ORDER_DTS:
             track, _ = _run(_tracer(_spacing(ORDER_C), dt, *ORDER_RUN, scheme=scheme), tmp,
                             f"order-{scheme}-{dt}")
-            d, se = _isotropic(fit_dispersion(track))
+            start = DIFFUSION_RELAXATIONS * _spacing(ORDER_C) ** 2 / (4 * math.pi**2)
+            d, se = _isotropic(fit_dispersion(track, min_start=start))
             bias.append(d / ref - 1.0)
             err.append(se / ref)
         bias, err = np.array(bias), np.array(err)
