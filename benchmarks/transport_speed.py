@@ -8,9 +8,10 @@ median of ``--repeat`` runs with min-max beside it:
 - point tracers (:mod:`fiber.tracer`), 64 members, in the lattice at ``lambda/a = 1.2``:
   pure diffusion, and the lattice flow at ``Pe = 10`` with the Heun drift;
 - a filament at the paper's point (``L/a = 0.7``, ``l_p/L = 20``, ``mu_bar = 8e3``,
-  ``Theta = pi/6``, ``lambda/a = 1.2``, 32 nodes, hard contact, ``dt_max`` = the advertised
-  ``0.1 / mu_bar``, Gibbs start): unit cells traversed (mean displacement of the centre of
-  mass over the spacing) per core-second;
+  ``Theta = pi/6``, ``lambda/a = 1.2``, 32 nodes, hard contact, Gibbs start): unit cells
+  traversed (mean displacement of the centre of mass over the spacing) per core-second, at two
+  largest steps: the advertised ``0.1 / mu_bar`` (whose accuracy in the lattice is not
+  established) and ``2.5e-7 tau``, the step the lattice-speed issue measured as needed;
 - the Fig 9b sweep (7 angles x 150 filaments x 700 cells) projected onto 2 cores from that
   rate: target under one hour.
 
@@ -35,6 +36,9 @@ PAPER = {"filament": {"L_over_a": 0.7, "lp_over_L": 20.0, "nodes": 32, "initial"
          "integrator": {"dt": 0.1 / 8e3, "t_end": 1.0, "save_every": 1, "seed": 1},
          "ensemble": {"size": 1}}
 FIG9B_CELLS = 7 * 150 * 700
+#: The step the lattice-speed issue measured as needed at the paper's point (the explicit flow
+#: term against a wall shear of about 150 u_inf/a): 1e-7..2.5e-7 tau; its upper end.
+DT_ACCURATE = 2.5e-7
 CORES = 2
 
 
@@ -59,10 +63,11 @@ def tracer_rate(peclet: float, steps: int, repeat: int, members: int = 64) -> di
             "ns_per_step": 1e9 / float(np.median(rates)), "repeat": repeat}
 
 
-def filament_rate(t_span: float, repeat: int, members: int) -> dict:
+def filament_rate(t_span: float, repeat: int, members: int, dt: float) -> dict:
     from fiber.initial import initial_states
 
-    scene = scene_from_dict({**PAPER, "ensemble": {"size": members}})
+    scene = scene_from_dict({**PAPER, "ensemble": {"size": members},
+                             "integrator": {**PAPER["integrator"], "dt": dt}})
     q0 = initial_states(scene)
     m = np.arange(members)
     stepper_for(scene).advance(q0.copy(), m, 0, 1)  # compile (not cached: function arguments)
@@ -78,10 +83,15 @@ def filament_rate(t_span: float, repeat: int, members: int) -> dict:
         c = float(np.mean(np.hypot(*(_com(q, scene) - x0).T)) / 1.2)
         cells.append(c)
         rates.append(c * members / wall)
-    return {"case": "filament, paper's point", "unit": "cells per core-second",
+    return {"case": f"filament, paper's point, dt_max {dt:.3g}", "unit": "cells per core-second",
+            "dt_max_tau": dt,
             "median": float(np.median(rates)), "min": min(rates), "max": max(rates),
             "members": members, "t_span_tau": t_span, "cells_per_member": float(np.mean(cells)),
             "repeat": repeat}
+
+
+def _hours(rate: float) -> float:
+    return FIG9B_CELLS / (rate * CORES) / 3600 if rate > 0 else math.inf
 
 
 def _com(q, scene):
@@ -101,23 +111,27 @@ def main() -> None:
     repeat = args.repeat or (3 if args.quick else 5)
     rows = [tracer_rate(0.0, 20_000 if args.quick else 100_000, repeat),
             tracer_rate(10.0, 10_000 if args.quick else 50_000, repeat)]
-    fil = filament_rate(2e-4 if args.quick else 1e-3, repeat, 1 if args.quick else 2)
-    fil["fig9b_projected_hours_on_2_cores"] = FIG9B_CELLS / (fil["median"] * CORES) / 3600
-    fil["fig9b_range_hours"] = [FIG9B_CELLS / (fil["max"] * CORES) / 3600,
-                                FIG9B_CELLS / (fil["min"] * CORES) / 3600]
-    fil["target_hours"] = 1.0
-    rows.append(fil)
+    for dt, label in ((0.1 / 8e3, "advertised 0.1/mu_bar"), (DT_ACCURATE, "issue 20's step")):
+        span = {True: (2e-3, 5e-4), False: (1e-2, 2e-3)}[args.quick][dt == DT_ACCURATE]
+        fil = filament_rate(span, repeat, 1 if args.quick else 2, dt)
+        fil["step"] = label
+        fil["fig9b_projected_hours_on_2_cores"] = _hours(fil["median"])
+        fil["fig9b_range_hours"] = [_hours(fil["max"]), _hours(fil["min"])]
+        fil["target_hours"] = 1.0
+        rows.append(fil)
     for r in rows:
         print(f"{r['case']:<26} {r['median']:12.4g} {r['unit']} (min {r['min']:.4g}, "
               f"max {r['max']:.4g})", flush=True)
-    print(f"Fig 9b (7 x 150 x 700 cells) on {CORES} cores: "
-          f"{fil['fig9b_projected_hours_on_2_cores']:.2f} h (target < 1 h)")
+    for r in rows[2:]:
+        print(f"Fig 9b (7 x 150 x 700 cells) on {CORES} cores at {r['step']}: "
+              f"{r['fig9b_projected_hours_on_2_cores']:.2f} h (target < 1 h)")
     write_benchmark_result(
         args.out, "Benchmark: transport speed (tracers, filament cells, Fig 9b projection)",
         f"Median of {repeat} runs in one process, numba on one thread, compile excluded; "
         "tracers: 64 members at lambda/a = 1.2 (pure diffusion; Pe = 10 lattice flow, Heun); "
         "filament: the paper's point (L/a 0.7, l_p/L 20, mu_bar 8e3, Theta pi/6, 32 nodes, "
-        "hard contact, dt_max = 0.1/mu_bar), cells = mean COM displacement / spacing; Fig 9b "
+        "hard contact) at dt_max = 0.1/mu_bar (advertised) and 2.5e-7 tau (the lattice-speed "
+        "issue's accurate step), cells = mean COM displacement / spacing; Fig 9b "
         f"projection = {FIG9B_CELLS} cells / (rate x {CORES} cores), target under one hour.",
         rows)
 
