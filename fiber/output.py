@@ -111,6 +111,7 @@ class _FilamentFile:
                           chunks=(m, 1, nq - 1, 2)).attrs["units"] = "a"
         f.create_variable("q", ("member", "shape_time", "dof"), float, chunks=(m, 1, nq))
         f.create_variable("q_last", ("member", "dof"), float)
+        f.create_variable("q_last_step", (), np.int64)
         for name, value in state.items():
             extra = STATE_DIMS[name]
             for d, size in zip(extra, value.shape[1:]):
@@ -122,6 +123,7 @@ class _FilamentFile:
         for name, value in state.items():  # the state first: a frame never lacks its state
             f[f"state_{name}"][...] = value
         f["q_last"][...] = q
+        f["q_last_step"][...] = step
         if step % self.shape_every == 0 or step == self.scene.integrator.n_steps:
             k = f.dimensions["shape_time"].size
             f.resize_dimension("shape_time", k + 1)
@@ -137,6 +139,11 @@ class _FilamentFile:
         f["step"][k] = step  # last: a frame counts once its step is written
 
     def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        k = f.dimensions["time"].size
+        if int(f["q_last_step"][...]) != int(f["step"][k - 1]):
+            raise ValueError("--resume: the file was cut off while a frame was written (its "
+                             f"state is at step {int(f['q_last_step'][...])}, its last frame at "
+                             f"step {int(f['step'][k - 1])}); start the run again")
         state = {name[len("state_"):]: np.array(f[name][...])
                  for name in f.variables if name.startswith("state_")}
         return np.array(f["q_last"][...]), state
@@ -181,9 +188,10 @@ FLUSH_SECONDS, FLUSH_FRAMES = 2.0, 4096
 
 
 def _flush(f, layout, buffer: list) -> None:
-    for q, step, state in buffer:
+    while buffer:  # a frame leaves the buffer once written: an exception never writes it twice
+        q, step, state = buffer[0]
         layout.append(f, q, step, state)
-    buffer.clear()
+        buffer.pop(0)
     f.flush()
 
 
@@ -229,7 +237,7 @@ def _last_frame(path: Path, scene, layout, members: np.ndarray):
 def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
                 members: np.ndarray | None = None) -> Path:
     """Run ``scene`` (filament or tracer) writing frames to ``path``; ``progress(n_steps_done)``
-    is called per frame.
+    is called per frame (tracers: per block of frames).
 
     ``members`` (default ``0..ensemble.size-1``) are the ensemble members to run: member ``m``
     has its own random stream and initial draw, so a chunk of an ensemble run alone equals the
@@ -242,6 +250,10 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
     integ = scene.integrator
     members = (np.arange(scene.ensemble.size) if members is None
                else np.asarray(members, dtype=np.int64))
+    if (members.ndim != 1 or len(members) == 0 or len(np.unique(members)) != len(members)
+            or members.min() < 0 or members.max() >= scene.ensemble.size):
+        raise ValueError(f"members must be distinct indices in [0, ensemble.size = "
+                         f"{scene.ensemble.size}), got {members.tolist()[:8]}")
     tracer = isinstance(scene, TracerScene)
     if tracer:
         stepper, layout = TracerStepper(scene), _TracerFile(scene)

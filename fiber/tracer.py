@@ -79,7 +79,8 @@ class Tracer:
         _check(0 <= self.peclet < math.inf, "tracer.peclet", ">= 0 and finite", self.peclet)
         _check(self.initial in TRACER_INITIAL, "tracer.initial", f"one of {TRACER_INITIAL}",
                self.initial)
-        _check(len(self.position) == 2, "tracer.position", "a pair [x, y]", self.position)
+        _check(len(self.position) == 2 and all(math.isfinite(v) for v in self.position),
+               "tracer.position", "a pair of finite numbers [x, y]", self.position)
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,12 @@ class TracerScene:
             if fl.kind == "lattice" and not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
                 raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing "
                                  f"= {ob.spacing!r} for a lattice flow")
+        if self.tracer.peclet > 0 and fl.kind == "none":
+            raise ValueError(f"tracer.peclet = {self.tracer.peclet!r} needs a flow: set "
+                             "flow.kind to 'lattice' or 'uniform' (or peclet = 0)")
+        if fl.kind == "uniform" and ob is not None and ob.rule != "none":
+            raise ValueError("flow.kind = 'uniform' with hard pillars is no Stokes flow past "
+                             "them; use flow.kind = 'lattice' (or obstacles.rule = 'none')")
         if self.tracer.initial == "uniform" and (ob is None or not math.isfinite(ob.spacing)):
             raise ValueError("tracer.initial = 'uniform' needs a pillar lattice (a finite "
                              "obstacles.spacing); use 'point' otherwise")

@@ -52,12 +52,22 @@ def configure() -> str:
     else:
         _configured = str(cache_root() / "numba" / code_tag())
         numba.config.CACHE_DIR = _configured
+        _touch(Path(_configured))
         _prune(Path(_configured))
     return _configured
 
 
 #: Other versions' cache directories untouched for this long are removed (seconds).
 RETENTION_S = 14 * 86400
+
+
+def _touch(current: Path) -> None:
+    """Mark this version's directory as used now (reads alone do not update its mtime)."""
+    try:
+        current.mkdir(parents=True, exist_ok=True)
+        os.utime(current)
+    except OSError:
+        pass
 
 
 def _prune(current: Path) -> None:

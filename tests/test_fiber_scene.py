@@ -46,7 +46,13 @@ def test_unknown_section_and_string_inf():
 
 @pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
 def test_example_scenes_load(path):
-    scene = Scene.load(path)
+    from fiber.run import load_scene
+    from transport.sweep import load_sweep
+
+    if path.name.endswith("_sweep.toml"):
+        assert load_sweep(path).tasks()
+        return
+    scene = load_scene(path)
     assert scene.integrator.n_steps >= 1
 
 

@@ -277,3 +277,11 @@ def test_collect_grid_as_coordinates(cli, finished, tmp_path):
         assert np.isfinite(ds["dispersion"].sel(point)) and ds["dispersion_stderr"].sel(point) > 0
         assert (ds["members"] == 6).all() and ds["d_max"].attrs["units"] == "a^2/tau"
         assert json.loads(ds.attrs["sweep_json"])["grid"] == GRID
+        # every grid cell holds its own point's figures (a transposed mapping fails here)
+        from transport.observables import summarize
+
+        sweep = load_sweep(finished[0])
+        for p, params in enumerate(sweep.points()):
+            expect = summarize([t.path(out) for t in sweep.chunks(p)])
+            got = ds["d_max"].sel(params).item()
+            assert got == pytest.approx(expect["d_max"], rel=1e-12), params

@@ -60,12 +60,15 @@ def test_initial_draw_is_uniform_over_the_fluid():
     scene = _scene(ensemble__size=4000)
     x = tracer_initial(scene, np.arange(4000))
     st = TracerStepper(scene)
-    assert st.gaps(x).min() >= 0
+    g = st.gaps(x)
+    assert g.min() >= 0
     assert np.all((x >= 0) & (x < 1.2))
-    # uniform over the fluid: the fraction in the quarter x < 0.6, y < 0.6 (which holds a
-    # quarter of the pillar area too) is 1/4 within 3 sigma
-    frac = np.mean((x[:, 0] < 0.6) & (x[:, 1] < 0.6))
-    assert abs(frac - 0.25) < 3 * math.sqrt(0.25 * 0.75 / 4000)
+    # uniform over the fluid: the share within 0.05 a of a pillar is that band's share of the
+    # fluid area, pi (0.55^2 - 0.5^2) / (1.2^2 - pi / 4), within 3 sigma (a density piled up
+    # at, or pushed away from, the pillars fails)
+    share = math.pi * (0.55**2 - 0.5**2) / (1.2**2 - math.pi / 4)
+    frac = np.mean(g < 0.05)
+    assert abs(frac - share) < 3 * math.sqrt(share * (1 - share) / 4000)
 
 
 def test_a_chunk_equals_the_same_members_of_the_whole_run_and_resume_is_exact(tmp_path):
@@ -129,6 +132,9 @@ def test_free_diffusion_and_uniform_drift_are_exact_in_expectation():
     ({"tracer": {}, "integrator": {"drift": "rk4"}}, "integrator.drift"),
     ({"tracer": {}, "filament": {}}, "either"),
     ({"tracer": {"initial": "uniform"}}, "needs a pillar lattice"),
+    ({"tracer": {"peclet": 5.0}, "obstacles": {"spacing": 1.2}}, "needs a flow"),
+    ({"tracer": {}, "flow": {"kind": "uniform"}, "obstacles": {"spacing": 1.2}}, "no Stokes flow"),
+    ({"tracer": {"initial": "point", "position": [0.6, "nan"]}}, "tracer.position"),
 ])
 def test_bad_tracer_scenes_name_the_key(d, match):
     with pytest.raises(ValueError, match=match):

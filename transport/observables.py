@@ -84,7 +84,8 @@ class Track:
         return cell_index(self.com, self.spacing)
 
     def cells_traversed(self) -> float:
-        """Mean number of cells crossed from start to end (along the mean displacement)."""
+        """Mean over members of the distance from start to end in units of the spacing
+        (includes the diffusive spread: not zero without flow)."""
         if self.spacing is None:
             return math.nan
         d = self.com[:, -1] - self.com[:, 0]
@@ -142,6 +143,19 @@ def load_track(paths) -> Track:
     spacing = float(spacing) if spacing is not None and math.isfinite(float(spacing)) else None
     return Track(time, com, members[order], str(attrs.get("time_unit", "tau")),
                  str(attrs.get("length_unit", "a")), spacing, attrs)
+
+
+def _regular(track: Track) -> Track:
+    """The track with evenly spaced frames: a shorter last frame (``t_end`` not a multiple of
+    the save interval) is dropped; other irregular spacing is refused."""
+    gaps = np.diff(track.time)
+    if len(gaps) > 1 and not np.allclose(gaps[-1], gaps[0], rtol=1e-9):
+        track = Track(track.time[:-1], track.com[:, :-1], track.members, track.time_unit,
+                      track.length_unit, track.spacing, track.attrs)
+        gaps = gaps[:-1]
+    if not np.allclose(gaps, gaps[0], rtol=1e-9):
+        raise ValueError("frames are not evenly spaced in time (the lag arithmetic needs it)")
+    return track
 
 
 def _boot_weights(m: int, n_boot: int = N_BOOT) -> np.ndarray:
@@ -208,8 +222,10 @@ class DispersionFit:
     d_max_stderr: float
     direction: float
     window: tuple[float, float]
-    #: Half-window slope difference of ``tr D`` in standard errors (|z| <= 2 accepted it).
+    #: Half-window slope difference of ``tr D`` in standard errors.
     linearity_z: float
+    #: Whether the window passed (automatic: the plateau and the half-window tests;
+    #: given: ``|linearity_z| <= LINEARITY_Z``).
     linear: bool
     #: Lags (time) and the MSD tensor ``(L, 3)`` with its 2.5 % and 97.5 % bootstrap band.
     lag: np.ndarray
@@ -218,6 +234,9 @@ class DispersionFit:
     msd_hi: np.ndarray
     #: Intercept ``A`` of the fit (xx, yy, xy).
     intercept: np.ndarray
+    #: Bootstrap standard error of ``(D_xx + D_yy) / 2`` (the isotropic part, with the
+    #: covariance of the two components).
+    half_trace_stderr: float = math.nan
 
 
 def fit_dispersion(track: Track, estimator: str = "time-averaged",
@@ -234,6 +253,7 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
     M, T = track.com.shape[:2]
     if M < 2 or T < 8:
         raise ValueError(f"a dispersion fit needs >= 2 members and >= 8 frames, got {M} and {T}")
+    track = _regular(track)
     U, _ = mean_velocity(track)
     if estimator == "time-averaged":
         k = lags(T)
@@ -254,7 +274,13 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
         if first >= len(tau):
             raise ValueError(f"min_start = {min_start!r} is beyond the longest lag "
                              f"{tau[-1]:.4g} ({track.time_unit})")
-        i0, i1, z, ok = _WindowSearch(tau, mean, boot, first).choice
+        search = _WindowSearch(tau, mean, boot, first)
+        if not search.cands and min_start > 0:
+            raise ValueError(f"min_start = {min_start!r}: no fit window [t0, {WINDOW_SPAN:g} t0] "
+                             f"with t0 >= min_start fits in the lags (longest {tau[-1]:.4g} "
+                             f"{track.time_unit}); allowed min_start <= "
+                             f"{tau[-1] / WINDOW_SPAN:.4g}, or run longer")
+        i0, i1, z, ok = search.choice
     else:
         t0, t1 = window
         sel = np.flatnonzero((tau >= t0 - 1e-12) & (tau <= t1 + 1e-12))
@@ -272,7 +298,8 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
     return DispersionFit(estimator, D, Db.std(axis=0, ddof=1), dm, float(dmb.std(ddof=1)),
                          direction, (float(tau[i0]), float(tau[i1 - 1])), float(z), bool(ok),
                          tau, mean, np.percentile(boot, 2.5, axis=0),
-                         np.percentile(boot, 97.5, axis=0), intercept)
+                         np.percentile(boot, 97.5, axis=0), intercept,
+                         float(np.std(0.5 * (Db[:, 0, 0] + Db[:, 1, 1]), ddof=1)))
 
 
 def _half_slopes(t, mean, boot):

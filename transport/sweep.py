@@ -367,12 +367,12 @@ def unfinished(sweep: Sweep, out: str | Path) -> list[Task]:
 
 
 def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
-            skip: float = 0.0):
+            skip: float = 0.0, min_start: float = 0.0):
     """The transport figures of every point of a finished sweep, one :class:`xarray.Dataset`.
 
     One dimension per grid key (its values the coordinate), the variables of :data:`FIGURES`
-    (:func:`transport.observables.summarize` of each point's chunks, ``estimator`` and ``skip``
-    passed on); attributes: ``sweep.json`` and the code versions. Raises :class:`RuntimeError`
+    (:func:`transport.observables.summarize` of each point's chunks, ``estimator``, ``skip``
+    and ``min_start`` passed on); attributes: ``sweep.json`` and the code versions. Raises :class:`RuntimeError`
     naming the missing chunks of an unfinished sweep.
     """
     import xarray as xr
@@ -387,12 +387,15 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
         more = f"\n  ... and {len(missing) - 20} more" if len(missing) > 20 else ""
         raise RuntimeError(f"{out}: sweep not finished, {len(missing)} of {len(sweep.tasks())} "
                            f"chunks missing (run the sweep again):\n  {listed}{more}")
-    figures = [_summary(sweep, out, p, estimator, skip) for p in range(len(sweep.scenes))]
+    figures = [_summary(sweep, out, p, estimator, skip, min_start)
+               for p in range(len(sweep.scenes))]
     dims, first = tuple(sweep.grid), figures[0]
     data = {}
     for name, (keys, extra, dtype, units) in FIGURES.items():
         values = np.array([_dig(f, keys) for f in figures], dtype=dtype)
-        units = units.format(L=first["length_unit"], T=first["time_unit"])
+        t_unit = first["time_unit"]
+        units = units.format(L=first["length_unit"],
+                             T=f"({t_unit})" if "/" in t_unit else t_unit)
         data[name] = (dims + extra, values.reshape(sweep.shape + values.shape[1:]),
                       {"units": units})
     coords = {k: np.asarray(v) for k, v in sweep.grid.items()} | COMPONENTS
@@ -402,11 +405,13 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
     return xr.Dataset(data, coords, attrs)
 
 
-def _summary(sweep: Sweep, out: Path, point: int, estimator: str, skip: float) -> dict:
+def _summary(sweep: Sweep, out: Path, point: int, estimator: str, skip: float,
+             min_start: float) -> dict:
     from transport.observables import summarize
 
     try:
-        return summarize([t.path(out) for t in sweep.chunks(point)], estimator=estimator, skip=skip)
+        return summarize([t.path(out) for t in sweep.chunks(point)], estimator=estimator,
+                         skip=skip, min_start=min_start)
     except ValueError as exc:
         raise ValueError(f"grid point {point} {sweep.points()[point]}: {exc}") from exc
 

@@ -82,10 +82,10 @@ VELOCITY_PE = (10.0, 100.0)
 THETAS = (0.0, math.pi / 6)
 DISPERSION_PE_QUICK, DISPERSION_PE_FULL = (1.0, 10.0), (1.0, 10.0, 100.0)
 VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
-                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 128, 24.0)}}
+                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 128, 32.0)}}
 DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                    False: {1.0: (2.5e-4, 256, 128.0), 10.0: (2.5e-4, 256, 128.0),
-                           100.0: (2.5e-5, 128, 24.0)}}
+                           100.0: (2.5e-5, 128, 32.0)}}
 VELOCITY_Z, VELOCITY_PRECISION = 3.0, 0.01
 FAMILY_COVERAGE, DMAX_CI_TOL = 0.95, 0.08
 #: Cell problem: the h of the compared values and the convergence sequence.
@@ -133,8 +133,8 @@ def _tracer(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto", s
 
 
 def _isotropic(fit) -> tuple[float, float]:
-    """``(D_xx + D_yy) / 2`` and its bootstrap standard error (from the fit's components)."""
-    return 0.5 * (fit.D[0, 0] + fit.D[1, 1]), 0.5 * math.hypot(fit.stderr[0, 0], fit.stderr[1, 1])
+    """``(D_xx + D_yy) / 2`` and its bootstrap standard error."""
+    return 0.5 * (fit.D[0, 0] + fit.D[1, 1]), fit.half_trace_stderr
 
 
 def _diffusion_checks(quick: bool, tmp: Path, data: dict) -> list:
@@ -274,8 +274,10 @@ def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
                           "d_max": fit.d_max, "d_max_stderr": fit.d_max_stderr,
                           "d_max_cell": dmax_ref, "lag": fit.lag.tolist(),
                           "msd": fit.msd.tolist(), "msd_lo": fit.msd_lo.tolist(),
-                          "msd_hi": fit.msd_hi.tolist(), "window": list(fit.window)})
+                          "msd_hi": fit.msd_hi.tolist(), "window": list(fit.window),
+                          "intercept": fit.intercept.tolist()})
     data["dispersion"] = table
+    data["family_z"] = z
     data["cell_wall_s"] = cell_wall
     return checks
 
@@ -351,17 +353,17 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     ax = axes[0]
     rows = d.get("diffusion", [])
-    cs = [r["c"] for r in rows]
-    ax.errorbar(cs, [r["value"] for r in rows], yerr=[1.96 * r["stderr"] for r in rows],
-                fmt="o", capsize=3, label="tracers (95 % CI)")
-    cc = np.linspace(0.05, 0.65, 100)
-    table = sorted(D_EFF_TABLE.items())
-    ax.plot([t[0] for t in table], [t[1] for t in table], "k--", lw=1, label="references.md")
+    cs = np.array([r["c"] for r in rows])
+    rel = np.array([100 * (r["value"] / r["reference"] - 1) for r in rows])
+    ci = np.array([100 * 1.96 * r["stderr"] / r["reference"] for r in rows])
+    ax.axhspan(-100 * DEFF_TOL, 100 * DEFF_TOL, color="0.9", label="tolerance (1 %)")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.errorbar(cs, rel, yerr=ci, fmt="o", capsize=3, label="tracers (95 % CI)")
     ax.set_xlabel("area fraction c")
-    ax.set_ylabel(r"$D_{eff}/D_0$")
-    ax.set_xlim(cc[0], cc[-1])
+    ax.set_ylabel(r"$D_{eff}$ / references.md $-$ 1  [%]")
+    ax.set_xlim(0.0, 0.7)
     ax.legend(fontsize=8)
-    ax.set_title("pure diffusion among pillars", fontsize=9)
+    ax.set_title("pure diffusion among pillars: tracers against the table", fontsize=9)
     ax = axes[1]
     for scheme, o in d.get("order", {}).items():
         ax.errorbar(o["dt"], np.abs(o["bias"]), yerr=1.96 * np.array(o["stderr"]), fmt="o-",
@@ -372,32 +374,36 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     ax.set_ylabel(r"bias of $D_{eff}$ (relative)")
     ax.legend(fontsize=8)
     ax.set_title(f"bias in dt at c = {ORDER_C} (95 % CI)", fontsize=9)
-    figs.append(Figure(save_figure(fig, outdir / "transport_diffusion.png"),
-                       "Left: tracer D_eff/D_0 with 95 % CI against the references.md table "
-                       "(points should sit on the dashed line). Right: the bias in dt at c = 0.6, "
-                       "slope 1 for reflection and 1/2 for projection."))
+    figs.append(save_figure(fig, outdir / "transport_diffusion.png",
+                            "Left: tracer D_eff/D_0 with 95 % CI against the references.md "
+                            "table (points should sit on the dashed line). Right: the bias in dt "
+                            "at c = 0.6, slope 1 for reflection and 1/2 for projection."))
     table = d.get("dispersion", [])
     if table:
-        fig, axes = plt.subplots(1, len(table), figsize=(3.2 * len(table), 3.4), squeeze=False)
-        for ax, r in zip(axes[0], table):
-            lag = np.array(r["lag"])
+        fig, ax = plt.subplots(figsize=(11, 3.8))
+        labels, x = [], 0
+        z_fw = d.get("family_z", 3.0)
+        for r in table:
+            scale = max(abs(r["cell"][0][0]), abs(r["cell"][1][1]))
             for k, (comp, (i, j)) in enumerate((("xx", (0, 0)), ("yy", (1, 1)),
                                                ("xy", (0, 1)))):
-                y = np.array(r["msd"])[:, k] / (2 * lag)
-                lo, hi = np.array(r["msd_lo"])[:, k] / (2 * lag), np.array(r["msd_hi"])[:, k] / (
-                    2 * lag)
-                ax.plot(lag, y, color=f"C{k}", lw=1, label=f"S_{comp}/2t")
-                ax.fill_between(lag, lo, hi, color=f"C{k}", alpha=0.25, lw=0)
-                ax.axhline(r["cell"][i][j], color=f"C{k}", ls="--", lw=0.9)
-            ax.axvspan(*r["window"], color="0.9", zorder=-1)
-            ax.set_xscale("log")
-            ax.set_title(f"Pe = {r['peclet']:g}, Theta = {r['theta']:.3f}", fontsize=9)
-            ax.set_xlabel("lag")
-        axes[0][0].legend(fontsize=7)
-        figs.append(Figure(save_figure(fig, outdir / "transport_dispersion.png"),
-                           "Time-averaged MSD over 2 x lag per component with 95 % bands; dashed: "
-                           "the cell problem's D*. The curves should flatten onto the dashed lines "
-                           "inside the grey fit window (the slope fitted there is D)."))
+                diff = 100 * (r["D"][i][j] - r["cell"][i][j]) / scale
+                err = 100 * z_fw * r["stderr"][i][j] / scale
+                ax.errorbar([x], [diff], yerr=[err], fmt="o", color=f"C{k}", capsize=3,
+                            label=f"D_{comp}" if x < 3 else None)
+                labels.append(f"Pe {r['peclet']:g}\nθ {r['theta']:.2f}\n{comp}")
+                x += 1
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xticks(range(x), labels, fontsize=7)
+        ax.set_ylabel("(tracers − cell problem) / max D*_ii  [%]")
+        ax.legend(fontsize=8, ncol=3)
+        ax.set_title(f"tracer dispersion against Brenner's cell problem; bars: 95 % family-wise "
+                     f"CI (z = {z_fw:.2f})", fontsize=9)
+        figs.append(save_figure(fig, outdir / "transport_dispersion.png",
+                                "Tracer dispersion tensor components minus the cell problem's, "
+                                "relative to the largest diagonal entry, with the 95 % "
+                                "family-wise confidence interval of every comparison: each bar "
+                                "should cross zero (agreement within the CI)."))
     return figs
 
 

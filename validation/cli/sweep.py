@@ -30,6 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "DIR/sweep.nc")
     p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
                    help="with --collect: MSD estimator of the dispersion (default: time-averaged)")
+    p.add_argument("--min-start", type=float, default=0.0, metavar="T",
+                   help="with --collect: earliest start of the automatic fit window")
     p.add_argument("--skip", type=float, default=0.0, metavar="T",
                    help="with --collect: drop the first T time units (a transient)")
     p.add_argument("--no-progress", dest="progress", action="store_false")
@@ -52,7 +54,8 @@ def _sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.sweep)
     if args.collect:
         path = Path(args.out) / "sweep.nc"
-        collect(sweep, args.out, args.estimator, args.skip).to_netcdf(path, engine="h5netcdf")
+        collect(sweep, args.out, args.estimator, args.skip, args.min_start).to_netcdf(
+            path, engine="h5netcdf")
         print(f"wrote {path} ({len(sweep.points())} points over {', '.join(sweep.grid)})")
         return 0
     files = run_sweep(sweep, args.out, args.workers, args.scheduler, args.progress)
