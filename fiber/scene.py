@@ -126,6 +126,18 @@ def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
     return LatticeFlow(cached_table(lattice or Lattice(flow.spacing)), flow.theta)
 
 
+def check_run_times(integ) -> None:
+    """The ``[integrator]`` keys every scene kind shares: ``dt``, ``t_end``, ``save_every``,
+    ``seed``."""
+    _check(0 < integ.dt < math.inf, "integrator.dt", "> 0", integ.dt)
+    _check(integ.dt <= integ.t_end < math.inf, "integrator.t_end", ">= dt and finite",
+           integ.t_end)
+    _check(isinstance(integ.save_every, int) and integ.save_every >= 1,
+           "integrator.save_every", "an integer >= 1", integ.save_every)
+    _check(isinstance(integ.seed, int) and 0 <= integ.seed < 2**63, "integrator.seed",
+           "an integer in [0, 2^63)", integ.seed)
+
+
 @dataclass(frozen=True)
 class Integrator:
     """``[integrator]``: time stepping (times in units of ``tau``)."""
@@ -145,13 +157,7 @@ class Integrator:
     ito_drift: bool = True
 
     def __post_init__(self):
-        _check(0 < self.dt < math.inf, "integrator.dt", "> 0", self.dt)
-        _check(self.dt <= self.t_end < math.inf, "integrator.t_end", ">= dt and finite",
-               self.t_end)
-        _check(isinstance(self.save_every, int) and self.save_every >= 1,
-               "integrator.save_every", "an integer >= 1", self.save_every)
-        _check(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "integrator.seed",
-               "an integer in [0, 2^63)", self.seed)
+        check_run_times(self)
         _check(isinstance(self.shape_every, int) and self.shape_every >= 0
                and self.shape_every % self.save_every == 0, "integrator.shape_every",
                "0 or a positive multiple of integrator.save_every", self.shape_every)

@@ -38,7 +38,7 @@ from flow import table_kernels as TK
 from .contact.params import ObstacleParams
 from .initial import member_rng
 from .rng import fill_normals, stream_key
-from .scene import Ensemble, Flow, _check, _section, _toml_value
+from .scene import Ensemble, Flow, _check, _section, _toml_value, check_run_times
 
 #: ``[flow] kind`` values a tracer scene accepts.
 TRACER_FLOW_KINDS = ("none", "uniform", "lattice")
@@ -97,13 +97,7 @@ class TracerIntegrator:
 
     def __post_init__(self):
         _check(self.drift in DRIFTS, "integrator.drift", f"one of {DRIFTS}", self.drift)
-        _check(0 < self.dt < math.inf, "integrator.dt", "> 0", self.dt)
-        _check(self.dt <= self.t_end < math.inf, "integrator.t_end", ">= dt and finite",
-               self.t_end)
-        _check(isinstance(self.save_every, int) and self.save_every >= 1,
-               "integrator.save_every", "an integer >= 1", self.save_every)
-        _check(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "integrator.seed",
-               "an integer in [0, 2^63)", self.seed)
+        check_run_times(self)
 
     @property
     def n_steps(self) -> int:

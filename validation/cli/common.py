@@ -15,3 +15,14 @@ def write_json(obj: dict[str, Any], path: str | None) -> str:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(text + "\n")
     return text
+
+
+def add_fit_arguments(p, when: str = "") -> None:
+    """``--estimator``, ``--min-start``, ``--skip`` of a dispersion fit
+    (:func:`transport.observables.summarize`); ``when`` prefixes the help ("with --collect: ")."""
+    p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
+                   help=f"{when}MSD estimator of the dispersion (default: time-averaged)")
+    p.add_argument("--min-start", type=float, default=0.0, metavar="T",
+                   help=f"{when}earliest start of the automatic fit window (a transient time)")
+    p.add_argument("--skip", type=float, default=0.0, metavar="T",
+                   help=f"{when}drop the first T time units (a transient) before fitting")

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from .common import add_fit_arguments
+
 EPILOG = """\
 Each (grid point, chunk of members_per_task members) is one task writing
 DIR/point-PPPP/chunk-CCCC.nc; the files do not depend on the number of workers. Running
@@ -28,12 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--collect", action="store_true",
                    help="run nothing: gather the finished sweep's transport figures into "
                         "DIR/sweep.nc")
-    p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
-                   help="with --collect: MSD estimator of the dispersion (default: time-averaged)")
-    p.add_argument("--min-start", type=float, default=0.0, metavar="T",
-                   help="with --collect: earliest start of the automatic fit window")
-    p.add_argument("--skip", type=float, default=0.0, metavar="T",
-                   help="with --collect: drop the first T time units (a transient)")
+    add_fit_arguments(p, "with --collect: ")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     p.set_defaults(func=_sweep)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import write_json
+from .common import add_fit_arguments, write_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -14,12 +14,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", default=None, metavar="OUT", help="write the figures here")
     p.add_argument("--figure", default=None, metavar="PNG",
                    help="Sigma(t) with its 95%% band and the fitted MSD (default: beside --json)")
-    p.add_argument("--estimator", default="time-averaged", choices=["time-averaged", "ensemble"],
-                   help="MSD estimator of the reported dispersion (default: time-averaged)")
-    p.add_argument("--skip", type=float, default=0.0, metavar="T",
-                   help="drop the first T time units (a transient) before fitting")
-    p.add_argument("--min-start", type=float, default=0.0, metavar="T",
-                   help="earliest start of the automatic fit window (a transient time)")
+    add_fit_arguments(p)
     p.set_defaults(func=_transport)
 
 
