@@ -80,6 +80,20 @@ def test_automatic_window_starts_after_the_transient():
         fit_dispersion(track, min_start=1e3)
 
 
+def test_a_shorter_last_frame_is_dropped_by_both_estimators():
+    track = _brownian(3, members=50, frames=401)
+    t = track.time.copy()
+    t[-1] = t[-2] + 0.4 * (t[1] - t[0])  # t_end not a multiple of the save interval
+    cut = Track(t, track.com, track.members)
+    for est in ("time-averaged", "ensemble"):
+        a, b = fit_dispersion(cut, est), fit_dispersion(
+            Track(track.time[:-1], track.com[:, :-1], track.members), est)
+        np.testing.assert_array_equal(a.D, b.D)
+    t[5] += 1e-3
+    with pytest.raises(ValueError, match="evenly spaced"):
+        fit_dispersion(Track(t, track.com, track.members))
+
+
 def test_d_max_direction_convention():
     assert d_max(np.diag([1.0, 3.0])) == pytest.approx((3.0, math.pi / 2))
     val, phi = d_max(np.array([[2.0, -1.0], [-1.0, 2.0]]))

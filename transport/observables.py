@@ -250,10 +250,10 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
         raise ValueError(f"min_start must be >= 0 and finite, got {min_start!r}")
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    track = _regular(track)
     M, T = track.com.shape[:2]
     if M < 2 or T < 8:
         raise ValueError(f"a dispersion fit needs >= 2 members and >= 8 frames, got {M} and {T}")
-    track = _regular(track)
     U, _ = mean_velocity(track)
     if estimator == "time-averaged":
         k = lags(T)
