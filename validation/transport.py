@@ -82,10 +82,10 @@ VELOCITY_PE = (10.0, 100.0)
 THETAS = (0.0, math.pi / 6)
 DISPERSION_PE_QUICK, DISPERSION_PE_FULL = (1.0, 10.0), (1.0, 10.0, 100.0)
 VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
-                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 256, 48.0)}}
+                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 512, 64.0)}}
 DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                    False: {1.0: (2.5e-4, 256, 128.0), 10.0: (2.5e-4, 256, 128.0),
-                           100.0: (2.5e-5, 256, 48.0)}}
+                           100.0: (2.5e-5, 512, 64.0)}}
 VELOCITY_Z, VELOCITY_PRECISION = 3.0, 0.01
 FAMILY_COVERAGE, DMAX_CI_TOL = 0.95, 0.08
 #: Cell problem: the h of the compared values and the convergence sequence.
