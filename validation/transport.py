@@ -375,9 +375,10 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     ax.legend(fontsize=8)
     ax.set_title(f"bias in dt at c = {ORDER_C} (95 % CI)", fontsize=9)
     figs.append(save_figure(fig, outdir / "transport_diffusion.png",
-                            "Left: tracer D_eff/D_0 with 95 % CI against the references.md "
-                            "table (points should sit on the dashed line). Right: the bias in dt "
-                            "at c = 0.6, slope 1 for reflection and 1/2 for projection."))
+                            "Left: tracer D_eff/D_0 relative to the references.md table, with "
+                            "95 % CIs (bootstrap over members); every point should lie in the "
+                            "grey 1 % tolerance band. Right: the bias in dt at c = 0.6, slope 1 "
+                            "for reflection and 1/2 for projection."))
     table = d.get("dispersion", [])
     if table:
         fig, ax = plt.subplots(figsize=(11, 3.8))
