@@ -53,7 +53,7 @@ def _attrs(scene) -> dict:
     out = {"scene_toml": scene.to_toml(), "code_version": code_version(),
            "units": ("lengths in pillar diameters a; time in a^2/D0" if tracer else
                      "lengths in pillar diameters a; time in tau = 8 pi mu L^4/(B c)"),
-           "length_unit": "a", "time_unit": "a^2/D0" if tracer else "tau",
+           "length_unit": "a", "time_unit": TracerScene.time_unit if tracer else "tau",
            "kind": "tracer" if tracer else "filament"}
     for sec, values in scene.to_dict().items():
         for k, v in values.items():
@@ -63,9 +63,8 @@ def _attrs(scene) -> dict:
 
 
 def _checkpoint(stepper, members: int) -> dict[str, np.ndarray]:
-    """State beyond the positions that a resume needs: none for the plain stepper (its state
-    is ``q`` and the step), the adaptive step state among obstacles, the wall-hit counts of
-    tracers."""
+    """State beyond ``q`` that a filament resume needs: none for the plain stepper (its state
+    is ``q`` and the step), the adaptive step state among obstacles."""
     return stepper.checkpoint(members) if isinstance(stepper, ContactStepper) else {}
 
 

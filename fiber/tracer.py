@@ -333,6 +333,25 @@ def advance_tracers_reference(x, members, seed, step0, n_steps, dt, pe, reflect,
 # --------------------------------------------------------------------------- stepper
 
 
+class TracerWalls:
+    """The reflecting pillars of a tracer scene as kernel arguments ``(shape kind, params,
+    spacing, reach)`` (:data:`SHAPE_NONE` without walls), with a NumPy-facing ``gaps``."""
+
+    def __init__(self, scene: TracerScene):
+        self.kernel_args = (SHAPE_NONE, np.zeros(1), 1.0, 0)
+        if scene.walls:
+            ob = scene.obstacles
+            self.kernel_args = (_SHAPE_KINDS[ob.shape], ob.obstacle.distance_kernel()[1],
+                                float(ob.spacing), 0 if ob.obstacle.mirror_symmetric else 1)
+
+    def gaps(self, pts: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``(n, 2)`` to the nearest pillar (``inf`` without walls)."""
+        pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 2)
+        g = np.empty(len(pts))
+        tracer_gaps(*self.kernel_args, pts, g)
+        return g
+
+
 class TracerStepper:
     """Constants of one tracer scene and the kernel call ``advance(x, members, step0, n)``."""
 
@@ -349,22 +368,13 @@ class TracerStepper:
             field_ = lattice_field(scene)
             self.flow_kind = _FLOW_INTERP[field_.interpolation]
             self.fdata = field_.kernel()[1]
-        self.shape_kind, self.oparams, self.spacing, self.reach = SHAPE_NONE, np.zeros(1), 1.0, 0
-        if scene.walls:
-            ob = scene.obstacles
-            self.shape_kind = _SHAPE_KINDS[ob.shape]
-            self.oparams = ob.obstacle.distance_kernel()[1]
-            self.spacing = float(ob.spacing)
-            self.reach = 0 if ob.obstacle.mirror_symmetric else 1
+        self.walls = TracerWalls(scene)
         self.par = np.array([self.dt, pe, 1.0 if scene.reflects else 0.0,
                              1.0 if i.drift == "heun" else 0.0])
 
     def gaps(self, pts: np.ndarray) -> np.ndarray:
         """Signed distance of points ``(n, 2)`` to the nearest pillar (``inf`` without walls)."""
-        pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 2)
-        g = np.empty(len(pts))
-        tracer_gaps(self.shape_kind, self.oparams, self.spacing, self.reach, pts, g)
-        return g
+        return self.walls.gaps(pts)
 
     def advance(self, x: np.ndarray, members: np.ndarray, step0: int, n_steps: int,
                 hits: np.ndarray) -> None:
@@ -380,8 +390,8 @@ class TracerStepper:
         out_x = np.empty((len(x), n_frames, 2))
         out_h = np.empty((len(x), n_frames), dtype=np.int64)
         advance_tracers(x, members, self.seed, int(step0), int(n_frames), int(every),
-                        self.par, self.flow_kind, self.fdata, self.shape_kind, self.oparams,
-                        self.spacing, self.reach, hits, out_x, out_h)
+                        self.par, self.flow_kind, self.fdata, *self.walls.kernel_args, hits,
+                        out_x, out_h)
         if not np.all(np.isfinite(x)):
             m = int(np.flatnonzero(~np.isfinite(x).all(axis=1))[0])
             raise RuntimeError(f"tracer member {int(members[m])} became non-finite")
@@ -403,17 +413,17 @@ def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
     members = np.asarray(members, dtype=np.int64)
     if tr.initial == "point":
         x = np.repeat(np.asarray(tr.position, dtype=float)[None], len(members), axis=0)
-        if scene.walls and np.any(TracerStepper(scene).gaps(x) < 0):
+        if np.any(TracerWalls(scene).gaps(x) < 0):
             raise ValueError(f"tracer.position {tr.position} lies inside a pillar")
         return x
-    stepper = TracerStepper(scene)
+    walls = TracerWalls(scene)  # the pillars only: no flow table is loaded for the draw
     S = scene.obstacles.spacing
     out = np.empty((len(members), 2))
     for k, m in enumerate(members):
         rng = member_rng(scene.integrator.seed, int(m))
         while True:
             p = rng.uniform(0.0, S, (64, 2))
-            ok_ = stepper.gaps(p) >= 0.0 if scene.walls else np.ones(64, bool)
+            ok_ = walls.gaps(p) >= 0.0
             if ok_.any():
                 out[k] = p[np.argmax(ok_)]
                 break

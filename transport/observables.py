@@ -237,6 +237,8 @@ class DispersionFit:
     #: Bootstrap standard error of ``(D_xx + D_yy) / 2`` (the isotropic part, with the
     #: covariance of the two components).
     half_trace_stderr: float = math.nan
+    #: The lower bound the automatic window's start was given.
+    min_start: float = 0.0
 
 
 def fit_dispersion(track: Track, estimator: str = "time-averaged",
@@ -299,7 +301,8 @@ def fit_dispersion(track: Track, estimator: str = "time-averaged",
                          direction, (float(tau[i0]), float(tau[i1 - 1])), float(z), bool(ok),
                          tau, mean, np.percentile(boot, 2.5, axis=0),
                          np.percentile(boot, 97.5, axis=0), intercept,
-                         float(np.std(0.5 * (Db[:, 0, 0] + Db[:, 1, 1]), ddof=1)))
+                         float(np.std(0.5 * (Db[:, 0, 0] + Db[:, 1, 1]), ddof=1)),
+                         float(min_start))
 
 
 def _half_slopes(t, mean, boot):
@@ -364,11 +367,9 @@ class _WindowSearch:
             self.half[:, k] = (tr[:, a] @ _slope_weights(t[a]) - tr[:, b] @ _slope_weights(t[b])
                                if a.sum() >= 2 and b.sum() >= 2 else np.nan)
         trace = self.slope[..., 0] + self.slope[..., 1]
-        self.later = []
         ok = np.ones((B + 1, n), dtype=bool)
-        for k, i0 in enumerate(cands):
+        for k in range(n):
             nxt = [j for j in (self._later(k, 2.0), self._later(k, 4.0)) if j is not None]
-            self.later.append(nxt)
             if not nxt:
                 ok[:, k] = False
                 continue
@@ -406,17 +407,30 @@ def summarize(paths_or_track, estimator: str = "time-averaged", skip: float = 0.
     track = paths_or_track if isinstance(paths_or_track, Track) else load_track(paths_or_track)
     if skip > 0:
         track = track.skip(skip)
+    return summary(track, *fit_both(track, estimator, window, min_start))
+
+
+def fit_both(track: Track, estimator: str = "time-averaged",
+             window: tuple[float, float] | None = None,
+             min_start: float = 0.0) -> tuple[DispersionFit, DispersionFit]:
+    """The fit of ``estimator`` (on ``window`` if given) and that of the other estimator."""
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    other = ESTIMATORS[1 - ESTIMATORS.index(estimator)]
+    return (fit_dispersion(track, estimator, window, min_start),
+            fit_dispersion(track, other, min_start=min_start))
+
+
+def summary(track: Track, fit: DispersionFit, other: DispersionFit) -> dict[str, Any]:
+    """:func:`summarize` from fits already made (:func:`fit_both`)."""
     U, Ue = mean_velocity(track)
-    fit = fit_dispersion(track, estimator, window, min_start)
-    other = fit_dispersion(track, ESTIMATORS[1 - ESTIMATORS.index(estimator)],
-                           min_start=min_start)
     return {"members": int(track.com.shape[0]), "time_unit": track.time_unit,
             "length_unit": track.length_unit, "duration": track.duration,
             "mean_velocity": U.tolist(), "mean_velocity_stderr": Ue.tolist(),
             "dispersion": fit.D.tolist(), "dispersion_stderr": fit.stderr.tolist(),
             "d_max": fit.d_max, "d_max_stderr": fit.d_max_stderr,
             "d_max_direction": fit.direction, "fit_window": list(fit.window),
-            "estimator": estimator, "min_start": min_start,
+            "estimator": fit.estimator, "min_start": fit.min_start,
             "linearity": {"z": fit.linearity_z, "linear": fit.linear,
                           "threshold": LINEARITY_Z},
             "cells_traversed": track.cells_traversed(), "spacing": track.spacing,
@@ -426,18 +440,18 @@ def summarize(paths_or_track, estimator: str = "time-averaged", skip: float = 0.
                                 "d_max_stderr": other.d_max_stderr}}
 
 
-def plot_msd(track: Track, path, estimator: str = "time-averaged",
-             fit: DispersionFit | None = None, title: str = "") -> Path:
+def plot_msd(track: Track, path, fits: tuple[DispersionFit, DispersionFit] | None = None,
+             title: str = "") -> Path:
     """Figure: ensemble ``Sigma(t)`` components with 95 % bootstrap bands (left) and the
-    time-averaged MSD with the fitted line on its window (right)."""
+    time-averaged MSD with the fitted line on its window (right); ``fits`` (either order,
+    :func:`fit_both`) are drawn as they are, else both estimators are fitted by default."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ens = fit_dispersion(track, "ensemble")
-    tav = fit if fit is not None and fit.estimator == "time-averaged" else \
-        fit_dispersion(track, "time-averaged")
+    by = {f.estimator: f for f in (fits or fit_both(track))}
+    ens, tav = by["ensemble"], by["time-averaged"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     names = [r"$\Sigma_{xx}$", r"$\Sigma_{yy}$", r"$\Sigma_{xy}$"]
     for ax, f, label in ((axes[0], ens, "ensemble"), (axes[1], tav, "time-averaged")):

@@ -21,18 +21,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _transport(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from transport.observables import fit_dispersion, load_track, plot_msd, summarize
+    from transport.observables import fit_both, load_track, plot_msd, summary
 
     if args.skip < 0:
         raise ValueError(f"--skip must be >= 0, got {args.skip!r}")
     track = load_track(args.runs)
     if args.skip > 0:
         track = track.skip(args.skip)
-    out = summarize(track, args.estimator, min_start=args.min_start)
+    fits = fit_both(track, args.estimator, min_start=args.min_start)
+    out = summary(track, *fits)
     figure = args.figure or (str(Path(args.json).with_suffix(".png")) if args.json else None)
     if figure:
-        plot_msd(track, figure, fit=fit_dispersion(track, args.estimator,
-                                                   min_start=args.min_start))
+        plot_msd(track, figure, fits)  # the fits the JSON reports, not fresh defaults
         out["figure"] = figure
     print(write_json(out, args.json))
     return 0
