@@ -34,7 +34,7 @@ def ensure_env() -> None:
     if not STAMP.exists() or STAMP.read_text() != _stamp():
         print("[tasks] installing postarray (editable) and its dependencies", flush=True)
         subprocess.run([PY, "-m", "pip", "install", "-q", "--upgrade", "pip"], check=True)
-        subprocess.run([PY, "-m", "pip", "install", "-q", "-e", str(ROOT)], check=True)
+        subprocess.run([PY, "-m", "pip", "install", "-q", "-e", f"{ROOT}[dev]"], check=True)
         STAMP.write_text(_stamp())
 
 

@@ -22,13 +22,13 @@ every saved frame.
 from __future__ import annotations
 
 import logging
-import subprocess
 import time
-from importlib.metadata import version
 from pathlib import Path
 
 import h5netcdf
 import numpy as np
+
+from flow.version import code_version
 
 from .contact.stepper import STATE_DIMS, ContactStepper, write_stats
 from .geometry import positions
@@ -37,15 +37,6 @@ from .scene import Scene
 from .tracer import TracerScene, TracerStepper, tracer_initial
 
 log = logging.getLogger(__name__)
-
-
-def code_version() -> str:
-    """Package version and, inside a git checkout, the commit."""
-    v = version("postarray")
-    root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], check=False,
-                          capture_output=True, text=True)
-    return f"{v}+g{proc.stdout.strip()}" if proc.returncode == 0 else v
 
 
 def _attrs(scene) -> dict:
@@ -304,4 +295,4 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
     return path
 
 
-__all__ = ["code_version", "run_to_file", "track"]
+__all__ = ["run_to_file", "track"]

@@ -3,7 +3,7 @@
 ``cache=True`` kernels are keyed by their own source file and signature only, so after an edit
 of a function they call (or of a package file they inline) a stale cache entry can be loaded,
 or fail to load with ``ReferenceError: underlying object has vanished``. The cache therefore
-lives in ``<cache root>/numba/<tag>``, ``tag`` a hash of every Python source of the packages
+lives in ``<cache root>/numba/<tag>`` (:mod:`flow.cache`), ``tag`` a hash of every Python source of the packages
 that hold kernels plus the Python and numba versions: a working tree never needs a manual
 clean, and checkouts of different versions never share entries. ``$NUMBA_CACHE_DIR``, when
 set, is respected as it is (the user then owns its consistency). Must run before the first
@@ -16,16 +16,12 @@ import os
 import sys
 from pathlib import Path
 
+from .cache import cache_root
+
 #: Packages whose sources key the cache (every module with kernels, and what they inline).
 KERNEL_PACKAGES = ("flow", "fiber", "transport")
 _ROOT = Path(__file__).resolve().parent.parent
 _configured: str | None = None
-
-
-def cache_root() -> Path:
-    """``$POSTARRAY_CACHE`` or ``.postarray-cache/`` at the repository root."""
-    env = os.environ.get("POSTARRAY_CACHE")
-    return Path(env) if env else _ROOT / ".postarray-cache"
 
 
 def code_tag() -> str:

@@ -120,27 +120,13 @@ def proxy_points(spacing: float, settings: BEMSettings) -> np.ndarray:
     return settings.proxy_radius * spacing * np.column_stack([np.cos(s), np.sin(s)])
 
 
-def pillar_velocity(x: np.ndarray, b: Boundary, shift: np.ndarray) -> np.ndarray:
-    """Velocity matrix of the pillar's completed double layer centred at ``shift``:
-    columns ``[tau (2N), F (2), T (1)]``."""
-    c = shift[None, :]
-    return np.hstack([K.double_layer_velocity(x, b.x + c, b.normal, b.weights),
-                      K.stokeslet_velocity(x, c), K.rotlet_velocity(x, shift)])
-
-
-def pillar_traction(x: np.ndarray, nu: np.ndarray, b: Boundary, shift: np.ndarray) -> np.ndarray:
-    c = shift[None, :]
-    return np.hstack([K.double_layer_traction(x, nu, b.x + c, b.normal, b.weights),
-                      K.stokeslet_traction(x, nu, c), K.rotlet_traction(x, nu, shift)])
-
-
 def _no_slip_rows(b: Boundary, S: float, proxies: np.ndarray) -> np.ndarray:
     n = b.t.size
     A = np.zeros((2 * n, 2 * n + 3))
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
             if dx or dy:
-                A += pillar_velocity(b.x, b, np.array([dx * S, dy * S]))
+                A += K.pillar_velocity(b.x, b, np.array([dx * S, dy * S]))
     with np.errstate(divide="ignore", invalid="ignore"):  # diagonal replaced by its limit
         self_ = K.double_layer_velocity(b.x, b.x, b.normal, b.weights)
     idx = np.arange(n)
@@ -169,8 +155,8 @@ def _wall_rows(b: Boundary, S: float, settings: BEMSettings, proxies: np.ndarray
         for d in (-1, 0, 1):  # images whose contributions do not cancel between the walls
             far[axis], far[1 - axis] = S, d * S
             sv = far * np.where(np.arange(2) == axis, -1, 1)
-            vel = pillar_velocity(hi, b, sv) - pillar_velocity(lo, b, far)
-            tra = pillar_traction(hi, nu, b, sv) - pillar_traction(lo, nu, b, far)
+            vel = K.pillar_velocity(hi, b, sv) - K.pillar_velocity(lo, b, far)
+            tra = K.pillar_traction(hi, nu, b, sv) - K.pillar_traction(lo, nu, b, far)
             if d == -1:
                 V, T = vel, tra
             else:

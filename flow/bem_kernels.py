@@ -94,3 +94,19 @@ def rotlet_traction(x: np.ndarray, nu: np.ndarray, y0: np.ndarray) -> np.ndarray
     tx = 2 * (exx * nu[:, 0] + exy * nu[:, 1])
     ty = 2 * (exy * nu[:, 0] - exx * nu[:, 1])
     return np.concatenate([tx, ty])[:, None]
+
+
+def pillar_velocity(x: np.ndarray, b, shift: np.ndarray) -> np.ndarray:
+    """Velocity matrix of the pillar's completed double layer centred at ``shift``:
+    columns ``[tau (2N), F (2), T (1)]``; ``b`` a :class:`flow.bem.Boundary` (its nodes ``x``,
+    ``normal`` and ``weights``)."""
+    c = shift[None, :]
+    return np.hstack([double_layer_velocity(x, b.x + c, b.normal, b.weights),
+                      stokeslet_velocity(x, c), rotlet_velocity(x, shift)])
+
+
+def pillar_traction(x: np.ndarray, nu: np.ndarray, b, shift: np.ndarray) -> np.ndarray:
+    """Traction matrix (normal ``nu`` at ``x``) of the same layer as :func:`pillar_velocity`."""
+    c = shift[None, :]
+    return np.hstack([double_layer_traction(x, nu, b.x + c, b.normal, b.weights),
+                      stokeslet_traction(x, nu, c), rotlet_traction(x, nu, shift)])

@@ -117,8 +117,7 @@ class BEMSolution(CellSolution):
         Exterior limit of the Nystrom interpolant: ``tau(t)/2`` plus the trapezoid sum of the
         smooth self kernel (which is the principal value there) plus images, centre and proxies.
         """
-        from .bem import pillar_velocity
-        from .bem_kernels import stokeslet_velocity
+        from .bem_kernels import pillar_velocity, stokeslet_velocity
 
         f, b = self.fields[0], self.boundary
         n = b.t.size

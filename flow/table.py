@@ -29,6 +29,9 @@ from .lattice import Lattice
 
 log = logging.getLogger(__name__)
 
+#: Version of the table file layout (:mod:`flow.table_store`); bump when the arrays or their
+#: meaning change.
+FORMAT = 1
 #: Default grid intervals per quadrant side.
 DEFAULT_GRID = 256
 #: Default interpolation (see :data:`flow.table_kernels.INTERPOLANTS`).
@@ -205,7 +208,7 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) ->
     from dataclasses import asdict
     from datetime import UTC, datetime
 
-    from .table_store import FORMAT, code_version
+    from .version import code_version
 
     return {
         "format": FORMAT, "code_version": code_version(), "spacing": lattice.spacing,

@@ -4,7 +4,7 @@ A file holds the arrays ``cart``, ``band``, ``mean_velocity`` and ``metadata`` (
 metadata's ``content_sha256`` is the SHA-256 of the arrays' bytes and of the rest of the
 metadata. Loading recomputes it and rejects a file that is corrupt, truncated, of another
 format, or (through the cache) built for another geometry. The cache directory is
-``$POSTARRAY_CACHE`` or ``.postarray-cache/`` at the repository root, keyed by geometry and grid.
+``tables/`` under the cache root (:mod:`flow.cache`), one file per geometry and grid.
 """
 from __future__ import annotations
 
@@ -20,25 +20,15 @@ import numpy as np
 
 from .lattice import Lattice
 from .shapes import make_shape
+from .table import FORMAT
 
 log = logging.getLogger(__name__)
 
-#: Version of the file layout; bump when the arrays or their meaning change.
-FORMAT = 1
 _ARRAYS = ("cart", "band", "mean_velocity")
 
 
 class TableFileError(ValueError):
     """A table file that is corrupt or does not match what was asked for."""
-
-
-def code_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("postarray")
-    except PackageNotFoundError:  # running from a source tree that is not installed
-        return "unknown"
 
 
 def content_hash(arrays: dict[str, np.ndarray], metadata: dict) -> str:
@@ -93,7 +83,7 @@ def load(path: str | Path, expect: Lattice | None = None):
 
 
 def cache_dir() -> Path:
-    from ._numba_cache import cache_root
+    from .cache import cache_root
 
     return cache_root() / "tables"
 

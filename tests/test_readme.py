@@ -38,3 +38,13 @@ def test_readme_tracer_scene_parses_and_shipped_studies_load(tmp_path):
             assert load_sweep(toml).tasks()
         else:
             load_scene(toml)
+
+
+def test_readme_gives_the_pip_route_beside_the_two_commands():
+    """The pip route is in the README's opening, and the scene it names is shipped."""
+    from validation.scenes import shipped
+
+    head = README.read_text().split("\n## ")[0]
+    assert "pip install ." in head
+    named = re.search(r"postarray scenes copy (\S+)", head).group(1)
+    assert named in shipped()

@@ -1,5 +1,6 @@
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -79,21 +80,65 @@ def test_report_writes_html_and_summary(fake_validations, tmp_path):
     assert "ok.png" in html and "boom" in html
 
 
-def test_benchmark_result_round_trip(tmp_path):
-    """A script writing through write_benchmark_result is read back by run_benchmark."""
+@pytest.fixture
+def toy_benchmark(monkeypatch):
+    """A benchmark module ``toy`` under validation.benchmarks, writing through write_result;
+    with ``--fail`` semantics taken from the module attribute ``FAIL``."""
+    import sys
+    import types
+
+    import numpy as np
+
+    import validation.benchmarks as vb
+    from validation.plotting import pyplot, save_figure
+
+    mod = types.ModuleType("validation.benchmarks.toy")
+    mod.FAIL = False
+
+    def main(argv=None):
+        import argparse
+
+        ap = argparse.ArgumentParser()
+        ap.add_argument("--out", type=Path)
+        ap.add_argument("--quick", action="store_true")
+        a = ap.parse_args(argv)
+        if mod.FAIL:
+            raise SystemExit(3)
+        fig, _ = pyplot().subplots()
+        f = save_figure(fig, a.out / "toy.png", "a toy")
+        vb.write_result(a.out, "Toy", "desc", [{"t": np.float64(1.5), "quick": a.quick}], [f])
+
+    mod.main = main
+    monkeypatch.setitem(sys.modules, "validation.benchmarks.toy", mod)
+    monkeypatch.setattr(vb, "BENCHMARKS", (*vb.BENCHMARKS, "toy"))
+    return mod
+
+
+def test_benchmark_result_round_trip(toy_benchmark, tmp_path):
+    """A benchmark writing through write_result is read back by run_benchmark."""
     from validation.report import run_benchmark
 
-    script = tmp_path / "bench_toy.py"
-    script.write_text(
-        "import argparse\nfrom pathlib import Path\nimport numpy as np\n"
-        "from validation.plotting import pyplot, save_figure\n"
-        "from validation.report import write_benchmark_result\n"
-        "ap = argparse.ArgumentParser(); ap.add_argument('--out', type=Path)\n"
-        "ap.add_argument('--quick', action='store_true'); a = ap.parse_args()\n"
-        "fig, _ = pyplot().subplots()\n"
-        "f = save_figure(fig, a.out / 'toy.png', 'a toy')\n"
-        "write_benchmark_result(a.out, 'Toy', 'desc', [{'t': np.float64(1.5)}], [f])\n")
-    sec = run_benchmark(str(script), quick=True, outdir=tmp_path / "report")
+    sec = run_benchmark("toy", quick=True, outdir=tmp_path / "report")
     assert sec.error is None, sec.error
-    assert (sec.title, sec.table) == ("Toy", [{"t": 1.5}])
+    assert (sec.title, sec.table) == ("Toy", [{"t": 1.5, "quick": True}])
     assert [f.caption for f in sec.figures] == ["a toy"] and sec.figures[0].path.exists()
+    toy_benchmark.FAIL = True
+    sec = run_benchmark("toy", quick=False, outdir=tmp_path / "report2")
+    assert "exited 3" in sec.error and not sec.passed
+
+
+def test_report_only_selects_validations_and_benchmarks(fake_validations, toy_benchmark,
+                                                        tmp_path):
+    from validation.report import select
+
+    names, bench = select(["toy", "test-ok"], benchmarks=True)
+    assert (names, bench) == (["test-ok"], ["toy"])
+    assert select(["test-ok"], benchmarks=True)[1] == []
+    assert select(["toy"], benchmarks=False) == ([], [])
+    with pytest.raises(ValueError, match="nosuch.*not a validation"):
+        select(["nosuch"], benchmarks=True)
+    sections = build_report(tmp_path, only=["test-ok", "toy"], progress=lambda s: None)
+    assert [s.name for s in sections] == ["test-ok", "toy"] and all(s.passed for s in sections)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["code_version"] and [s["name"] for s in summary["sections"]] == [
+        "test-ok", "toy"]

@@ -178,7 +178,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
 def claim(sweep: Sweep, out: str | Path) -> Path:
     """Write ``out/sweep.json``, or check that the one there describes ``sweep``."""
-    from fiber.output import code_version
+    from flow.version import code_version
 
     out = Path(out).resolve()
     path = out / MANIFEST
@@ -194,7 +194,7 @@ def claim(sweep: Sweep, out: str | Path) -> Path:
 
 def _check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
     """The manifest in ``out``, which must describe ``sweep``."""
-    from fiber.output import code_version
+    from flow.version import code_version
 
     path = out / MANIFEST
     if not path.exists():
@@ -377,7 +377,7 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
     """
     import xarray as xr
 
-    from fiber.output import code_version
+    from flow.version import code_version
 
     out = Path(out).resolve()
     manifest = _check_same(sweep, out)

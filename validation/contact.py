@@ -135,10 +135,10 @@ def _tangential(data: dict) -> list:
     return checks
 
 
-def _run_cases(quick: bool, rule: str, data: dict) -> list:
+def _run_cases(quick: bool, rule: str, data: dict, cases=CASES) -> list:
     """Every case with ``rule``: checks (hard) or data only (evans); results into ``data``."""
     checks = []
-    for name in CASES:
+    for name in cases:
         t_case = time.perf_counter()
         try:
             r = run_case(name, quick, rule)
@@ -192,14 +192,19 @@ def _complementarity() -> object:
 
 
 @register("contact", "Pillars as obstacles: hard contact never lets a filament in",
-          description=__doc__.split("\n\n")[0], plot=plot)
-def run(quick: bool) -> Outcome:
+          description=__doc__.split("\n\n")[0], plot=plot, cases=CASES)
+def run(quick: bool, cases: list[str] | None = None) -> Outcome:
+    """Every case, the paper's rule beside them, the tangential, complementarity, equilibrium
+    and convergence checks; with ``cases``, the hard-contact checks of those cases alone."""
     t0 = time.perf_counter()
     data = {"cases": {}, "evans": {}, "rule_comparison": {}, "failures": {},
             "evans_failures": {}}
-    checks = _run_cases(quick, "hard", data)
+    checks = _run_cases(quick, "hard", data, cases or CASES)
     if "vaulting" in data["cases"]:
         checks.append(_vault_check(data["cases"]["vaulting"]))
+    if cases:
+        data["table"] = [_table_row(r) for r in data["cases"].values()]
+        return Outcome(checks, data, time.perf_counter() - t0)
     _run_cases(quick, "evans", data)  # the paper's rule: a measurement beside the reference
     for name, other in data["evans"].items():
         if name in data["cases"]:

@@ -1,7 +1,9 @@
-"""Cases of the ``contact`` validation: scenes in ``studies/contact/``, run and measured.
+"""Cases of the ``contact`` validation: the shipped scenes ``contact/CASE`` (``studies/contact/``,
+:mod:`validation.scenes`), run and measured.
 
-Each case is a scene file (so ``postarray run studies/contact/CASE.toml`` runs it alone). Quick
-mode runs the same scene with a quarter of the ensemble. Measured per case: accepted and
+Each case is a scene file (``postarray scenes copy contact/CASE``, then ``postarray run
+CASE.toml --out CASE.nc`` runs it alone; ``postarray validate contact --case CASE`` validates
+it alone). Quick mode runs the same scene with a quarter of the ensemble. Measured per case: accepted and
 rejected steps (and why: penetration caused by the implicit part alone, contact push limit,
 non-finite state), every accepted state re-checked by :class:`fiber.contact.audit.StateAudit`
 (NumPy signed distance of nodes and segments, independent of the loop's acceptance test), the
@@ -13,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -22,7 +23,8 @@ from fiber.integrate import run_states
 from fiber.run import initial_states, stepper_for
 from fiber.scene import Ensemble, Scene
 
-STUDIES = Path(__file__).resolve().parent.parent / "studies" / "contact"
+from .scenes import get as shipped_scene
+
 CASES = ("head_on_1e4", "head_on_1e5", "wrapping", "squeezing", "floppy_noisy",
          "ellipse_squeezing", "vaulting")
 #: Seeds (ensemble members) per case: full and quick mode.
@@ -34,7 +36,7 @@ def case_scene(name: str, quick: bool = False, rule: str | None = None) -> Scene
     :data:`MEMBERS_QUICK`); ``rule`` overrides ``[obstacles] rule`` (default: the file's)."""
     if name not in CASES:
         raise ValueError(f"case must be one of {CASES}, got {name!r}")
-    scene = Scene.load(STUDIES / f"{name}.toml")
+    scene = Scene.from_dict(shipped_scene(f"contact/{name}").data())
     scene = dataclasses.replace(scene, ensemble=Ensemble(MEMBERS_QUICK if quick
                                                          else MEMBERS_FULL))
     if rule is not None:
@@ -111,7 +113,7 @@ def run_scene(name: str, scene: Scene, audit_states: bool = True) -> dict:
     acc, rej = st["accepted"].sum(), st["rejected"].sum()
     sim_time = st["time"].sum()
     return {
-        "name": name, "scene": f"studies/contact/{name}.toml", "members": len(members),
+        "name": name, "scene": f"contact/{name}", "members": len(members),
         "L_over_a": scene.filament.L_over_a, "eps_c_a": stepper.obstacles.eps_c,
         "dt_max": i.dt, "t_end": i.t_end, "wall_s": wall,
         "accepted": int(acc), "rejected": int(rej),

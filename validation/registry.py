@@ -1,7 +1,9 @@
 """The validation registry: every validation module registers itself here once.
 
 A validation is a named function ``run(quick: bool) -> Outcome`` plus an optional
-``plot(outcome, outdir) -> list[Figure]``. ``postarray validate NAME`` and ``postarray report``
+``plot(outcome, outdir) -> list[Figure]``. One made of named cases registers them
+(``cases=``) and takes ``run(quick, cases=None)``: ``postarray validate NAME --case CASE`` runs
+the checks of those cases alone. ``postarray validate NAME`` and ``postarray report``
 iterate over this table, so a new validation only has to register.
 """
 from __future__ import annotations
@@ -61,19 +63,23 @@ class Validation:
     plot: Callable[[Outcome, Path], list[Figure]] | None = None
     #: One paragraph for the report: what is compared with what.
     description: str = ""
+    #: Named cases that can run alone (``run(quick, cases=...)``); empty if none.
+    cases: tuple[str, ...] = ()
 
 
 _REGISTRY: dict[str, Validation] = {}
 
 
 def register(name: str, title: str, description: str = "",
-             plot: Callable[[Outcome, Path], list[Figure]] | None = None):
-    """Decorator registering ``run(quick) -> Outcome`` under ``name``."""
+             plot: Callable[[Outcome, Path], list[Figure]] | None = None,
+             cases: tuple[str, ...] = ()):
+    """Decorator registering ``run(quick) -> Outcome`` under ``name`` (``run(quick, cases)``
+    when ``cases`` are given)."""
 
     def deco(run: Callable[[bool], Outcome]) -> Callable[[bool], Outcome]:
         if name in _REGISTRY:
             raise ValueError(f"validation {name!r} registered twice")
-        _REGISTRY[name] = Validation(name, title, run, plot, description)
+        _REGISTRY[name] = Validation(name, title, run, plot, description, tuple(cases))
         return run
 
     return deco
@@ -86,12 +92,20 @@ def validations() -> dict[str, Validation]:
     return dict(_REGISTRY)
 
 
-def run_validation(name: str, quick: bool) -> Outcome:
-    """Run one validation and time it."""
+def run_validation(name: str, quick: bool, cases: list[str] | None = None) -> Outcome:
+    """Run one validation (only ``cases`` of it, when given) and time it."""
     table = validations()
     if name not in table:
         raise KeyError(f"unknown validation {name!r}; known: {', '.join(sorted(table))}")
+    val = table[name]
     t0 = time.perf_counter()
-    out = table[name].run(quick)
+    if cases:
+        bad = [c for c in cases if c not in val.cases]
+        if bad:
+            allowed = ", ".join(val.cases) if val.cases else "none (it has no named cases)"
+            raise ValueError(f"--case {', '.join(bad)}: validation {name!r} has cases {allowed}")
+        out = val.run(quick, cases=list(cases))
+    else:
+        out = val.run(quick)
     out.wall_s = time.perf_counter() - t0
     return out

@@ -10,24 +10,18 @@ from __future__ import annotations
 import html
 import json
 import logging
-import sys
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flow.version import code_version
+
 from .check import _jsonable
 from .registry import Figure, Outcome, run_validation, validations
 
 log = logging.getLogger(__name__)
-ROOT = Path(__file__).resolve().parent.parent
-#: Benchmark scripts run by the report (``python SCRIPT --out DIR [--quick]``), each writing
-#: ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
-#: "caption"}]}`` through :func:`write_benchmark_result`.
-BENCHMARKS = ["benchmarks/fem_work_precision.py", "benchmarks/flow_work_precision.py",
-              "benchmarks/filament_speed.py", "benchmarks/filament_work_precision.py",
-              "benchmarks/contact_speed.py", "benchmarks/transport_speed.py"]
 
 
 @dataclass
@@ -63,76 +57,82 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
     return sec
 
 
-def run_benchmark(script: str, quick: bool, outdir: Path) -> Section:
-    """Run a benchmark script in this process (its ``__main__``, argv set as on the command
-    line), so the kernels the validations compiled are reused: kernels that take a flow or
-    shape function compile per process (numba cannot cache them), about 40 s per scene kind.
-    numba's thread count is restored after it; a failure is reported in the section."""
+def run_benchmark(name: str, quick: bool, outdir: Path) -> Section:
+    """Run benchmark ``name`` (:mod:`validation.benchmarks`) in this process, so the kernels the
+    validations compiled are reused: kernels that take a flow or shape function compile per
+    process (numba cannot cache them), about 40 s per scene kind. numba's thread count is
+    restored after it; a failure (an exception or a non-zero exit) is reported in the section."""
     import contextlib
     import io
-    import runpy
 
     import numba
 
-    bdir = outdir / Path(script).stem
+    from .benchmarks import run
+
+    bdir = outdir / name
     bdir.mkdir(parents=True, exist_ok=True)
-    sec = Section(Path(script).stem, Path(script).stem, "")
+    sec = Section(name, name, "")
     t0 = time.perf_counter()
-    argv = [str(ROOT / script), "--out", str(bdir)] + (["--quick"] if quick else [])
-    saved_argv, threads = sys.argv, numba.get_num_threads()
+    threads = numba.get_num_threads()
     err = io.StringIO()
+    res = None
     try:
-        sys.argv = argv
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-            runpy.run_path(str(ROOT / script), run_name="__main__")
+            res = run(name, bdir, quick)
     except SystemExit as exc:
         if exc.code not in (0, None):
-            sec.error = f"{' '.join(argv)} exited {exc.code}\n{err.getvalue()[-4000:]}"
+            sec.error = f"benchmark {name} exited {exc.code}\n{err.getvalue()[-4000:]}"
     except Exception:  # noqa: BLE001 -- a broken benchmark is reported, not fatal
-        sec.error = f"{' '.join(argv)} raised\n{traceback.format_exc()[-4000:]}"
+        sec.error = f"benchmark {name} raised\n{traceback.format_exc()[-4000:]}"
     finally:
-        sys.argv = saved_argv
         numba.set_num_threads(threads)
     sec.wall_s = time.perf_counter() - t0
-    if sec.error:
+    if res is None:
+        sec.error = sec.error or f"benchmark {name} wrote no result"
         return sec
-    res = json.loads((bdir / "result.json").read_text())
     sec.title, sec.description = res["title"], res.get("description", "")
     sec.table = res.get("table", [])
-    sec.figures = [Figure(bdir / f["path"], f["caption"]) for f in res.get("figures", [])]
+    sec.figures = res["figures"]
     return sec
 
 
-def write_benchmark_result(outdir: Path, title: str, description: str,
-                           table: list[dict[str, Any]], figures: list[Figure] = ()) -> Path:
-    """Write ``outdir/result.json``, the form :func:`run_benchmark` reads (numpy-safe)."""
-    result = {"title": title, "description": description, "table": table,
-              "figures": [{"path": str(Path(f.path).relative_to(outdir)), "caption": f.caption}
-                          for f in figures]}
-    path = Path(outdir) / "result.json"
-    path.write_text(json.dumps(_jsonable(result), indent=2) + "\n")
-    return path
+def select(only: list[str] | None, benchmarks: bool) -> tuple[list[str], list[str]]:
+    """The validations and benchmarks a report runs: every one (benchmarks unless
+    ``benchmarks`` is false), or those named in ``only`` (validation or benchmark names)."""
+    from .benchmarks import BENCHMARKS
+
+    known = list(validations())
+    if not only:
+        return known, list(BENCHMARKS) if benchmarks else []
+    bad = [n for n in only if n not in known and n not in BENCHMARKS]
+    if bad:
+        raise ValueError(f"--only {', '.join(bad)}: not a validation ({', '.join(known)}) "
+                         f"or a benchmark ({', '.join(BENCHMARKS)})")
+    return ([n for n in known if n in only],
+            [n for n in BENCHMARKS if n in only] if benchmarks else [])
 
 
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
                  benchmarks: bool = True, progress=print) -> list[Section]:
-    """Run validations (and benchmarks) and write ``index.html`` and ``summary.json``."""
+    """Run validations (and benchmarks; :func:`select`) and write ``index.html`` and
+    ``summary.json``."""
+    names, bench = select(only, benchmarks)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    names = only or list(validations())
     sections = []
     for i, name in enumerate(names, 1):
         progress(f"[{i}/{len(names)}] validation {name} ...")
         sections.append(run_section(name, quick, outdir))
         sec = sections[-1]
         progress(f"    {'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
-    for script in BENCHMARKS if benchmarks else []:
-        progress(f"benchmark {script} ...")
-        sections.append(run_benchmark(script, quick, outdir))
+    for name in bench:
+        progress(f"benchmark {name} ...")
+        sections.append(run_benchmark(name, quick, outdir))
     wall = time.perf_counter() - t0
     summary = {
         "passed": all(s.passed for s in sections),
         "quick": quick,
+        "code_version": code_version(),
         "wall_s": wall,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "sections": [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
@@ -163,7 +163,8 @@ def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> st
     ok = all(s.passed for s in sections)
     parts = [("<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
               f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>"),
-             (f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, "
+             (f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, postarray "
+              f"{html.escape(code_version())}, "
               f"<span class='{'pass' if ok else 'fail'}'>{'all passed' if ok else 'FAILURES'}"
               "</span></p><ul>")]
     parts += [f"<li><a href='#{s.name}'>{html.escape(s.title)}</a> "

@@ -18,6 +18,8 @@ COMMAND_MODULES = [
     "validation.cli.run",
     "validation.cli.transport",
     "validation.cli.sweep",
+    "validation.cli.scenes",
+    "validation.cli.cache",
 ]
 
 
@@ -26,10 +28,22 @@ def build_parser() -> argparse.ArgumentParser:
         prog="postarray",
         description="Semiflexible polymers in Stokes flow through periodic pillar arrays.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the code version (the one written into every output file)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``, computed only when asked (it imports the packages)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from flow.version import code_version
+
+        print(f"postarray {code_version()}")
+        parser.exit()
 
 
 def main(argv: list[str] | None = None) -> int:

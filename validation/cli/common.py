@@ -26,3 +26,16 @@ def add_fit_arguments(p, when: str = "") -> None:
                    help=f"{when}earliest start of the automatic fit window (a transient time)")
     p.add_argument("--skip", type=float, default=0.0, metavar="T",
                    help=f"{when}drop the first T time units (a transient) before fitting")
+
+
+def parse_shape(kind: str, pairs: list[str]):
+    """The pillar shape of ``--shape KIND --shape-param KEY=VALUE ...``."""
+    from flow import make_shape
+
+    params = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise ValueError(f"--shape-param must be KEY=VALUE, got {pair!r}")
+        params[key] = float(value)
+    return make_shape(kind, **params)

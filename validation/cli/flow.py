@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import write_json
+from .common import parse_shape, write_json
 
 #: Flow solvers by ``--method``; each is ``solve(lattice, h=None, ...) -> summary dict``.
 METHODS = ("fem", "bem")
@@ -28,18 +28,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     from . import flow_probe
 
     flow_probe.add_parsers(fsub)
-
-
-def parse_shape(kind: str, pairs: list[str]):
-    from flow import make_shape
-
-    params = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep:
-            raise ValueError(f"--shape-param must be KEY=VALUE, got {pair!r}")
-        params[key] = float(value)
-    return make_shape(kind, **params)
 
 
 def _solve(args: argparse.Namespace) -> int:

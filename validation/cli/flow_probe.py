@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import write_json
+from .common import parse_shape, write_json
 
 SOURCES = ("bem", "fem", "table")
 
@@ -53,7 +53,6 @@ def _shape_args(p: argparse.ArgumentParser) -> None:
 def _lattice(args):
     from flow import Lattice
 
-    from .flow import parse_shape
 
     return Lattice(args.spacing, parse_shape(args.shape, args.shape_param))
 

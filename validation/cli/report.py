@@ -14,8 +14,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     speed.add_argument("--full", dest="quick", action="store_false",
                        help="full-resolution validations")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
-                   help="run only this validation (repeatable)")
-    p.add_argument("--no-benchmarks", dest="benchmarks", action="store_false")
+                   help="run only this validation or benchmark (repeatable; default: every "
+                        "validation, then every benchmark)")
+    p.add_argument("--no-benchmarks", dest="benchmarks", action="store_false",
+                   help="run no benchmark")
     p.set_defaults(func=_report)
 
 

@@ -21,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _transport(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from flow.version import code_version
     from transport.observables import fit_both, load_track, plot_msd, summary
 
     if args.skip < 0:
@@ -29,7 +30,7 @@ def _transport(args: argparse.Namespace) -> int:
     if args.skip > 0:
         track = track.skip(args.skip)
     fits = fit_both(track, args.estimator, min_start=args.min_start)
-    out = summary(track, *fits)
+    out = {**summary(track, *fits), "code_version": code_version()}
     figure = args.figure or (str(Path(args.json).with_suffix(".png")) if args.json else None)
     if figure:
         plot_msd(track, figure, fits)  # the fits the JSON reports, not fresh defaults

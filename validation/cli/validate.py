@@ -15,14 +15,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         v = vsub.add_parser(name, help=val.title, description=val.description)
         v.add_argument("--quick", action="store_true", help="fewer/cheaper cases")
         v.add_argument("--json", default=None, metavar="OUT", help="write the checks here")
+        if val.cases:
+            v.add_argument("--case", action="append", choices=val.cases, metavar="CASE",
+                           help=f"run only this case's checks (repeatable): "
+                                f"{', '.join(val.cases)}")
         v.set_defaults(func=_validate)
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from flow.version import code_version
     from validation.registry import run_validation
 
-    out = run_validation(args.validation, quick=args.quick)
-    write_json(out.to_json(), args.json)
+    out = run_validation(args.validation, quick=args.quick, cases=getattr(args, "case", None))
+    write_json({**out.to_json(), "code_version": code_version()}, args.json)
     width = max(len(c.name) for c in out.checks) if out.checks else 10
     for c in out.checks:
         mark = "PASS" if c.passed else "FAIL"

@@ -1,0 +1,50 @@
+"""The code version: one string, written into every output file (run NetCDF, flow table, sweep
+manifest and dataset, report summary) and printed by ``postarray --version``.
+
+Its single source is git through setuptools-scm (``[tool.setuptools_scm]`` in pyproject.toml):
+``0.1.devN+gHASH`` (``.dYYYYMMDD`` appended for a tree with uncommitted changes), the same string
+the wheel built from that tree carries as its version. In a source checkout it is computed live,
+so an editable install does not report the version it was installed at; an installed wheel
+reports its metadata; a tree outside git and not installed reports ``0.0`` (the
+``fallback_version`` of pyproject.toml).
+"""
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+#: The ``fallback_version`` of pyproject.toml, for code that is neither in git nor installed.
+FALLBACK = "0.0"
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def source_checkout() -> Path | None:
+    """The repository root when this code runs from a git checkout of the project, else None."""
+    if (_ROOT / "pyproject.toml").is_file() and (_ROOT / ".git").exists():
+        return _ROOT
+    return None
+
+
+@functools.cache
+def code_version() -> str:
+    """The version of the running code (see the module docstring); computed once per process."""
+    root = source_checkout()
+    if root is not None:
+        try:
+            from setuptools_scm import get_version
+        except ImportError:
+            pass
+        else:
+            try:
+                return get_version(root=str(root), fallback_version=FALLBACK)
+            except (LookupError, OSError):  # git missing or unusable: fall through
+                pass
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("postarray")
+    except PackageNotFoundError:
+        return FALLBACK
+
+
+__all__ = ["FALLBACK", "code_version", "source_checkout"]
