@@ -13,7 +13,8 @@ from fiber.integrate import run_states
 from fiber.run import initial_states, stepper_for
 from fiber.scene import Scene
 from validation.cli import main
-from validation.contact_cases import CASES, STUDIES, case_scene, frame_gaps
+from validation.contact_cases import CASES, case_scene, frame_gaps
+from validation.scenes import shipped
 
 POLYGON = [[0.5, 0.0], [0.0, 0.45], [-0.5, 0.0], [0.0, -0.45]]
 BASE = {"filament": {"L_over_a": 1.0, "nodes": 12, "angle": math.pi / 2, "center": [-0.6, 0.0]},
@@ -106,7 +107,7 @@ def test_lattice_flow_spacing_must_match_and_start_outside():
 def test_study_scenes_load():
     for name in CASES:
         scene = case_scene(name)
-        assert scene.obstacles is not None and (STUDIES / f"{name}.toml").exists()
+        assert scene.obstacles is not None and f"contact/{name}" in shipped()
         assert case_scene(name, quick=True).ensemble.size < scene.ensemble.size
 
 

@@ -19,17 +19,17 @@ def test_pyproject_lists_every_package_of_the_source_tree():
                    for top in ("flow", "fiber", "transport", "validation")
                    for p in (ROOT / top).rglob("__init__.py"))
     mapped = setup["package-dir"]
-    assert sorted(set(setup["packages"]) - set(mapped)) == found
     assert mapped == {"validation.studies": "studies"}
+    shipped = sorted({".".join(("validation", *p.parent.relative_to(ROOT).parts))
+                      for p in (ROOT / "studies").rglob("*.toml")})
+    assert sorted(setup["packages"]) == sorted(set(found) | set(shipped))
 
 
 def test_package_data_covers_every_shipped_scene():
-    from fnmatch import fnmatch
-
-    patterns = PYPROJECT["tool"]["setuptools"]["package-data"]["validation.studies"]
-    tomls = [p.relative_to(ROOT / "studies").as_posix() for p in (ROOT / "studies").rglob("*.toml")]
-    assert tomls and all(any(fnmatch(t, pat) and t.count("/") == pat.count("/")
-                             for pat in patterns) for t in tomls)
+    data = PYPROJECT["tool"]["setuptools"]["package-data"]
+    for p in (ROOT / "studies").rglob("*.toml"):
+        package = ".".join(("validation", *p.parent.relative_to(ROOT).parts))
+        assert data.get(package) == ["*.toml"], p
 
 
 def test_shipped_scenes_are_read_through_the_package():
