@@ -225,9 +225,10 @@ def _last_frame(path: Path, scene, layout, members: np.ndarray):
 
 
 def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
-                members: np.ndarray | None = None) -> Path:
+                members: np.ndarray | None = None, attrs: dict | None = None) -> Path:
     """Run ``scene`` (filament or tracer) writing frames to ``path``; ``progress(n_steps_done)``
-    is called per frame (tracers: per block of frames).
+    is called per frame (tracers: per block of frames). ``attrs``: further file attributes
+    (the validation stamp of :mod:`validation.gate`), set at the start and again on resume.
 
     ``members`` (default ``0..ensemble.size-1``) are the ensemble members to run: member ``m``
     has its own random stream and initial draw, so a chunk of an ensemble run alone equals the
@@ -257,6 +258,9 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
                                  "before obstacle runs saved it); start it again")
             stepper.restore(extra, step)
         log.info("resuming %s at step %d", path, step)
+        if attrs:
+            with h5netcdf.File(path, "a") as f:
+                f.attrs.update(attrs)
     else:
         if path.exists() and not resume:
             raise ValueError(f"{path} exists (use --resume to continue it)")
@@ -266,7 +270,7 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
             stepper, len(members))
         path.parent.mkdir(parents=True, exist_ok=True)
         with h5netcdf.File(path, "w") as f:
-            f.attrs.update(_attrs(scene))
+            f.attrs.update(_attrs(scene) | dict(attrs or {}))
             layout.create(f, q, extra, members)
             layout.append(f, q, 0, extra)
     total = integ.n_steps

@@ -8,7 +8,9 @@ user of an environment. Under the root:
 
 - ``tables/``: flow tables, one ``.npz`` per geometry and grid (:mod:`flow.table_store`);
 - ``numba/<tag>/``: numba's on-disk cache, one directory per code version
-  (:mod:`flow._numba_cache`).
+  (:mod:`flow._numba_cache`);
+- ``validation/``: the validation records, one per code version, and the snapshots outputs
+  were stamped with (:mod:`validation.gate`).
 
 Everything in it can be deleted at any time (``postarray cache clear``); it is rebuilt on use.
 """
@@ -22,7 +24,7 @@ from pathlib import Path
 #: The environment variable that overrides the cache root.
 ENV = "POSTARRAY_CACHE"
 #: The cache's parts, as ``postarray cache clear`` names them.
-PARTS = ("tables", "numba")
+PARTS = ("tables", "numba", "validation")
 
 
 def cache_root() -> Path:

@@ -133,7 +133,8 @@ def test_cache_cli_info_and_clear(tmp_path, monkeypatch, capsys):
     assert main(["cache", "clear", "tables"]) == 0
     assert not (tmp_path / "c" / "tables").exists() and (tmp_path / "c" / "numba").exists()
     assert main(["cache", "clear", "bogus"]) == 2
-    assert "cache PART must be one of tables, numba, got bogus" in capsys.readouterr().err
+    assert "cache PART must be one of tables, numba, validation, got bogus" in \
+        capsys.readouterr().err
     assert main(["cache", "clear"]) == 0
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == []
     assert (tmp_path / "c").is_dir()  # the root a user pointed at is kept

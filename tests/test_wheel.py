@@ -137,7 +137,13 @@ def test_wheel_ships_what_the_cli_needs(wheel_env):
     scene = (work / "tracers.toml").read_text()
     (work / "tracers.toml").write_text(scene.replace("t_end = 60.0", "t_end = 2.0")
                                             .replace("size = 64", "size = 8"))
-    run("postarray", "run", "tracers.toml", "--out", "tracers.nc", "--no-progress")
+    # a lattice scene rests on flow-crosscheck and transport (validation.gate): minutes in
+    # quick mode, so this run goes past the gate and must be stamped so
+    run("postarray", "run", "tracers.toml", "--out", "tracers.nc", "--no-progress",
+        "--unvalidated")
+    prov = json.loads(run("postarray", "provenance", "tracers.nc", "--json", "-").stdout)
+    assert prov["validation"]["bypassed"] and prov["current_code_matches"]
+    assert prov["validation"]["required"] == ["flow-crosscheck", "transport"]
     stamp, frames = run("python", "-c", "import h5netcdf; f = h5netcdf.File('tracers.nc', 'r'); "
                         "print(f.attrs['code_version'], f.dimensions['time'].size)"
                         ).stdout.split()
@@ -153,6 +159,7 @@ def test_wheel_ships_what_the_cli_needs(wheel_env):
     info = json.loads(run("postarray", "cache", "info", "--json", "-").stdout)
     assert info["root"] == str(home / ".cache" / "postarray")
     assert info["parts"]["numba"]["files"] > 0 and info["parts"]["tables"]["files"] == 1
+    assert info["parts"]["validation"]["files"] >= 2  # relaxation's record and a snapshot
 
     # nothing written outside the work dir and the cache
     for e, before in zip(envs, envs_before, strict=True):

@@ -212,8 +212,9 @@ def _check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
 
 
 def run_chunk(scene_toml: str, path: str, start: int, stop: int,
-              numba_threads: int | None = None) -> str:
-    """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``.
+              numba_threads: int | None = None, attrs: dict | None = None) -> str:
+    """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``
+    (``attrs``: further file attributes, :func:`fiber.output.run_to_file`).
 
     Resumes a partial file left by an interrupted run (one that HDF5 cannot open, killed while
     being created, is started again); a finished ``path`` is left as it is.
@@ -236,7 +237,7 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
         partial.unlink()
     try:
         run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
-                    members=np.arange(start, stop))
+                    members=np.arange(start, stop), attrs=attrs)
     except BlockingIOError as exc:  # HDF5's lock: another process writes this chunk
         raise RuntimeError(f"{partial} is open in another process (is a sweep into this "
                            "directory still running?)") from exc
@@ -257,11 +258,12 @@ def _readable(path: Path) -> bool:
         return False
 
 
-def _run_here(jobs: list[tuple[Task, tuple]]) -> Iterator[tuple[Task, BaseException | None]]:
+def _run_here(jobs: list[tuple[Task, tuple]], attrs: dict | None = None
+              ) -> Iterator[tuple[Task, BaseException | None]]:
     """Each job in this process, in order; a failure is yielded, not raised."""
     for task, args in jobs:
         try:
-            run_chunk(*args)
+            run_chunk(*args, None, attrs)
         except Exception as exc:  # noqa: BLE001 - one chunk's failure must not stop the others
             yield task, exc
         else:
@@ -269,12 +271,14 @@ def _run_here(jobs: list[tuple[Task, tuple]]) -> Iterator[tuple[Task, BaseExcept
 
 
 def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
-              scheduler: str | None) -> Iterator[tuple[Task, BaseException | None]]:
+              scheduler: str | None, attrs: dict | None = None
+              ) -> Iterator[tuple[Task, BaseException | None]]:
     """Each job as one dask task, yielded as it finishes (successfully or not)."""
     from distributed import as_completed
 
     with _client(workers, len(jobs), scheduler) as client:
-        futures = {client.submit(run_chunk, *args, 1, pure=False): task for task, args in jobs}
+        futures = {client.submit(run_chunk, *args, 1, attrs, pure=False): task
+                   for task, args in jobs}
         for future in as_completed(futures):
             try:
                 future.result()
@@ -303,8 +307,10 @@ def _client(workers: int | None, n_tasks: int, scheduler: str | None):
 
 
 def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True) -> list[Path]:
+              scheduler: str | None = None, progress: bool = True,
+              attrs: dict | None = None) -> list[Path]:
     """Run every unfinished chunk of ``sweep`` into the directory ``out``; the run files.
+    ``attrs``: further attributes of every chunk file written now (the validation stamp).
 
     ``workers``: dask worker processes on this machine (default: its cores); ``0``: in this
     process, without dask. ``scheduler``: the address of a running dask cluster instead (its
@@ -323,8 +329,8 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
             for t in todo]
     failed = []
     if jobs:
-        outcomes = (_run_here(jobs) if workers == 0 and scheduler is None
-                    else _run_dask(jobs, workers, scheduler))
+        outcomes = (_run_here(jobs, attrs) if workers == 0 and scheduler is None
+                    else _run_dask(jobs, workers, scheduler, attrs))
         with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="chunk",
                   disable=not progress) as bar:
             for task, exc in outcomes:
@@ -402,7 +408,32 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
     attrs = {k: first[k] for k in FIGURE_ATTRS} | {
         "sweep_json": json.dumps(manifest), "base_toml": manifest["base_toml"],
         "code_version": code_version(), "sweep_code_version": manifest["code_version"]}
+    attrs |= validation_attrs([t.path(out) for t in sweep.tasks()])
     return xr.Dataset(data, coords, attrs)
+
+
+def validation_attrs(paths: list[Path]) -> dict[str, Any]:
+    """The ``validation.*`` attributes (the validation stamp) common to run files ``paths``.
+
+    Chunks run at different times may rest on different records: then each attribute holds
+    the distinct values joined by ``;``, and ``validation.bypassed`` is 1 if any chunk was
+    bypassed or carries no stamp while others do. No attributes if no file has a stamp.
+    """
+    import h5netcdf
+
+    stamps = []
+    for path in paths:
+        with h5netcdf.File(path, "r") as f:
+            stamps.append({k: f.attrs[k] for k in f.attrs if k.startswith("validation.")})
+    if not any(stamps):
+        return {}
+    keys = sorted({k for st in stamps for k in st})
+    out = {}
+    for k in keys:
+        values = list(dict.fromkeys(str(st.get(k, "")) for st in stamps))
+        out[k] = values[0] if len(values) == 1 else ";".join(values)
+    out["validation.bypassed"] = int(any(int(st.get("validation.bypassed", 1)) for st in stamps))
+    return out
 
 
 def _summary(sweep: Sweep, out: Path, point: int, estimator: str, skip: float,

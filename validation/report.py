@@ -54,6 +54,9 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
         sec.error = traceback.format_exc()
         log.error("validation %s raised:\n%s", name, sec.error)
     sec.wall_s = time.perf_counter() - t0
+    from .gate import record
+
+    record(name, quick, sec.checks, sec.wall_s, error=sec.error)
     return sec
 
 

@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "validation.cli.sweep",
     "validation.cli.scenes",
     "validation.cli.cache",
+    "validation.cli.provenance",
 ]
 
 

@@ -17,6 +17,13 @@ def write_json(obj: dict[str, Any], path: str | None) -> str:
     return text
 
 
+def add_unvalidated_argument(p) -> None:
+    """``--unvalidated``: pass the validation gate (:mod:`validation.gate`)."""
+    p.add_argument("--unvalidated", action="store_true",
+                   help="do not require the validations this output rests on (none is run "
+                        "first; the output is stamped bypassed if any had not passed)")
+
+
 def add_fit_arguments(p, when: str = "") -> None:
     """``--estimator``, ``--min-start``, ``--skip`` of a dispersion fit
     (:func:`transport.observables.summarize`); ``when`` prefixes the help ("with --collect: ")."""

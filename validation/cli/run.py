@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from .common import add_unvalidated_argument
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="simulate a filament or point-tracer scene (TOML) into a NetCDF file")
@@ -11,6 +13,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="RUN.nc", help="output NetCDF file")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from its last saved frame")
+    add_unvalidated_argument(p)
     p.add_argument("--no-progress", dest="progress", action="store_false")
     p.set_defaults(func=_run)
 
@@ -23,11 +26,31 @@ def _run(args: argparse.Namespace) -> int:
     from fiber.run import load_scene
 
     scene = load_scene(args.scene)
+    attrs = _stamp(scene, args)
     total = scene.integrator.n_steps
     with tqdm(total=total, unit="step", disable=not args.progress) as bar:
         try:
-            path = run_to_file(scene, args.out, resume=args.resume, progress=bar.update)
+            path = run_to_file(scene, args.out, resume=args.resume, progress=bar.update,
+                               attrs=attrs)
         except NonFiniteError as exc:
             raise RuntimeError(f"{exc}; frames saved so far are in {args.out}") from exc
     print(f"wrote {path} ({total} steps, {scene.ensemble.size} members)")
     return 0
+
+
+def _stamp(scene, args: argparse.Namespace) -> dict:
+    """The validation gate of a lattice scene (:mod:`validation.gate`), as file attributes."""
+    from pathlib import Path
+
+    from validation.gate import gate_scenes, merge_attrs, stamp_attrs
+
+    stamp = gate_scenes([scene], unvalidated=args.unvalidated)
+    if stamp is None:
+        return {}
+    attrs = stamp_attrs(stamp)
+    if args.resume and Path(args.out).exists():
+        import h5netcdf
+
+        with h5netcdf.File(args.out, "r") as f:
+            attrs = merge_attrs(dict(f.attrs), attrs)
+    return attrs

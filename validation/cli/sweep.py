@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_fit_arguments
+from .common import add_fit_arguments, add_unvalidated_argument
 
 EPILOG = """\
 Each (grid point, chunk of members_per_task members) is one task writing
@@ -31,6 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run nothing: gather the finished sweep's transport figures into "
                         "DIR/sweep.nc")
     add_fit_arguments(p, "with --collect: ")
+    add_unvalidated_argument(p)
     p.add_argument("--no-progress", dest="progress", action="store_false")
     p.set_defaults(func=_sweep)
 
@@ -55,6 +56,10 @@ def _sweep(args: argparse.Namespace) -> int:
             path, engine="h5netcdf")
         print(f"wrote {path} ({len(sweep.points())} points over {', '.join(sweep.grid)})")
         return 0
-    files = run_sweep(sweep, args.out, args.workers, args.scheduler, args.progress)
+    from validation.gate import gate_scenes, stamp_attrs
+
+    stamp = gate_scenes(sweep.scenes, transport=True, unvalidated=args.unvalidated)
+    files = run_sweep(sweep, args.out, args.workers, args.scheduler, args.progress,
+                      attrs=stamp_attrs(stamp) if stamp else None)
     print(f"{args.out}: {len(sweep.points())} points, {len(files)} chunks finished")
     return 0

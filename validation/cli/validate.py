@@ -24,9 +24,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _validate(args: argparse.Namespace) -> int:
     from flow.version import code_version
+    from validation.gate import record
     from validation.registry import run_validation
 
-    out = run_validation(args.validation, quick=args.quick, cases=getattr(args, "case", None))
+    cases = getattr(args, "case", None)
+    out = run_validation(args.validation, quick=args.quick, cases=cases)
+    if not cases:  # a part of a validation is not the validation: only whole runs are recorded
+        record(args.validation, args.quick, [c.to_json() for c in out.checks], out.wall_s)
     write_json({**out.to_json(), "code_version": code_version()}, args.json)
     width = max(len(c.name) for c in out.checks) if out.checks else 10
     for c in out.checks:
