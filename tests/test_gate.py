@@ -208,3 +208,38 @@ def test_provenance_of_unstamped_and_json_outputs(tmp_path, capsys):
     assert prov["current_code_matches"] is False
     assert main(["provenance", str(tmp_path / "x.txt")]) == 2
     assert main(["provenance", str(tmp_path / "missing.nc")]) == 2
+
+
+def test_a_study_on_a_fresh_cache_validates_once_and_stamps_its_summary(fakes, tmp_path,
+                                                                        monkeypatch, capsys):
+    from transport.studies import tracer_dispersion as td
+
+    monkeypatch.setitem(td.SETTINGS, True, {"theta": [0.0, math.pi / 4], "peclet": [10.0],
+                                            "members": 32, "t_end": 6.0})
+    monkeypatch.setattr(td, "MIN_START", 0.3)
+    args = ["study", "tracer-dispersion", "--quick", "--out", str(tmp_path / "s"),
+            "--workers", "0", "--no-progress"]
+    assert main(args) == 0
+    assert fakes.runs == {"flow-crosscheck": 1, "transport": 1}
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert set(summary["validation"]) >= {"code_version", "record_hash", "checks_passed",
+                                          "bypassed"}
+    assert summary["validation"]["checks_passed"] == ["flow-crosscheck", "transport"]
+    assert summary["code_version"] == gate.code_identity()["code_version"]
+    assert [p["theta"] for p in summary["points"]] == [0.0, math.pi / 4]
+    assert all(p["d_max"] > 0 and p["d_max_ci95"] > 0 for p in summary["points"])
+    assert (tmp_path / "s" / "tracer_dispersion.png").exists()
+    with h5netcdf.File(tmp_path / "s" / "tracer_dispersion.nc", "r") as f:
+        assert gate.stamp_from_attrs(dict(f.attrs)) == summary["validation"]
+    assert main(args) == 0  # again: the record is there, nothing is validated again
+    assert fakes.runs == {"flow-crosscheck": 1, "transport": 1}
+    capsys.readouterr()
+    assert main(["provenance", str(tmp_path / "s" / "summary.json"), "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["current_code_matches"] is True
+
+    fakes.fail = {"flow-crosscheck"}
+    ident = gate.code_identity()
+    monkeypatch.setattr(gate, "code_identity", lambda: {**ident, "source_hash": "e" * 16})
+    assert main([*args[:4], str(tmp_path / "t"), *args[5:]]) == 2
+    assert "flow-crosscheck: flow-crosscheck.fake = 1.5" in capsys.readouterr().err
+    assert not (tmp_path / "t" / "summary.json").exists()

@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "validation.cli.scenes",
     "validation.cli.cache",
     "validation.cli.provenance",
+    "validation.cli.study",
 ]
 
 
