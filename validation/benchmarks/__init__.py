@@ -9,6 +9,7 @@ are compiled once per process: numba cannot cache them).
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 import json
 from pathlib import Path
@@ -20,6 +21,21 @@ from ..registry import Figure
 #: The benchmarks, in report order (module names under this package).
 BENCHMARKS = ("fem_work_precision", "flow_work_precision", "filament_speed",
               "filament_work_precision", "contact_speed", "transport_speed")
+
+
+def parse_args(doc: str, name: str, argv: list[str] | None = None,
+               repeat: bool = True) -> argparse.Namespace:
+    """A benchmark's command line: ``--out DIR`` (default ``benchmarks/results/NAME``, created),
+    ``--quick`` and, if ``repeat``, ``--repeat N`` (default: the benchmark's own)."""
+    ap = argparse.ArgumentParser(description=doc.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results") / name)
+    ap.add_argument("--quick", action="store_true", help="fewer, cheaper cases (the report's)")
+    if repeat:
+        ap.add_argument("--repeat", type=int, default=None, metavar="N",
+                        help="timing repeats (their spread is reported)")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    return args
 
 
 def write_result(outdir: Path, title: str, description: str, table: list[dict[str, Any]],
@@ -50,4 +66,4 @@ def run(name: str, outdir: Path, quick: bool) -> dict[str, Any]:
     return read_result(outdir)
 
 
-__all__ = ["BENCHMARKS", "read_result", "run", "write_result"]
+__all__ = ["BENCHMARKS", "parse_args", "read_result", "run", "write_result"]

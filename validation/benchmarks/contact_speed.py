@@ -10,13 +10,11 @@ both complete, and the cost of the same scene without contact (the floor). Both 
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 from validation.contact_cases import CASES, case_scene, run_scene
 
 
@@ -66,12 +64,7 @@ def time_floor(name: str, members: int, fraction: float, repeat: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/contact_speed"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeat", type=int, default=None)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "contact_speed", argv)
     members, fraction = (4, 0.1) if args.quick else (8, 1.0)
     repeat = args.repeat or (2 if args.quick else 3)
     rows = []

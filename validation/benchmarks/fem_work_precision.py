@@ -7,14 +7,13 @@ Usage: ``python benchmarks/fem_work_precision.py --out DIR [--quick]``.
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
 from flow import Lattice, fem
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 from validation.plotting import pyplot, save_figure
 from validation.references import DRAG_HIGH_PRECISION
 from validation.registry import Figure
@@ -52,12 +51,7 @@ def plot(rows: list[dict], path: Path) -> Figure:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/fem_work_precision"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeat", type=int, default=None)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "fem_work_precision", argv)
     hs = [0.2, 0.14, 0.1, 0.07] + ([] if args.quick else [0.05, 0.035])
     repeat = args.repeat or (2 if args.quick else 3)
     fem.solve(Lattice(1.2), 0.3)  # warm imports and gmsh before timing

@@ -9,9 +9,7 @@ Usage: ``python benchmarks/filament_speed.py --out DIR [--quick]``.
 """
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -21,7 +19,7 @@ from fiber.integrate import Stepper
 from fiber.reference import advance_reference
 from fiber.scene import Filament
 from flow.field import Shear
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 
 MU_BAR, DT = 1e3, 1e-5
 
@@ -67,12 +65,7 @@ def time_reference(nodes: int, brownian: bool, steps: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/filament_speed"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeat", type=int, default=None)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "filament_speed", argv)
     nodes = [16, 32] if args.quick else [16, 32, 64]
     ensembles = [1, 64] if args.quick else [1, 64, 1024]
     repeat = args.repeat or (3 if args.quick else 5)

@@ -9,7 +9,6 @@ Usage: ``python benchmarks/filament_work_precision.py --out DIR [--quick]``.
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from fiber import statistics as st
 from fiber.relaxation import measured_rate, rate_reference
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 from validation.equilibrium import NODES, sample
 from validation.plotting import pyplot, save_figure
 from validation.registry import Figure
@@ -95,11 +94,7 @@ def plot(rows: list[dict], path: Path) -> Figure:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/filament_wp"))
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "filament_wp", argv, repeat=False)
     rows = relaxation_rows(args.quick) + equilibrium_rows(args.quick)
     figure = plot(rows, args.out / "filament_work_precision.png")
     write_result(args.out, "Benchmark: filament work-precision",

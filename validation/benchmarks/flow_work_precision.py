@@ -9,7 +9,6 @@ Writes ``OUT/result.json`` and a figure. Usage: ``python benchmarks/flow_work_pr
 """
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ import numpy as np
 
 from flow import Lattice, bem
 from flow.table import LatticeFlow, build
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 from validation.flow_crosscheck import deliberately_coarse, sample_points
 from validation.plotting import pyplot, save_figure
 from validation.references import DRAG_HIGH_PRECISION
@@ -82,12 +81,7 @@ def plot(rows: list[dict], path: Path) -> Figure:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/flow_work_precision"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeat", type=int, default=None)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "flow_work_precision", argv)
     repeat = args.repeat or (2 if args.quick else 3)
     ns = [32, 48, 64, 96, 128, 256] + ([] if args.quick else [384, 512])
     with deliberately_coarse():  # load numba caches before timing

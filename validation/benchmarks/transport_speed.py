@@ -18,17 +18,15 @@ Writes ``OUT/result.json``. Usage: ``python benchmarks/transport_speed.py --out 
 """
 from __future__ import annotations
 
-import argparse
 import math
 import time
-from pathlib import Path
 
 import numba
 import numpy as np
 
 from fiber.run import scene_from_dict, stepper_for
 from fiber.tracer import TracerStepper, tracer_initial
-from validation.benchmarks import write_result
+from validation.benchmarks import parse_args, write_result
 
 PAPER = {"filament": {"L_over_a": 0.7, "lp_over_L": 20.0, "nodes": 32, "initial": "equilibrium"},
          "flow": {"kind": "lattice", "mu_bar": 8e3, "theta": math.pi / 6, "spacing": 1.2},
@@ -100,12 +98,7 @@ def _com(q, scene):
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/transport_speed"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeat", type=int, default=None)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = parse_args(__doc__, "transport_speed", argv)
     numba.set_num_threads(1)
     repeat = args.repeat or (3 if args.quick else 5)
     rows = [tracer_rate(0.0, 20_000 if args.quick else 100_000, repeat),

@@ -17,6 +17,14 @@ def write_json(obj: dict[str, Any], path: str | None) -> str:
     return text
 
 
+def add_speed_arguments(p, quick: str, full: str) -> None:
+    """``--quick`` (the default) or ``--full``, into ``args.quick``."""
+    speed = p.add_mutually_exclusive_group()
+    speed.add_argument("--quick", dest="quick", action="store_true", default=True,
+                       help=f"{quick} (the default)")
+    speed.add_argument("--full", dest="quick", action="store_false", help=full)
+
+
 def add_unvalidated_argument(p) -> None:
     """``--unvalidated``: pass the validation gate (:mod:`validation.gate`)."""
     p.add_argument("--unvalidated", action="store_true",

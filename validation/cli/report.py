@@ -4,15 +4,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .common import add_speed_arguments
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="run all validations and benchmarks; write an HTML report")
     p.add_argument("--out", default="report", help="output folder (default: report/)")
-    speed = p.add_mutually_exclusive_group()
-    speed.add_argument("--quick", dest="quick", action="store_true", default=True,
-                       help="quick defaults (the default)")
-    speed.add_argument("--full", dest="quick", action="store_false",
-                       help="full-resolution validations")
+    add_speed_arguments(p, "quick defaults", "full-resolution validations")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
                    help="run only this validation or benchmark (repeatable; default: every "
                         "validation, then every benchmark)")

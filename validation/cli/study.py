@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from .common import add_unvalidated_argument
+from .common import add_speed_arguments, add_unvalidated_argument
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -14,11 +14,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                      "summary.json) on validated code")
     p.add_argument("name", nargs="?", metavar="NAME", help="the study (see --list)")
     p.add_argument("--list", action="store_true", help="list the studies")
-    speed = p.add_mutually_exclusive_group()
-    speed.add_argument("--quick", dest="quick", action="store_true", default=True,
-                       help="small ensembles, short runs (the default)")
-    speed.add_argument("--full", dest="quick", action="store_false",
-                       help="the study's full statistics")
+    add_speed_arguments(p, "small ensembles, short runs", "the study's full statistics")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --list)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local dask worker processes (default: this machine's cores); 0: none")
