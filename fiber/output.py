@@ -28,6 +28,7 @@ from pathlib import Path
 import h5netcdf
 import numpy as np
 
+from flow import stamps
 from flow.version import code_version
 
 from .contact.stepper import STATE_DIMS, ContactStepper, write_stats
@@ -51,6 +52,13 @@ def _attrs(scene) -> dict:
             out[f"{sec}.{k}"] = np.asarray(v, dtype=float) if isinstance(v, tuple) else (
                 int(v) if isinstance(v, bool) else v)
     return out
+
+
+def _resumed_attrs(old: dict, new: dict) -> dict:
+    """``new`` for a resumed file: its stamp combined with the file's (:mod:`flow.stamps`)."""
+    plain = {k: v for k, v in new.items() if not k.startswith(stamps.PREFIX)}
+    stamp = {k: v for k, v in new.items() if k.startswith(stamps.PREFIX)}
+    return plain | (stamps.resumed(old, stamp) if stamp else {})
 
 
 def _checkpoint(stepper, members: int) -> dict[str, np.ndarray]:
@@ -227,8 +235,9 @@ def _last_frame(path: Path, scene, layout, members: np.ndarray):
 def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
                 members: np.ndarray | None = None, attrs: dict | None = None) -> Path:
     """Run ``scene`` (filament or tracer) writing frames to ``path``; ``progress(n_steps_done)``
-    is called per frame (tracers: per block of frames). ``attrs``: further file attributes
-    (the validation stamp of :mod:`validation.gate`), set at the start and again on resume.
+    is called per frame (tracers: per block of frames). ``attrs``: further file attributes,
+    set at the start and again on resume; a validation stamp among them (``validation.*``,
+    :mod:`flow.stamps`) is combined on resume with the one the file was started under.
 
     ``members`` (default ``0..ensemble.size-1``) are the ensemble members to run: member ``m``
     has its own random stream and initial draw, so a chunk of an ensemble run alone equals the
@@ -260,7 +269,7 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
         log.info("resuming %s at step %d", path, step)
         if attrs:
             with h5netcdf.File(path, "a") as f:
-                f.attrs.update(attrs)
+                f.attrs.update(_resumed_attrs(dict(f.attrs), attrs))
     else:
         if path.exists() and not resume:
             raise ValueError(f"{path} exists (use --resume to continue it)")

@@ -12,7 +12,9 @@ user of an environment. Under the root:
 - ``validation/``: the validation records, one per code version, and the snapshots outputs
   were stamped with (:mod:`validation.gate`).
 
-Everything in it can be deleted at any time (``postarray cache clear``); it is rebuilt on use.
+Tables and kernels can be deleted at any time (``postarray cache clear``): they are rebuilt
+on use. The validation records are not rebuilt (a deleted snapshot leaves the outputs stamped
+with it without their record): ``postarray cache clear validation`` removes them, on request only.
 """
 from __future__ import annotations
 
@@ -25,6 +27,8 @@ from pathlib import Path
 ENV = "POSTARRAY_CACHE"
 #: The cache's parts, as ``postarray cache clear`` names them.
 PARTS = ("tables", "numba", "validation")
+#: What ``postarray cache clear`` removes when no part is named: what is rebuilt on use.
+REBUILT = ("tables", "numba")
 
 
 def cache_root() -> Path:
@@ -77,7 +81,7 @@ def info() -> dict:
             "bytes": sum(p.bytes for p in parts), "files": sum(p.files for p in parts)}
 
 
-def clear(parts: tuple[str, ...] = PARTS) -> dict[str, int]:
+def clear(parts: tuple[str, ...] = REBUILT) -> dict[str, int]:
     """Delete the given parts of the cache; returns the bytes freed per part.
 
     Only the named parts under the root are removed, never the root itself (it may be a
@@ -96,4 +100,4 @@ def clear(parts: tuple[str, ...] = PARTS) -> dict[str, int]:
     return freed
 
 
-__all__ = ["ENV", "PARTS", "cache_root", "clear", "info", "root_source"]
+__all__ = ["ENV", "PARTS", "REBUILT", "cache_root", "clear", "info", "root_source"]

@@ -3,14 +3,17 @@ manifest and dataset, report summary) and printed by ``postarray --version``.
 
 Its single source is git through setuptools-scm (``[tool.setuptools_scm]`` in pyproject.toml):
 ``0.1.devN+gHASH`` (``.dYYYYMMDD`` appended for a tree with uncommitted changes), the same string
-the wheel built from that tree carries as its version. In a source checkout it is computed live,
-so an editable install does not report the version it was installed at; an installed wheel
-reports its metadata; a tree outside git and not installed reports ``0.0`` (the
+the wheel built from that tree carries as its version. In a source checkout with git and
+setuptools-scm (the ``dev`` extra, which ``tasks.py`` installs) it is computed live, so an
+editable install does not report the version it was installed at; otherwise (an installed
+wheel; a checkout without git or without setuptools-scm) it is the installed metadata, i.e.
+the version at install time; code neither in git nor installed reports ``0.0`` (the
 ``fallback_version`` of pyproject.toml).
 """
 from __future__ import annotations
 
 import functools
+import shutil
 from pathlib import Path
 
 #: The ``fallback_version`` of pyproject.toml, for code that is neither in git nor installed.
@@ -29,15 +32,15 @@ def source_checkout() -> Path | None:
 def code_version() -> str:
     """The version of the running code (see the module docstring); computed once per process."""
     root = source_checkout()
-    if root is not None:
+    if root is not None and shutil.which("git"):  # without git, scm would read stale PKG-INFO
         try:
             from setuptools_scm import get_version
         except ImportError:
             pass
         else:
             try:
-                return get_version(root=str(root), fallback_version=FALLBACK)
-            except (LookupError, OSError):  # git missing or unusable: fall through
+                return get_version(root=str(root))
+            except (LookupError, OSError):  # git unusable here: the installed metadata
                 pass
     from importlib.metadata import PackageNotFoundError, version
 

@@ -82,7 +82,8 @@ def test_cli_resume_continues_an_interrupted_obstacle_run(tmp_path, capsys):
     part = tmp_path / "part.nc"
     with pytest.raises(Interrupt):
         run_to_file(scene, part, progress=stop)
-    assert main(["run", str(toml), "--out", str(part), "--resume", "--no-progress"]) == 0
+    assert main(["run", str(toml), "--out", str(part), "--resume", "--no-progress",
+                 "--unvalidated"]) == 0  # the gate has its own tests (test_gate.py)
     again = _read(part)
     np.testing.assert_array_equal(again["q"], whole["q"])
     np.testing.assert_array_equal(again["contact_accepted"], whole["contact_accepted"])

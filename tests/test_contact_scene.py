@@ -117,7 +117,7 @@ def test_postarray_run_writes_contact_statistics(tmp_path, capsys):
                      "integrator": {"dt": 2e-7, "t_end": 4e-5, "save_every": 50},
                      "obstacles": {"spacing": math.inf}}).save(path)
     out = tmp_path / "r.nc"
-    assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--no-progress", "--unvalidated"]) == 0
     scene = Scene.load(path)  # the same run in memory: the file must hold its statistics
     st = stepper_for(scene)
     i = scene.integrator

@@ -127,9 +127,12 @@ def test_a_failed_validation_stops_the_run_with_its_check(fakes, tmp_path, capsy
 def test_the_record_changes_with_the_code_version(fakes, tmp_path, monkeypatch):
     first = gate.ensure(["transport"], progress=lambda s: None)
     ident = gate.code_identity()
-    for change in ({"code_version": ident["code_version"] + ".other"},
+    for change in ({"commit": "0abc123"}, {"dirty": not ident["dirty"]},
                    {"source_hash": "0" * 16}, {"versions": {**ident["versions"], "numba": "0"}}):
-        assert gate.code_key({**ident, **change}) != gate.code_key(ident)
+        assert gate.code_key({**ident, **change}) != gate.code_key(ident), change
+    # the same uncommitted tree the next day (the version string's .dYYYYMMDD) is the same code
+    assert gate.code_key({**ident, "code_version": "0.1.dev1+gabc.d20990101"}) == \
+        gate.code_key(ident)
     monkeypatch.setattr(gate, "code_identity", lambda: {**ident, "source_hash": "f" * 16})
     second = gate.ensure(["transport"], progress=lambda s: None)
     assert fakes.runs == {"transport": 2}  # a new code version is validated again
@@ -243,3 +246,70 @@ def test_a_study_on_a_fresh_cache_validates_once_and_stamps_its_summary(fakes, t
     assert main([*args[:4], str(tmp_path / "t"), *args[5:]]) == 2
     assert "flow-crosscheck: flow-crosscheck.fake = 1.5" in capsys.readouterr().err
     assert not (tmp_path / "t" / "summary.json").exists()
+
+
+class _Stop(Exception):
+    pass
+
+
+def _interrupted(tmp_path, name, attrs):
+    """A tracer run of TRACERS stopped after its first block, started with ``attrs``."""
+    import tomllib
+
+    from fiber.output import run_to_file
+    from fiber.run import scene_from_dict
+
+    scene = scene_from_dict(tomllib.loads(TRACERS.replace("t_end = 0.02", "t_end = 2.0")))
+
+    def stop(n):
+        raise _Stop
+
+    with pytest.raises(_Stop):
+        run_to_file(scene, tmp_path / name, progress=stop, attrs=attrs)
+    (tmp_path / "long.toml").write_text(scene.to_toml())
+    return tmp_path / name
+
+
+def test_a_resumed_run_keeps_what_its_first_part_rested_on(fakes, tmp_path, capsys,
+                                                           monkeypatch):
+    from flow import stamps
+
+    # started outside the gate (Python API, no stamp), resumed through it: bypassed
+    path = _interrupted(tmp_path, "a.nc", None)
+    assert main(["run", str(tmp_path / "long.toml"), "--out", str(path), "--resume",
+                 "--no-progress"]) == 0
+    st = _stamp(path)
+    assert st["bypassed"] and st["checks_passed"] == ["flow-crosscheck", "transport"]
+
+    # started under one code version, resumed under another: both kept, provenance says so
+    first = gate.stamp_attrs(gate.ensure(["flow-crosscheck", "transport"],
+                                         progress=lambda s: None))
+    path = _interrupted(tmp_path, "b.nc", first)
+    ident = gate.code_identity()
+    monkeypatch.setattr(gate, "code_identity", lambda: {**ident, "source_hash": "d" * 16,
+                                                        "code_version": "9.9"})
+    assert main(["run", str(tmp_path / "long.toml"), "--out", str(path), "--resume",
+                 "--no-progress"]) == 0
+    st = _stamp(path)
+    assert st["code_version"] == f"{ident['code_version']};9.9" and not st["bypassed"]
+    assert stamps.is_mixed(st) and st["record_hash"].count(";") == 1
+    capsys.readouterr()
+    assert main(["provenance", str(path), "--json", "-"]) == 0
+    prov = json.loads(capsys.readouterr().out)
+    assert prov["current_code_matches"] is False and "several code versions" in prov["how"]
+
+
+def test_stamps_combine_conservatively():
+    from flow import stamps
+
+    a = {"code_version": "1", "record_hash": "aa", "checks_passed": ["x", "y"],
+         "bypassed": False, "required": ["x", "y"]}
+    b = {**a, "record_hash": "bb", "checks_passed": ["y"], "required": ["y", "z"]}
+    got = stamps.combine([a, b])
+    assert got["record_hash"] == "aa;bb" and got["code_version"] == "1"
+    assert got["checks_passed"] == ["y"] and got["required"] == ["x", "y", "z"]
+    assert not got["bypassed"] and stamps.combine([a, None])["bypassed"]
+    assert stamps.combine([None, None]) is None
+    assert stamps.from_attrs(stamps.to_attrs(got)) == got
+    assert stamps.combine([got, a])["record_hash"] == "aa;bb"  # no repeats when folded
+    assert stamps.resumed({}, stamps.to_attrs(a))["validation.bypassed"] == 1

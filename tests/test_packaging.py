@@ -135,7 +135,11 @@ def test_cache_cli_info_and_clear(tmp_path, monkeypatch, capsys):
     assert main(["cache", "clear", "bogus"]) == 2
     assert "cache PART must be one of tables, numba, validation, got bogus" in \
         capsys.readouterr().err
-    assert main(["cache", "clear"]) == 0
+    (tmp_path / "c" / "validation").mkdir()
+    (tmp_path / "c" / "validation" / "r.json").write_text("{}")
+    assert main(["cache", "clear"]) == 0  # what is rebuilt on use, not the records
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["validation"]
+    assert main(["cache", "clear", "validation"]) == 0
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == []
     assert (tmp_path / "c").is_dir()  # the root a user pointed at is kept
 
@@ -152,7 +156,7 @@ def test_version_is_one_string_from_git(capsys):
 
         from setuptools_scm import get_version
 
-        assert v == get_version(root=str(ROOT), fallback_version="0.0")
+        assert v == get_version(root=str(ROOT))
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=7", "HEAD"],
                               capture_output=True, text=True, check=True).stdout.strip()
         assert f"+g{head}" in v

@@ -122,7 +122,9 @@ def _wait_for(pattern: str, root: Path, proc: subprocess.Popen) -> None:
 
 
 def _wait_unlocked(path: Path) -> None:
-    """Until the killed worker process is gone (it holds the HDF5 lock on ``path``)."""
+    """Until the killed worker process is gone (it holds the HDF5 lock on ``path``). A file
+    the kill left unreadable (killed while HDF5 created it: likely on a loaded machine) is
+    also done: the sweep starts such a chunk again (test_unreadable_partial_started_again)."""
     end = time.monotonic() + 30.0
     while True:
         try:
@@ -131,6 +133,8 @@ def _wait_unlocked(path: Path) -> None:
         except BlockingIOError:
             assert time.monotonic() < end, f"{path} stays locked"
             time.sleep(0.05)
+        except (OSError, KeyError):  # not a readable HDF5 file
+            return
 
 
 def test_killed_sweep_resumes_bit_for_bit(tmp_path):

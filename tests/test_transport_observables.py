@@ -149,7 +149,10 @@ def test_cli_writes_the_issue_schema_and_a_figure(tracer_runs, tmp_path):
     assert np.array(d["dispersion"]).shape == (2, 2) and len(d["fit_window"]) == 2
     assert -math.pi / 2 < d["d_max_direction"] <= math.pi / 2
     assert (tmp_path / "t.png").stat().st_size > 5000
-    assert d == summarize(whole) | {"figure": str(tmp_path / "t.png")}
+    from flow.version import code_version
+
+    assert d == summarize(whole) | {"figure": str(tmp_path / "t.png"),
+                                    "code_version": code_version()}
 
 
 def test_a_closed_pipe_ends_without_a_traceback(tracer_runs):

@@ -134,7 +134,8 @@ def test_report_only_selects_validations_and_benchmarks(fake_validations, toy_be
     names, bench = select(["toy", "test-ok"], benchmarks=True)
     assert (names, bench) == (["test-ok"], ["toy"])
     assert select(["test-ok"], benchmarks=True)[1] == []
-    assert select(["toy"], benchmarks=False) == ([], [])
+    with pytest.raises(ValueError, match="--only toy with --no-benchmarks selects nothing"):
+        select(["toy"], benchmarks=False)
     with pytest.raises(ValueError, match="nosuch.*not a validation"):
         select(["nosuch"], benchmarks=True)
     sections = build_report(tmp_path, only=["test-ok", "toy"], progress=lambda s: None)

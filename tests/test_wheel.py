@@ -1,7 +1,8 @@
 """The pip route end to end (issue: installs like a library).
 
-Builds the sdist and, from it, the wheel (``python -m build``) out of a copy of the working tree
-(tracked and untracked files, no ``.git``, the version passed as git gives it), installs the
+Builds the sdist and, from it, the wheel (``python -m build``) out of a copy of the build's
+inputs as the working tree has them (pyproject, README, packages, scenes; no ``.git``: the
+version is passed as the checkout computes it), installs the
 wheel into a fresh virtual env, and runs the CLI from an empty directory with ``HOME`` in the
 test's temp dir: ``postarray validate relaxation --quick``, one contact case, ``postarray run``
 of a copied example scene, ``postarray report --quick`` on one validation and one benchmark.
@@ -27,6 +28,7 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.wheel
 ROOT = Path(__file__).resolve().parent.parent
 #: Third-party caches a run may create under HOME (matplotlib's font cache); not postarray's.
 THIRD_PARTY_HOME = {".cache/matplotlib", ".config/matplotlib"}
@@ -54,10 +56,20 @@ def _tree(root: Path) -> dict[str, tuple[int, int]]:
     return out
 
 
-def _source_files() -> list[Path]:
-    """The working tree as a checkout holds it: tracked and untracked, not ignored."""
-    out = _sh(["git", "-C", ROOT, "ls-files", "-z", "--cached", "--others", "--exclude-standard"])
-    return [ROOT / f for f in out.stdout.split("\0") if f and (ROOT / f).is_file()]
+#: What the build reads from the tree (pyproject's packages and the shipped scenes).
+BUILD_INPUTS = ("pyproject.toml", "README.md", "flow", "fiber", "transport", "validation",
+                "studies")
+
+
+def _dependency_paths() -> list[str]:
+    """Where this test's environment has its packages (venv, system, user site)."""
+    import site
+
+    paths = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
+             *site.getsitepackages()}
+    if site.ENABLE_USER_SITE:
+        paths.add(site.getusersitepackages())
+    return sorted(p for p in paths if Path(p).is_dir())
 
 
 @pytest.fixture(scope="module")
@@ -67,10 +79,13 @@ def wheel_env(tmp_path_factory):
 
     base = tmp_path_factory.mktemp("wheel")
     src, dist, venv = base / "src", base / "dist", base / "venv"
-    for f in _source_files():
-        dest = src / f.relative_to(ROOT)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(f, dest)
+    src.mkdir()
+    for name in BUILD_INPUTS:  # the working tree as it is, without git or build leftovers
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy2(ROOT / name, src / name)
     version = code_version()
     build_env = {**os.environ, "SETUPTOOLS_SCM_PRETEND_VERSION_FOR_POSTARRAY": version}
     _sh([sys.executable, "-m", "build", "--no-isolation", "--outdir", dist, src], env=build_env)
@@ -86,16 +101,16 @@ def wheel_env(tmp_path_factory):
         _sh([*pip, "--no-deps", wheels[0]])
         site = Path(_sh([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
                     .stdout.strip())
-        ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
-        (site / "_postarray_test_deps.pth").write_text("\n".join(sorted(ours)) + "\n")
+        (site / "_postarray_test_deps.pth").write_text("\n".join(_dependency_paths()) + "\n")
 
     home, work, tmp = base / "home", base / "work", base / "tmp"
     for d in (home, work, tmp):
         d.mkdir()
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("POSTARRAY_", "NUMBA_", "XDG_", "PYTHON", "MPL"))}
+    # no bytecode: the borrowed dependencies' folders must stay as they are (checked below)
     env.update(HOME=str(home), PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}",
-               MPLBACKEND="Agg", TMPDIR=str(tmp))
+               MPLBACKEND="Agg", TMPDIR=str(tmp), PYTHONDONTWRITEBYTECODE="1")
     return py, env, work, home, tmp, version
 
 
@@ -135,6 +150,7 @@ def test_wheel_ships_what_the_cli_needs(wheel_env):
 
     run("postarray", "scenes", "copy", "tracer_lattice", "tracers.toml")
     scene = (work / "tracers.toml").read_text()
+    assert "t_end = 60.0" in scene and "size = 64" in scene  # the edit below must take
     (work / "tracers.toml").write_text(scene.replace("t_end = 60.0", "t_end = 2.0")
                                             .replace("size = 64", "size = 8"))
     # a lattice scene rests on flow-crosscheck and transport (validation.gate): minutes in
@@ -157,7 +173,9 @@ def test_wheel_ships_what_the_cli_needs(wheel_env):
     assert [s["name"] for s in summary["sections"]] == ["relaxation", "filament_speed"]
 
     info = json.loads(run("postarray", "cache", "info", "--json", "-").stdout)
-    assert info["root"] == str(home / ".cache" / "postarray")
+    default = run("python", "-c", "import platformdirs; print(platformdirs.user_cache_dir("
+                                  "'postarray', appauthor=False))").stdout.strip()
+    assert info["root"] == default and Path(default).is_relative_to(home)
     assert info["parts"]["numba"]["files"] > 0 and info["parts"]["tables"]["files"] == 1
     assert info["parts"]["validation"]["files"] >= 2  # relaxation's record and a snapshot
 
@@ -165,7 +183,8 @@ def test_wheel_ships_what_the_cli_needs(wheel_env):
     for e, before in zip(envs, envs_before, strict=True):
         assert _tree(e) == before, f"{e} was written to"
     written = {p.relative_to(home).as_posix() for p in home.glob("*/*")}
-    assert written - THIRD_PARTY_HOME == {".cache/postarray"}, written
+    assert written - THIRD_PARTY_HOME == {Path(default).relative_to(home).as_posix()}, written
+    assert all(p.is_dir() for p in home.iterdir()), list(home.iterdir())
     assert sorted(p.name for p in work.iterdir()) == ["contact.json", "report", "tracers.nc",
                                                      "tracers.toml"]
     assert list(tmp.iterdir()) == [], "temporary files were left behind"

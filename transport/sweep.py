@@ -183,7 +183,7 @@ def claim(sweep: Sweep, out: str | Path) -> Path:
     out = Path(out).resolve()
     path = out / MANIFEST
     if path.exists():
-        _check_same(sweep, out)
+        check_same(sweep, out)
         return out
     out.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
@@ -192,7 +192,7 @@ def claim(sweep: Sweep, out: str | Path) -> Path:
     return out
 
 
-def _check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
+def check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
     """The manifest in ``out``, which must describe ``sweep``."""
     from flow.version import code_version
 
@@ -386,7 +386,7 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
     from flow.version import code_version
 
     out = Path(out).resolve()
-    manifest = _check_same(sweep, out)
+    manifest = check_same(sweep, out)
     missing = unfinished(sweep, out)
     if missing:
         listed = "\n  ".join(map(str, missing[:20]))
@@ -413,27 +413,19 @@ def collect(sweep: Sweep, out: str | Path, estimator: str = "time-averaged",
 
 
 def validation_attrs(paths: list[Path]) -> dict[str, Any]:
-    """The ``validation.*`` attributes (the validation stamp) common to run files ``paths``.
-
-    Chunks run at different times may rest on different records: then each attribute holds
-    the distinct values joined by ``;``, and ``validation.bypassed`` is 1 if any chunk was
-    bypassed or carries no stamp while others do. No attributes if no file has a stamp.
-    """
+    """The validation stamp of run files ``paths`` combined (:func:`flow.stamps.combine`:
+    chunks run at different times keep every code version and record, a chunk without a stamp
+    counts as bypassed), as ``validation.*`` attributes; none if no file has a stamp."""
     import h5netcdf
 
-    stamps = []
+    from flow import stamps
+
+    parts = []
     for path in paths:
         with h5netcdf.File(path, "r") as f:
-            stamps.append({k: f.attrs[k] for k in f.attrs if k.startswith("validation.")})
-    if not any(stamps):
-        return {}
-    keys = sorted({k for st in stamps for k in st})
-    out = {}
-    for k in keys:
-        values = list(dict.fromkeys(str(st.get(k, "")) for st in stamps))
-        out[k] = values[0] if len(values) == 1 else ";".join(values)
-    out["validation.bypassed"] = int(any(int(st.get("validation.bypassed", 1)) for st in stamps))
-    return out
+            parts.append(stamps.from_attrs(dict(f.attrs)))
+    stamp = stamps.combine(parts)
+    return stamps.to_attrs(stamp) if stamp is not None else {}
 
 
 def _summary(sweep: Sweep, out: Path, point: int, estimator: str, skip: float,

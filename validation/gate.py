@@ -7,7 +7,8 @@ dirty flag parsed from it, a hash of every source file of the packages (so two d
 uncommitted edits are two versions), and the Python, numpy, scipy, numba and scikit-fem
 versions. Its hash is the record's key.
 
-**The record** (``<cache>/validation/<key>.json``, :mod:`flow.cache`): per validation and mode
+**The record** (``<cache>/validation/<key>/``, :mod:`flow.cache`; one file per validation and
+mode, ``code.json`` the identity): per validation and mode
 (quick, full), whether it passed, its number of checks, the failing checks (name, value,
 reference, tolerance), the hash of its checks' JSON and when it ran. ``postarray validate`` and
 ``postarray report`` write it. Every time an output is stamped, the record as it stands is also
@@ -102,8 +103,11 @@ def _digest(obj: Any) -> str:
 
 
 def code_key(identity: dict[str, Any] | None = None) -> str:
-    """The record's key: the hash of :func:`code_identity`."""
-    return _digest(identity or code_identity())
+    """The record's key: the hash of :func:`code_identity` without the version string (whose
+    ``.dYYYYMMDD`` would make the same uncommitted tree another version the next day; the
+    commit, the dirty flag and the source hash identify the code)."""
+    ident = identity or code_identity()
+    return _digest({k: v for k, v in ident.items() if k != "code_version"})
 
 
 def record_dir() -> Path:
@@ -120,11 +124,17 @@ def _write_json(path: Path, obj: dict) -> None:
 
 
 def load_record() -> dict[str, Any]:
-    """This code version's record (an empty one if none was written yet)."""
-    path = record_dir() / f"{code_key()}.json"
-    if path.exists():
-        return json.loads(path.read_text())
-    return {"key": code_key(), "code": code_identity(), "validations": {}}
+    """This code version's record (empty if nothing was recorded yet): ``{"key", "code",
+    "validations": {name: {mode: entry}}}``, read from ``<record dir>/<key>/``, one file per
+    validation and mode (so processes recording at once never lose each other's entries)."""
+    key = code_key()
+    rec: dict[str, Any] = {"key": key, "code": code_identity(), "validations": {}}
+    folder = record_dir() / key
+    for path in sorted(folder.glob("*.json")) if folder.is_dir() else []:
+        name, _, mode = path.stem.rpartition(".")
+        if mode in ("quick", "full"):
+            rec["validations"].setdefault(name, {})[mode] = json.loads(path.read_text())
+    return rec
 
 
 def record_hash(record: dict[str, Any]) -> str:
@@ -144,11 +154,16 @@ class Entry:
 
     @property
     def reason(self) -> str:
-        """The failing checks, one line each (name, value, reference, tolerance)."""
-        return "; ".join(f"{c['name']} = {c['value']:.6g} (reference {c['reference']:.6g}, "
-                         f"rel_error {c['rel_error']:.3g}, tolerance {c['tolerance']:.3g})"
-                         if isinstance(c.get("value"), float | int) else c["name"]
-                         for c in self.failed) or "it raised an error"
+        """The failing checks (name, value, reference, tolerance), or the error it raised."""
+        def one(c: dict[str, Any]) -> str:
+            if "error" in c:
+                return f"{c['name']}: {c['error']}"
+            if isinstance(c.get("value"), float | int):
+                return (f"{c['name']} = {c['value']:.6g} (reference {c['reference']:.6g}, "
+                        f"rel_error {c['rel_error']:.3g}, tolerance {c['tolerance']:.3g})")
+            return f"{c['name']} = {c.get('value')!r}"
+
+        return "; ".join(one(c) for c in self.failed)
 
 
 def record(name: str, quick: bool, checks: list[dict[str, Any]], wall_s: float,
@@ -163,9 +178,10 @@ def record(name: str, quick: bool, checks: list[dict[str, Any]], wall_s: float,
     entry = Entry(error is None and not failed, len(checks), _jsonable(failed),
                   _digest(_jsonable(checks)), time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                   float(wall_s))
-    rec = load_record()  # read again just before writing: another process may have added one
-    rec["validations"].setdefault(name, {})["quick" if quick else "full"] = asdict(entry)
-    _write_json(record_dir() / f"{rec['key']}.json", rec)
+    folder = record_dir() / code_key()
+    if not (folder / "code.json").exists():
+        _write_json(folder / "code.json", code_identity())
+    _write_json(folder / f"{name}.{'quick' if quick else 'full'}.json", asdict(entry))
     return entry
 
 
@@ -177,19 +193,20 @@ def entry_for(rec: dict[str, Any], name: str) -> Entry | None:
 
 
 def required_for(scene, transport: bool = False) -> list[str]:
-    """The validations an output made from ``scene`` rests on; empty if it needs none (no
-    lattice flow: the gate is for lattice runs, sweeps and studies)."""
+    """The validations an output made from ``scene`` rests on: the flow table's cross-check
+    for a lattice flow; for filaments among pillars (a lattice flow's own, or ``[obstacles]``
+    in any flow) the equilibrium and contact validations; transport for tracers and for
+    ``transport`` outputs (sweeps, studies). Empty for a scene without pillars (free filaments
+    in shear or extension: the gate is for lattice and obstacle scenes)."""
     from fiber.tracer import TracerScene
 
-    if scene.flow.kind != "lattice":
-        return []
+    lattice = scene.flow.kind == "lattice"
     if isinstance(scene, TracerScene):
-        return [FLOW_TABLE, TRANSPORT]
-    names = [FLOW_TABLE, FILAMENT]
-    if scene.obstacles is not None and scene.obstacles.rule != "none":
-        names.append(CONTACT)
-    if transport:
-        names.append(TRANSPORT)
+        return [FLOW_TABLE, TRANSPORT] if lattice else []
+    contact = scene.obstacles is not None and scene.obstacles.rule != "none"
+    names = ([FLOW_TABLE] if lattice else []) + ([FILAMENT] if lattice or contact else [])
+    names += [CONTACT] if contact else []
+    names += [TRANSPORT] if transport and names else []
     return names
 
 
@@ -244,8 +261,10 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
         failed = [(n, e) for n in names if not (e := entry_for(rec, n)).passed]
         if failed:
             lines = "\n".join(f"  {n}: {e.reason}" for n, e in failed)
+            again = " ".join(f"postarray validate {n} --quick;" for n, _ in failed)
             raise GateError(f"validation failed for this code version, so this output would "
-                            f"rest on unvalidated code:\n{lines}\n(fix it, or pass "
+                            f"rest on unvalidated code:\n{lines}\n(after a fix, or if the "
+                            f"failure was the machine's, record it again: {again} or pass "
                             "--unvalidated to run anyway; the output is then stamped bypassed)")
     passed = tuple(n for n in names if (e := entry_for(rec, n)) is not None and e.passed)
     # bypassed: the gate was skipped and something it would have checked had not passed
@@ -263,38 +282,18 @@ def gate_scenes(scenes: Iterable, transport: bool = False, unvalidated: bool = F
     return ensure(names, unvalidated, progress) if names else None
 
 
-def merge_attrs(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
-    """The stamp attributes of a file resumed under ``new`` that was started under ``old``:
-    the new stamp, bypassed if either run was (or the old one carried no stamp)."""
-    if not new:
-        return {}
-    bypassed = int(new["validation.bypassed"]) or int(old.get("validation.bypassed", 1))
-    return {**new, "validation.bypassed": int(bool(bypassed))}
-
-
 def stamp_attrs(stamp: Stamp) -> dict[str, Any]:
-    """The stamp as NetCDF attributes ``validation.<field>`` (lists as comma-separated text,
-    the flag as 0/1)."""
-    return {"validation.code_version": stamp.code_version,
-            "validation.record_hash": stamp.record_hash,
-            "validation.checks_passed": ",".join(stamp.checks_passed),
-            "validation.bypassed": int(stamp.bypassed),
-            "validation.required": ",".join(stamp.required)}
+    """The stamp as NetCDF attributes ``validation.<field>`` (:mod:`flow.stamps`)."""
+    from flow import stamps
+
+    return stamps.to_attrs(stamp.to_json())
 
 
 def stamp_from_attrs(attrs: dict[str, Any]) -> dict[str, Any] | None:
-    """The stamp of NetCDF attributes (:func:`stamp_attrs`), or None if there is none."""
-    if "validation.record_hash" not in attrs:
-        return None
+    """The stamp of NetCDF attributes, or None if there is none (:mod:`flow.stamps`)."""
+    from flow import stamps
 
-    def names(v) -> list[str]:
-        return [n for n in str(v).split(",") if n]
-
-    return {"code_version": str(attrs["validation.code_version"]),
-            "record_hash": str(attrs["validation.record_hash"]),
-            "checks_passed": names(attrs.get("validation.checks_passed", "")),
-            "bypassed": bool(int(attrs["validation.bypassed"])),
-            "required": names(attrs.get("validation.required", ""))}
+    return stamps.from_attrs(attrs)
 
 
 def snapshot(record_hash_: str) -> dict[str, Any] | None:
@@ -305,6 +304,6 @@ def snapshot(record_hash_: str) -> dict[str, Any] | None:
 
 __all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "TRANSPORT", "Entry", "GateError", "Stamp",
            "code_identity", "code_key", "ensure", "entry_for", "gate_scenes", "load_record",
-           "merge_attrs", "record",
+           "record",
            "record_hash", "required_for", "snapshot", "source_hash", "stamp_attrs",
            "stamp_from_attrs"]

@@ -44,6 +44,7 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
     val = validations()[name]
     sec = Section(name, val.title, val.description)
     t0 = time.perf_counter()
+    val_error = None
     try:
         out: Outcome = run_validation(name, quick)
         sec.checks = [c.to_json() for c in out.checks]
@@ -52,11 +53,13 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
             sec.figures = val.plot(out, outdir)
     except Exception:  # noqa: BLE001 -- a broken validation is reported, not fatal
         sec.error = traceback.format_exc()
+        val_error = None if sec.checks else sec.error
         log.error("validation %s raised:\n%s", name, sec.error)
     sec.wall_s = time.perf_counter() - t0
     from .gate import record
 
-    record(name, quick, sec.checks, sec.wall_s, error=sec.error)
+    # the validation's outcome: a figure that fails to draw is the report's error, not its own
+    record(name, quick, sec.checks, sec.wall_s, error=val_error)
     return sec
 
 
@@ -111,8 +114,11 @@ def select(only: list[str] | None, benchmarks: bool) -> tuple[list[str], list[st
     if bad:
         raise ValueError(f"--only {', '.join(bad)}: not a validation ({', '.join(known)}) "
                          f"or a benchmark ({', '.join(BENCHMARKS)})")
-    return ([n for n in known if n in only],
-            [n for n in BENCHMARKS if n in only] if benchmarks else [])
+    chosen = ([n for n in known if n in only],
+              [n for n in BENCHMARKS if n in only] if benchmarks else [])
+    if not any(chosen):
+        raise ValueError(f"--only {', '.join(only)} with --no-benchmarks selects nothing")
+    return chosen
 
 
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,

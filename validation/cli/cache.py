@@ -7,7 +7,7 @@ from .common import write_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from flow.cache import ENV, PARTS
+    from flow.cache import ENV, PARTS, REBUILT
 
     p = sub.add_parser("cache", help=f"the cache of flow tables and compiled kernels "
                                      f"(${ENV} overrides where it is)")
@@ -16,9 +16,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     info.add_argument("--json", default=None, metavar="OUT",
                       help="write it as JSON here ('-' for standard output)")
     info.set_defaults(func=_info)
-    clear = csub.add_parser("clear", help="delete the cache (rebuilt on use)")
+    clear = csub.add_parser("clear", help="delete the flow tables and compiled kernels "
+                                          "(rebuilt on use)")
     clear.add_argument("parts", nargs="*", metavar="PART",
-                       help=f"only these parts ({', '.join(PARTS)}; default: all)")
+                       help=f"these parts ({', '.join(PARTS)}; default: {', '.join(REBUILT)}; "
+                            "validation records are removed only when named)")
     clear.set_defaults(func=_clear)
 
 
@@ -50,9 +52,9 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _clear(args: argparse.Namespace) -> int:
-    from flow.cache import PARTS, cache_root, clear
+    from flow.cache import REBUILT, cache_root, clear
 
-    freed = clear(tuple(args.parts) or PARTS)
+    freed = clear(tuple(args.parts) or REBUILT)
     for name, n in freed.items():
         print(f"removed {cache_root() / name} ({_size(n)})")
     return 0

@@ -38,21 +38,25 @@ def read_stamp(path: Path) -> tuple[str | None, dict | None]:
 def provenance(path: Path) -> dict:
     """What :func:`read_stamp` finds, the record it names (if this cache holds it), and
     whether the running code is the code that record is for."""
+    from flow.stamps import is_mixed
     from validation.gate import code_identity, code_key, snapshot
 
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     version, stamp = read_stamp(path)
-    rec = snapshot(stamp["record_hash"]) if stamp and ";" not in stamp["record_hash"] else None
+    mixed = bool(stamp) and is_mixed({**stamp, "record_hash": str(stamp.get("record_hash"))})
+    rec = snapshot(stamp["record_hash"]) if stamp and stamp.get("record_hash") and not mixed \
+        else None
     current = code_identity()
     if rec is not None:
         matches = rec["key"] == code_key(current)
-    else:
-        matches = version is not None and version == current["code_version"] and not \
-            current["dirty"]
+    else:  # no record to compare: the version string, and only for a clean tree
+        matches = (not mixed and version is not None and version == current["code_version"]
+                   and not current["dirty"])
     return {"file": str(path), "code_version": version, "validation": stamp, "record": rec,
             "current_code_version": current["code_version"], "current_code_matches": matches,
-            "how": ("record key (code version, sources, dependencies)" if rec is not None else
+            "how": ("record key (commit, sources, dependencies)" if rec is not None else
+                    "made by several code versions" if mixed else
                     "version string only (the record is not in this cache)")}
 
 

@@ -39,18 +39,13 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _stamp(scene, args: argparse.Namespace) -> dict:
-    """The validation gate of a lattice scene (:mod:`validation.gate`), as file attributes."""
+    """The validation gate of the scene (:mod:`validation.gate`), as file attributes (a
+    resumed file combines them with its own: :func:`fiber.output.run_to_file`)."""
     from pathlib import Path
 
-    from validation.gate import gate_scenes, merge_attrs, stamp_attrs
+    from validation.gate import gate_scenes, stamp_attrs
 
+    if Path(args.out).exists() and not args.resume:  # before minutes of validation
+        raise ValueError(f"{args.out} exists (use --resume to continue it)")
     stamp = gate_scenes([scene], unvalidated=args.unvalidated)
-    if stamp is None:
-        return {}
-    attrs = stamp_attrs(stamp)
-    if args.resume and Path(args.out).exists():
-        import h5netcdf
-
-        with h5netcdf.File(args.out, "r") as f:
-            attrs = merge_attrs(dict(f.attrs), attrs)
-    return attrs
+    return stamp_attrs(stamp) if stamp is not None else {}

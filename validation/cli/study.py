@@ -50,10 +50,21 @@ def run_study(study, out: Path, quick: bool, workers: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     summary = study.run(out, quick, workers, stamp_attrs(stamp) if stamp else None, progress)
-    validation = stamp.to_json() if stamp else {
+    # the stamp of the data (chunks run now and earlier, combined), not of this call alone
+    validation = _data_stamp(out / summary["data"]) if summary.get("data") else None
+    validation = validation or (stamp.to_json() if stamp else {
         "code_version": code_version(), "record_hash": None, "checks_passed": [],
-        "bypassed": False, "required": []}
+        "bypassed": False, "required": []})
     summary = {**summary, "title": study.title, "code_version": code_version(),
                "validation": validation, "wall_s": time.perf_counter() - t0}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
     return summary
+
+
+def _data_stamp(path: Path) -> dict | None:
+    import h5netcdf
+
+    from flow import stamps
+
+    with h5netcdf.File(path, "r") as f:
+        return stamps.from_attrs(dict(f.attrs))

@@ -56,8 +56,11 @@ def _sweep(args: argparse.Namespace) -> int:
             path, engine="h5netcdf")
         print(f"wrote {path} ({len(sweep.points())} points over {', '.join(sweep.grid)})")
         return 0
+    from transport.sweep import MANIFEST, check_same
     from validation.gate import gate_scenes, stamp_attrs
 
+    if (Path(args.out) / MANIFEST).exists():  # another sweep there: say so before validating
+        check_same(sweep, Path(args.out).resolve())
     stamp = gate_scenes(sweep.scenes, transport=True, unvalidated=args.unvalidated)
     files = run_sweep(sweep, args.out, args.workers, args.scheduler, args.progress,
                       attrs=stamp_attrs(stamp) if stamp else None)
