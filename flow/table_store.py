@@ -4,7 +4,8 @@ A file holds the arrays ``cart``, ``band``, ``mean_velocity`` and ``metadata`` (
 metadata's ``content_sha256`` is the SHA-256 of the arrays' bytes and of the rest of the
 metadata. Loading recomputes it and rejects a file that is corrupt, truncated, of another
 format, or (through the cache) built for another geometry. The cache directory is
-``tables/`` under the cache root (:mod:`flow.cache`), one file per geometry and grid.
+``tables/`` under the cache root (:mod:`flow.cache`), one file per geometry, grid and version
+of the code that computes tables (:func:`sources_hash`).
 """
 from __future__ import annotations
 
@@ -88,11 +89,28 @@ def cache_dir() -> Path:
     return cache_root() / "tables"
 
 
+#: The modules a table's values come from (tests/test_table_store.py checks that this holds
+#: every flow module that flow.table imports, directly or through others).
+TABLE_SOURCES = ("table", "table_kernels", "field", "lattice", "shapes", "obstacle_kernels",
+                 "bem", "bem_kernels", "bem_quadrature", "bem_solution", "solution")
+
+
+def sources_hash() -> str:
+    """SHA-256 (16 hex digits) of :data:`TABLE_SOURCES`: tables built by other code are not
+    reused (the cache is shared by every installed version of a user)."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in TABLE_SOURCES:
+        h.update(name.encode())
+        h.update((here / f"{name}.py").read_bytes())
+    return h.hexdigest()[:16]
+
+
 def cache_key(lattice: Lattice, n: int, bem_settings) -> str:
     from .bem import BEMSettings
 
     spec = {"format": FORMAT, "lattice": lattice.params(), "n": n,
-            "bem": asdict(bem_settings or BEMSettings())}
+            "bem": asdict(bem_settings or BEMSettings()), "sources": sources_hash()}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 

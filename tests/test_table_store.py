@@ -113,3 +113,28 @@ def test_solve_bem_and_table_cli(tmp_path, monkeypatch, capsys):
     assert main(["flow", "table", "info", str(table)]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["verified"] and info["resolution"] == 32
+
+
+def test_cache_key_holds_the_code_that_computes_tables(monkeypatch):
+    """Every flow module flow.table imports (directly or through others) is in the key's
+    sources, and a change of one of them changes the key."""
+    import ast
+    from pathlib import Path
+
+    flow_dir = Path(TS.__file__).parent
+    seen, todo = set(), ["table"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for node in ast.walk(ast.parse((flow_dir / f"{name}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                mods = [node.module] if node.module else [a.name for a in node.names]
+                todo += [m for m in mods if (flow_dir / f"{m}.py").exists()]
+    seen -= {"version"}  # only labels the file: a new version with the same code computes alike
+    assert seen <= set(TS.TABLE_SOURCES), seen - set(TS.TABLE_SOURCES)
+    lat = Lattice(1.2)
+    key = TS.cache_key(lat, 16, None)
+    monkeypatch.setattr(TS, "sources_hash", lambda: "0" * 16)
+    assert TS.cache_key(lat, 16, None) != key
