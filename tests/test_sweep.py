@@ -167,6 +167,20 @@ def test_killed_sweep_resumes_bit_for_bit(tmp_path):
     assert_same_files(tmp_path / "ref", out)
 
 
+def test_partial_without_a_frame_started_again(finished, tmp_path):
+    """A partial file that opens but holds no frame yet (killed after HDF5 wrote the header
+    and before the first frame: seen on a loaded machine) is run again from the start."""
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(finished[1], out)
+    (out / "point-0003" / "chunk-0002.nc").unlink()
+    with h5netcdf.File(out / "point-0003" / "chunk-0002.partial.nc", "w") as f:
+        f.attrs["scene_toml"] = "killed"
+    run_sweep(load_sweep(finished[0]), out, workers=0, progress=False)
+    assert_same_files(finished[1], out)
+
+
 def test_unreadable_partial_started_again(finished, tmp_path):
     """A partial file HDF5 cannot open (killed while being created) is run again from the start."""
     import shutil

@@ -232,7 +232,7 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
         numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     partial = final.with_suffix(".partial.nc")
     if partial.exists() and not _readable(partial):
-        log.warning("%s is not a readable HDF5 file (killed while being created?): "
+        log.warning("%s is not a resumable run file (killed while being created?): "
                     "starting the chunk again", partial)
         partial.unlink()
     try:
@@ -246,15 +246,20 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
 
 
 def _readable(path: Path) -> bool:
-    """Whether HDF5 can open ``path`` (a file killed before its first close cannot be)."""
-    import h5py
+    """Whether ``path`` is a run file a resume can read: it opens, its attributes and variables
+    read, and it holds a first frame. A file killed while HDF5 created it can fail at any of
+    these (``OSError``, or ``KeyError`` for a half-written object header)."""
+    import h5netcdf
 
     try:
-        with h5py.File(path, "r"):
-            return True
+        with h5netcdf.File(path, "r") as f:
+            dict(f.attrs)
+            for var in f.variables.values():
+                var.shape  # noqa: B018 -- reads the object header
+            return "step" in f.variables and f.dimensions["time"].size > 0
     except BlockingIOError:
         return True  # locked by its writer: run_to_file reports it
-    except OSError:
+    except (OSError, KeyError, ValueError):
         return False
 
 
