@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import write_json
+from .common import add_json_output, emit_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -13,8 +13,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                      f"(${ENV} overrides where it is)")
     csub = p.add_subparsers(dest="cache_command", required=True, metavar="ACTION")
     info = csub.add_parser("info", help="the cache directory, and files and size per part")
-    info.add_argument("--json", default=None, metavar="OUT",
-                      help="write it as JSON here ('-' for standard output)")
+    add_json_output(info)
     info.set_defaults(func=_info)
     clear = csub.add_parser("clear", help="delete the flow tables and compiled kernels "
                                           "(rebuilt on use)")
@@ -36,10 +35,7 @@ def _info(args: argparse.Namespace) -> int:
     from flow.cache import info
 
     out = info()
-    if args.json:
-        text = write_json(out, None if args.json == "-" else args.json)
-        if args.json == "-":
-            print(text)
+    if emit_json(out, args.json):
         return 0
     print(f"cache root: {out['root']} (from {out['source']}"
           f"{'' if out['exists'] else '; not created yet'})")

@@ -17,6 +17,23 @@ def write_json(obj: dict[str, Any], path: str | None) -> str:
     return text
 
 
+def add_json_output(p, what: str = "it") -> None:
+    """``--json OUT``: write ``what`` as JSON to the file OUT, or to standard output for ``-``
+    (:func:`emit_json`)."""
+    p.add_argument("--json", default=None, metavar="OUT",
+                   help=f"write {what} as JSON here ('-' for standard output)")
+
+
+def emit_json(obj: dict[str, Any], dest: str | None) -> bool:
+    """Write ``obj`` as :func:`add_json_output` says; False (nothing written) without ``dest``."""
+    if not dest:
+        return False
+    text = write_json(obj, None if dest == "-" else dest)
+    if dest == "-":
+        print(text)
+    return True
+
+
 def add_speed_arguments(p, quick: str, full: str) -> None:
     """``--quick`` (the default) or ``--full``, into ``args.quick``."""
     speed = p.add_mutually_exclusive_group()

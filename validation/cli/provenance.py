@@ -5,7 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
-from .common import write_json
+from .common import add_json_output, emit_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -13,8 +13,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                           "(run or sweep NetCDF, summary.json) rests on, and "
                                           "whether the current code still matches it")
     p.add_argument("file", metavar="FILE", help="a .nc run or sweep file, or a summary.json")
-    p.add_argument("--json", default=None, metavar="OUT",
-                   help="write it as JSON here ('-' for standard output)")
+    add_json_output(p)
     p.set_defaults(func=_provenance)
 
 
@@ -62,10 +61,7 @@ def provenance(path: Path) -> dict:
 
 def _provenance(args: argparse.Namespace) -> int:
     out = provenance(Path(args.file))
-    if args.json:
-        text = write_json(out, None if args.json == "-" else args.json)
-        if args.json == "-":
-            print(text)
+    if emit_json(out, args.json):
         return 0
     stamp, rec = out["validation"], out["record"]
     print(f"{out['file']}\n  code version: {out['code_version']}")

@@ -5,15 +5,14 @@ import argparse
 import shutil
 import sys
 
-from .common import write_json
+from .common import add_json_output, emit_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenes", help="list the shipped example and validation scenes; copy one")
     ssub = p.add_subparsers(dest="scenes_command", required=True, metavar="ACTION")
     ls = ssub.add_parser("list", help="name, kind and description of every shipped scene")
-    ls.add_argument("--json", default=None, metavar="OUT",
-                    help="write the list as JSON here ('-' for standard output)")
+    add_json_output(ls, "the list")
     ls.set_defaults(func=_list)
     cp = ssub.add_parser("copy", help="copy a shipped scene to edit and run it "
                                       "(a sweep file comes with the scene it is based on)")
@@ -30,10 +29,7 @@ def _list(args: argparse.Namespace) -> int:
     scenes = shipped()
     rows = [{"name": s.name, "kind": s.kind, "description": s.description}
             for s in scenes.values()]
-    if args.json:
-        text = write_json({"scenes": rows}, None if args.json == "-" else args.json)
-        if args.json == "-":
-            print(text)
+    if emit_json({"scenes": rows}, args.json):
         return 0
     width = max(len(r["name"]) for r in rows)
     cols = shutil.get_terminal_size((100, 24)).columns
