@@ -85,16 +85,20 @@ def plot(ds, path: Path) -> Path:
         p = ds.sel({"tracer.peclet": pe})
         d, e = p.d_max.values, 1.96 * p.d_max_stderr.values
         a.errorbar(deg, d, e, marker="o", capsize=3, color=f"C{k}", label=f"Pe = {pe:g}")
-        u = p.mean_velocity.values
+        u, su = p.mean_velocity.values, p.mean_velocity_stderr.values
         lag = np.degrees(ds["flow.theta"].values - np.arctan2(u[:, 1], u[:, 0]))
-        b.plot(deg, lag, "o-", color=f"C{k}", label=f"Pe = {pe:g}")
+        # standard error of the angle of U (components' errors, first order)
+        s_lag = np.degrees(np.hypot(u[:, 0] * su[:, 1], u[:, 1] * su[:, 0])
+                           / np.sum(u**2, axis=1))
+        b.errorbar(deg, lag, 1.96 * s_lag, marker="o", capsize=3, color=f"C{k}",
+                   label=f"Pe = {pe:g}")
     a.set_xlabel("flow angle Theta [deg]")
     a.set_ylabel(r"$D_{max}$ [$D_0$]")
     a.set_title(r"largest dispersion coefficient, 95 % CI")
     b.axhline(0.0, color="0.5", lw=0.8)
     b.set_xlabel("flow angle Theta [deg]")
     b.set_ylabel("Theta - angle of U [deg]")
-    b.set_title("mean velocity along the flow (0 expected)")
+    b.set_title("mean velocity along the flow (0 expected), 95 % CI")
     for ax in (a, b):
         ax.legend()
     fig.tight_layout()
