@@ -34,6 +34,15 @@ def emit_json(obj: dict[str, Any], dest: str | None) -> bool:
     return True
 
 
+def quiet_dask(verbose: bool) -> None:
+    """dask logs every scheduler and worker start and stop at INFO: only with ``--verbose``."""
+    import logging
+
+    import distributed  # noqa: F401 - its import sets its loggers' levels, reset here
+
+    logging.getLogger("distributed").setLevel(logging.INFO if verbose else logging.WARNING)
+
+
 def add_speed_arguments(p, quick: str, full: str) -> None:
     """``--quick`` (the default) or ``--full``, into ``args.quick``."""
     speed = p.add_mutually_exclusive_group()

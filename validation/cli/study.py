@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from .common import add_speed_arguments, add_unvalidated_argument
+from .common import add_speed_arguments, add_unvalidated_argument, quiet_dask
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +32,7 @@ def _study(args: argparse.Namespace) -> int:
         return 0
     if not args.out:
         raise ValueError("--out DIR is required")
+    quiet_dask(args.verbose)
     summary = run_study(get(args.name), Path(args.out), args.quick, args.workers,
                         args.unvalidated, args.progress)
     print(f"wrote {Path(args.out) / 'summary.json'} ({', '.join(summary['figures'])})")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_fit_arguments, add_unvalidated_argument
+from .common import add_fit_arguments, add_unvalidated_argument, quiet_dask
 
 EPILOG = """\
 Each (grid point, chunk of members_per_task members) is one task writing
@@ -37,15 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    import logging
     from pathlib import Path
-
-    import distributed  # noqa: F401 - its import sets its loggers' levels, quieted here
 
     from transport.sweep import collect, load_sweep, run_sweep
 
-    # dask logs every worker start and stop at INFO: only with --verbose
-    logging.getLogger("distributed").setLevel(logging.INFO if args.verbose else logging.WARNING)
+    quiet_dask(args.verbose)
 
     if args.skip < 0:
         raise ValueError(f"--skip must be >= 0, got {args.skip!r}")
