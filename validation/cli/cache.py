@@ -41,9 +41,9 @@ def _info(args: argparse.Namespace) -> int:
           f"{'' if out['exists'] else '; not created yet'})")
     for name, part in out["parts"].items():
         extra = f", {part['entries']} code versions" if name == "numba" else ""
-        print(f"  {name:<7} {part['files']:>6} files  {_size(part['bytes']):>10}{extra}  "
+        print(f"  {name:<10} {part['files']:>6} files  {_size(part['bytes']):>10}{extra}  "
               f"{part['path']}")
-    print(f"  total   {out['files']:>6} files  {_size(out['bytes']):>10}")
+    print(f"  {'total':<10} {out['files']:>6} files  {_size(out['bytes']):>10}")
     return 0
 
 
