@@ -11,12 +11,12 @@ set, is respected as it is (the user then owns its consistency). Must run before
 """
 from __future__ import annotations
 
-import hashlib
 import os
 import sys
 from pathlib import Path
 
 from .cache import cache_root
+from .version import digest_files
 
 #: Packages whose sources key the cache (every module with kernels, and what they inline).
 KERNEL_PACKAGES = ("flow", "fiber", "transport")
@@ -28,12 +28,9 @@ def code_tag() -> str:
     """Hash of the kernel packages' sources and of the Python and numba versions."""
     import numba
 
-    h = hashlib.sha256(f"{sys.version_info[:3]} numba {numba.__version__}".encode())
-    for pkg in KERNEL_PACKAGES:
-        for path in sorted((_ROOT / pkg).rglob("*.py")):
-            h.update(str(path.relative_to(_ROOT)).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    files = ((str(path.relative_to(_ROOT)), path)
+             for pkg in KERNEL_PACKAGES for path in sorted((_ROOT / pkg).rglob("*.py")))
+    return digest_files(files, f"{sys.version_info[:3]} numba {numba.__version__}".encode())
 
 
 def configure() -> str:

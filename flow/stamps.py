@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Any
 
 PREFIX = "validation."
-FIELDS = ("code_version", "record_hash", "checks_passed", "bypassed", "required")
 
 
 def to_attrs(stamp: dict[str, Any]) -> dict[str, Any]:
@@ -78,4 +77,4 @@ def is_mixed(stamp: dict[str, Any]) -> bool:
     return ";" in stamp["record_hash"] or ";" in stamp["code_version"]
 
 
-__all__ = ["FIELDS", "PREFIX", "combine", "from_attrs", "is_mixed", "resumed", "to_attrs"]
+__all__ = ["PREFIX", "combine", "from_attrs", "is_mixed", "resumed", "to_attrs"]

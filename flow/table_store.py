@@ -98,12 +98,10 @@ TABLE_SOURCES = ("table", "table_kernels", "field", "lattice", "shapes", "obstac
 def sources_hash() -> str:
     """SHA-256 (16 hex digits) of :data:`TABLE_SOURCES`: tables built by other code are not
     reused (the cache is shared by every installed version of a user)."""
-    h = hashlib.sha256()
+    from .version import digest_files
+
     here = Path(__file__).resolve().parent
-    for name in TABLE_SOURCES:
-        h.update(name.encode())
-        h.update((here / f"{name}.py").read_bytes())
-    return h.hexdigest()[:16]
+    return digest_files((name, here / f"{name}.py") for name in TABLE_SOURCES)
 
 
 def cache_key(lattice: Lattice, n: int, bem_settings) -> str:

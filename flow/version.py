@@ -13,7 +13,9 @@ the version at install time; code neither in git nor installed reports ``0.0`` (
 from __future__ import annotations
 
 import functools
+import hashlib
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 #: The ``fallback_version`` of pyproject.toml, for code that is neither in git nor installed.
@@ -26,6 +28,16 @@ def source_checkout() -> Path | None:
     if (_ROOT / "pyproject.toml").is_file() and (_ROOT / ".git").exists():
         return _ROOT
     return None
+
+
+def digest_files(files: Iterable[tuple[str, Path]], seed: bytes = b"") -> str:
+    """SHA-256 (16 hex digits) of ``seed`` and of each file's name and bytes, in order: the
+    hash of a set of sources that keys a cache or a record."""
+    h = hashlib.sha256(seed)
+    for name, path in files:
+        h.update(name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
 @functools.cache
@@ -50,4 +62,4 @@ def code_version() -> str:
         return FALLBACK
 
 
-__all__ = ["FALLBACK", "code_version", "source_checkout"]
+__all__ = ["FALLBACK", "code_version", "digest_files", "source_checkout"]

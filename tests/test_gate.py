@@ -10,6 +10,7 @@ import math
 import h5netcdf
 import pytest
 
+from flow import stamps
 from validation import compare, gate
 from validation import registry as reg
 from validation.cli import main
@@ -59,7 +60,7 @@ def fakes(monkeypatch, tmp_path):
 
 def _stamp(path):
     with h5netcdf.File(path, "r") as f:
-        return gate.stamp_from_attrs(dict(f.attrs))
+        return stamps.from_attrs(dict(f.attrs))
 
 
 def test_required_validations_follow_the_scene():
@@ -173,7 +174,7 @@ def test_sweep_chunks_and_collected_dataset_are_stamped(fakes, tmp_path, capsys)
     assert len(chunks) == 4 and all(_stamp(c)["checks_passed"] for c in chunks)
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--collect"]) == 0
     with h5netcdf.File(out / "sweep.nc", "r") as f:
-        st = gate.stamp_from_attrs(dict(f.attrs))
+        st = stamps.from_attrs(dict(f.attrs))
     assert st == _stamp(chunks[0]) and not st["bypassed"]
     capsys.readouterr()
     assert main(["provenance", str(out / "sweep.nc"), "--json", "-"]) == 0
@@ -233,7 +234,7 @@ def test_a_study_on_a_fresh_cache_validates_once_and_stamps_its_summary(fakes, t
     assert all(p["d_max"] > 0 and p["d_max_ci95"] > 0 for p in summary["points"])
     assert (tmp_path / "s" / "tracer_dispersion.png").exists()
     with h5netcdf.File(tmp_path / "s" / "tracer_dispersion.nc", "r") as f:
-        assert gate.stamp_from_attrs(dict(f.attrs)) == summary["validation"]
+        assert stamps.from_attrs(dict(f.attrs)) == summary["validation"]
     assert main(args) == 0  # again: the record is there, nothing is validated again
     assert fakes.runs == {"flow-crosscheck": 1, "transport": 1}
     capsys.readouterr()
@@ -272,8 +273,6 @@ def _interrupted(tmp_path, name, attrs):
 
 def test_a_resumed_run_keeps_what_its_first_part_rested_on(fakes, tmp_path, capsys,
                                                            monkeypatch):
-    from flow import stamps
-
     # started outside the gate (Python API, no stamp), resumed through it: bypassed
     path = _interrupted(tmp_path, "a.nc", None)
     assert main(["run", str(tmp_path / "long.toml"), "--out", str(path), "--resume",
@@ -300,8 +299,6 @@ def test_a_resumed_run_keeps_what_its_first_part_rested_on(fakes, tmp_path, caps
 
 
 def test_stamps_combine_conservatively():
-    from flow import stamps
-
     a = {"code_version": "1", "record_hash": "aa", "checks_passed": ["x", "y"],
          "bypassed": False, "required": ["x", "y"]}
     b = {**a, "record_hash": "bb", "checks_passed": ["y"], "required": ["y", "z"]}

@@ -216,8 +216,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``
     (``attrs``: further file attributes, :func:`fiber.output.run_to_file`).
 
-    Resumes a partial file left by an interrupted run (one that HDF5 cannot open, killed while
-    being created, is started again); a finished ``path`` is left as it is.
+    Resumes a partial file left by an interrupted run (one that cannot be resumed, killed while
+    being created, is started again: :func:`_readable`); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
     """
     import numba

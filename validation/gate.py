@@ -5,7 +5,7 @@ the gate that lattice runs, sweeps and studies go through.
 version, git commit, and ``.dYYYYMMDD`` for a tree with uncommitted changes), the commit and a
 dirty flag parsed from it, a hash of every source file of the packages (so two different sets of
 uncommitted edits are two versions), and the Python, numpy, scipy, numba and scikit-fem
-versions. Its hash is the record's key.
+versions. Its hash, without the version string's date, is the record's key (:func:`code_key`).
 
 **The record** (``<cache>/validation/<key>/``, :mod:`flow.cache`; one file per validation and
 mode, ``code.json`` the identity): per validation and mode
@@ -70,11 +70,9 @@ def _sources() -> Iterable[tuple[str, Path]]:
 @functools.cache
 def source_hash() -> str:
     """SHA-256 (16 hex digits) of every source file of the packages and the shipped scenes."""
-    h = hashlib.sha256()
-    for name, path in _sources():
-        h.update(name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    from flow.version import digest_files
+
+    return digest_files(_sources())
 
 
 @functools.cache
@@ -289,13 +287,6 @@ def stamp_attrs(stamp: Stamp) -> dict[str, Any]:
     return stamps.to_attrs(stamp.to_json())
 
 
-def stamp_from_attrs(attrs: dict[str, Any]) -> dict[str, Any] | None:
-    """The stamp of NetCDF attributes, or None if there is none (:mod:`flow.stamps`)."""
-    from flow import stamps
-
-    return stamps.from_attrs(attrs)
-
-
 def snapshot(record_hash_: str) -> dict[str, Any] | None:
     """The record an output was stamped with, if this cache still holds it."""
     path = record_dir() / "snapshots" / f"{record_hash_}.json"
@@ -305,5 +296,4 @@ def snapshot(record_hash_: str) -> dict[str, Any] | None:
 __all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "TRANSPORT", "Entry", "GateError", "Stamp",
            "code_identity", "code_key", "ensure", "entry_for", "gate_scenes", "load_record",
            "record",
-           "record_hash", "required_for", "snapshot", "source_hash", "stamp_attrs",
-           "stamp_from_attrs"]
+           "record_hash", "required_for", "snapshot", "source_hash", "stamp_attrs"]

@@ -19,7 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def read_stamp(path: Path) -> tuple[str | None, dict | None]:
     """(code_version, validation stamp) of an output file; the stamp is None if it has none."""
-    from validation.gate import stamp_from_attrs
+    from flow.stamps import from_attrs
 
     if path.suffix == ".json":
         data = json.loads(path.read_text())
@@ -30,7 +30,7 @@ def read_stamp(path: Path) -> tuple[str | None, dict | None]:
 
         with h5netcdf.File(path, "r") as f:
             attrs = dict(f.attrs)
-        return attrs.get("code_version"), stamp_from_attrs(attrs)
+        return attrs.get("code_version"), from_attrs(attrs)
     raise ValueError(f"FILE must be a .nc or .json output, got {str(path)!r}")
 
 

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from .common import add_speed_arguments, add_unvalidated_argument, quiet_dask
+from .provenance import read_stamp
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,7 +53,7 @@ def run_study(study, out: Path, quick: bool, workers: int | None = None,
     t0 = time.perf_counter()
     summary = study.run(out, quick, workers, stamp_attrs(stamp) if stamp else None, progress)
     # the stamp of the data (chunks run now and earlier, combined), not of this call alone
-    validation = _data_stamp(out / summary["data"]) if summary.get("data") else None
+    validation = read_stamp(out / summary["data"])[1] if summary.get("data") else None
     validation = validation or (stamp.to_json() if stamp else {
         "code_version": code_version(), "record_hash": None, "checks_passed": [],
         "bypassed": False, "required": []})
@@ -60,12 +61,3 @@ def run_study(study, out: Path, quick: bool, workers: int | None = None,
                "validation": validation, "wall_s": time.perf_counter() - t0}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
     return summary
-
-
-def _data_stamp(path: Path) -> dict | None:
-    import h5netcdf
-
-    from flow import stamps
-
-    with h5netcdf.File(path, "r") as f:
-        return stamps.from_attrs(dict(f.attrs))
