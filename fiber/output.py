@@ -2,7 +2,11 @@
 
 Filament runs save two cadences. Every ``integrator.save_every`` steps (dimension ``time``):
 ``com (member, time, xy)`` the unwrapped centre of mass, ``end_to_end (member, time, xy)``,
-``orientation (member, time)`` (:func:`track`), ``time`` in units of ``tau`` and ``step``.
+``orientation (member, time)`` (:func:`track`), ``time`` in units of ``tau`` and ``step``;
+among obstacles also the contact track (:func:`contact_track`): ``gap (member, time)`` the
+smallest node gap, ``pillar (member, time, xy)`` the lattice index of that node's pillar and
+``gap_other (member, time)`` the smallest gap to any other pillar (the transport modes of
+:mod:`transport.modes` are functions of these saved frames).
 Every ``integrator.shape_every`` steps (dimension ``shape_time``; default every frame): the
 full shapes ``x (member, shape_time, node, xy)`` (unwrapped node positions, units of ``a``) and
 states ``q (member, shape_time, dof)``. So a run over hundreds of cells keeps its transport
@@ -22,6 +26,7 @@ every saved frame.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -82,6 +87,29 @@ def track(q: np.ndarray, ds: float) -> dict[str, np.ndarray]:
     return {"com": com, "end_to_end": x[:, -1] - x[:, 0], "orientation": phi}
 
 
+def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]:
+    """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the square
+    lattice ``spacing`` (pillar ``(i, j)`` at ``(i, j) spacing``): ``gap (M,)`` the smallest
+    signed node gap, ``pillar (M, 2)`` the index of that node's pillar and ``gap_other (M,)``
+    the smallest gap to a different pillar (``inf`` if every node is by the same one).
+
+    A node's pillar is that of its cell, the nearest one for the shapes mirror symmetric about
+    both axes (:func:`flow.obstacle_kernels.lattice_gap`, ``reach = 0``); for others it is the
+    home pillar, whose gap bounds the nearest one from above.
+    """
+    m, n, _ = x.shape
+    home = (np.floor(x / spacing + 0.5) if math.isfinite(spacing)
+            else np.zeros_like(x))
+    local = x - home * (spacing if math.isfinite(spacing) else 0.0)
+    g = shape.signed_distance(local.reshape(-1, 2))[0].reshape(m, n)
+    k = np.argmin(g, axis=1)
+    rows = np.arange(m)
+    pillar = home[rows, k].astype(np.int32)
+    other = np.any(home != pillar[:, None, :], axis=2)
+    gap_other = np.where(other, g, np.inf).min(axis=1)
+    return {"gap": g[rows, k], "pillar": pillar, "gap_other": gap_other}
+
+
 class _FilamentFile:
     """Layout of a filament run file (see the module docstring)."""
 
@@ -89,6 +117,16 @@ class _FilamentFile:
         self.scene = scene
         i = scene.integrator
         self.shape_every = i.shape_every or i.save_every
+        obs = scene.obstacles
+        self.pillars = None if obs is None else (obs.obstacle, float(obs.spacing))
+
+    def frame(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """The fine-cadence variables of one frame: :func:`track`, and among obstacles
+        :func:`contact_track`."""
+        out = track(q, self.scene.filament.ds)
+        if self.pillars is not None:
+            out |= contact_track(positions(q, self.scene.filament.ds), *self.pillars)
+        return out
 
     def create(self, f, q0: np.ndarray, state: dict[str, np.ndarray], members) -> None:
         m, nq = q0.shape
@@ -103,6 +141,13 @@ class _FilamentFile:
                           chunks=(m, 64, 2)).attrs["units"] = "a"
         f.create_variable("orientation", ("member", "time"), float,
                           chunks=(m, 64)).attrs["units"] = "rad from the x axis"
+        if self.pillars is not None:
+            f.create_variable("gap", ("member", "time"), float,
+                              chunks=(m, 64)).attrs["units"] = "a"
+            f.create_variable("gap_other", ("member", "time"), float,
+                              chunks=(m, 64)).attrs["units"] = "a"
+            f.create_variable("pillar", ("member", "time", "xy"), np.int32,
+                              chunks=(m, 64, 2)).attrs["units"] = "lattice index"
         f.create_variable("shape_time", ("shape_time",), float).attrs["units"] = "tau"
         f.create_variable("shape_step", ("shape_time",), np.int64)
         f.create_variable("x", ("member", "shape_time", "node", "xy"), float,
@@ -118,23 +163,36 @@ class _FilamentFile:
             f.create_variable(f"state_{name}", ("member", *extra), value.dtype)
 
     def append(self, f, q: np.ndarray, step: int, state: dict[str, np.ndarray]) -> None:
+        self.append_block(f, [(q, step, state)])
+
+    def append_block(self, f, frames: list[tuple[np.ndarray, int, dict]]) -> None:
+        """Write frames ``(q, step, state)`` (in step order) with one write per variable: a
+        variable written frame by frame costs milliseconds per frame in HDF5, more than the
+        steps between two frames (measured: 52 ms per frame against 8 ms of stepping)."""
+        q_last, step_last, state = frames[-1]
         for name, value in state.items():  # the state first: a frame never lacks its state
             f[f"state_{name}"][...] = value
-        f["q_last"][...] = q
-        f["q_last_step"][...] = step
-        if step % self.shape_every == 0 or step == self.scene.integrator.n_steps:
-            k = f.dimensions["shape_time"].size
-            f.resize_dimension("shape_time", k + 1)
-            f["q"][:, k, :] = q
-            f["x"][:, k, :, :] = positions(q, self.scene.filament.ds)
-            f["shape_time"][k] = step * self.scene.integrator.dt
-            f["shape_step"][k] = step
+        f["q_last"][...] = q_last
+        f["q_last_step"][...] = step_last
+        qs = np.stack([fr[0] for fr in frames], axis=1)            # (M, n, dof)
+        steps = np.array([fr[1] for fr in frames], dtype=np.int64)
+        dt, ds = self.scene.integrator.dt, self.scene.filament.ds
+        shaped = (steps % self.shape_every == 0) | (steps == self.scene.integrator.n_steps)
+        if shaped.any():
+            k, n = f.dimensions["shape_time"].size, int(shaped.sum())
+            f.resize_dimension("shape_time", k + n)
+            f["q"][:, k:k + n, :] = qs[:, shaped]
+            f["x"][:, k:k + n, :, :] = positions(qs[:, shaped], ds)
+            f["shape_time"][k:k + n] = steps[shaped] * dt
+            f["shape_step"][k:k + n] = steps[shaped]
+        m, n, dof = qs.shape
         k = f.dimensions["time"].size
-        f.resize_dimension("time", k + 1)
-        for name, value in track(q, self.scene.filament.ds).items():
-            f[name][:, k, ...] = value
-        f["time"][k] = step * self.scene.integrator.dt
-        f["step"][k] = step  # last: a frame counts once its step is written
+        f.resize_dimension("time", k + n)
+        for name, value in self.frame(qs.reshape(m * n, dof)).items():
+            if name in f.variables:  # a file begun before the contact track keeps its layout
+                f[name][:, k:k + n, ...] = value.reshape(m, n, *value.shape[1:])
+        f["time"][k:k + n] = steps * dt
+        f["step"][k:k + n] = steps  # last: a frame counts once its step is written
 
     def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         k = f.dimensions["time"].size
@@ -186,10 +244,10 @@ FLUSH_SECONDS, FLUSH_FRAMES = 2.0, 4096
 
 
 def _flush(f, layout, buffer: list) -> None:
-    while buffer:  # a frame leaves the buffer once written: an exception never writes it twice
-        q, step, state = buffer[0]
-        layout.append(f, q, step, state)
-        buffer.pop(0)
+    frames = buffer[:]
+    buffer.clear()  # frames leave the buffer before they are written: never written twice
+    if frames:
+        layout.append_block(f, frames)
     f.flush()
 
 
@@ -308,4 +366,4 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
     return path
 
 
-__all__ = ["run_to_file", "track"]
+__all__ = ["contact_track", "run_to_file", "track"]
