@@ -94,12 +94,18 @@ class Flow:
     theta: float = 0.0
     #: Lattice spacing ``lambda/a`` (lattice flow).
     spacing: float = 1.2
+    #: Lattice flow: the table's grid, intervals per quadrant side (:mod:`flow.table`; the
+    #: default is the validated table; half of it measures the table's share of an error).
+    table_grid: int = 256
 
     def __post_init__(self):
         _check(self.kind in FLOW_KINDS, "flow.kind", f"one of {FLOW_KINDS}", self.kind)
         _check(0 <= self.mu_bar < math.inf, "flow.mu_bar", ">= 0 and finite", self.mu_bar)
         _check(math.isfinite(self.theta), "flow.theta", "finite", self.theta)
         _check(self.spacing > 1.0, "flow.spacing", "> 1 (pillars may not overlap)", self.spacing)
+        _check(isinstance(self.table_grid, int) and not isinstance(self.table_grid, bool)
+               and 8 <= self.table_grid <= 4096, "flow.table_grid", "an integer in [8, 4096]",
+               self.table_grid)
 
     @property
     def active(self) -> bool:
@@ -123,7 +129,8 @@ def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
     from flow.table import LatticeFlow
     from flow.table_store import cached_table
 
-    return LatticeFlow(cached_table(lattice or Lattice(flow.spacing)), flow.theta)
+    return LatticeFlow(cached_table(lattice or Lattice(flow.spacing), flow.table_grid),
+                       flow.theta)
 
 
 def check_run_times(integ) -> None:

@@ -403,7 +403,8 @@ def lattice_field(scene: TracerScene):
     from flow.table import LatticeFlow
     from flow.table_store import cached_table
 
-    return LatticeFlow(cached_table(scene.obstacles.lattice()), scene.flow.theta)
+    return LatticeFlow(cached_table(scene.obstacles.lattice(), scene.flow.table_grid),
+                       scene.flow.theta)
 
 
 def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
