@@ -211,14 +211,22 @@ def check_same(sweep: Sweep, out: Path) -> dict[str, Any]:
     return theirs
 
 
+class BudgetExceeded(RuntimeError):
+    """A chunk ran past its wall-clock budget (its frames so far are kept, resumable)."""
+
+
 def run_chunk(scene_toml: str, path: str, start: int, stop: int,
-              numba_threads: int | None = None, attrs: dict | None = None) -> str:
+              numba_threads: int | None = None, attrs: dict | None = None,
+              budget_s: float | None = None) -> str:
     """Run members ``start..stop-1`` of a scene into ``path`` through ``*.partial.nc``
     (``attrs``: further file attributes, :func:`fiber.output.run_to_file`).
 
     Resumes a partial file left by an interrupted run (one that cannot be resumed, killed while
     being created, is started again: :func:`_readable`); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
+    ``budget_s``: wall-clock seconds after which the chunk stops with :class:`BudgetExceeded`
+    (at a frame; the partial file keeps every frame and resumes later), for a scheme that may
+    stall.
     """
     import numba
 
@@ -235,9 +243,21 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
         log.warning("%s is not a resumable run file (killed while being created?): "
                     "starting the chunk again", partial)
         partial.unlink()
+    progress = None
+    if budget_s is not None:
+        import time
+
+        t_stop = time.monotonic() + budget_s
+        done = [0]
+
+        def progress(n: int) -> None:
+            done[0] += n
+            if time.monotonic() > t_stop:
+                raise BudgetExceeded(f"{partial.name}: past its budget of {budget_s:g} s after "
+                                     f"{done[0]} steps (kept; runs on when resumed)")
     try:
         run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
-                    members=np.arange(start, stop), attrs=attrs)
+                    members=np.arange(start, stop), attrs=attrs, progress=progress)
     except BlockingIOError as exc:  # HDF5's lock: another process writes this chunk
         raise RuntimeError(f"{partial} is open in another process (is a sweep into this "
                            "directory still running?)") from exc
@@ -268,7 +288,7 @@ def _run_here(jobs: list[tuple[Task, tuple]], attrs: dict | None = None
     """Each job in this process, in order; a failure is yielded, not raised."""
     for task, args in jobs:
         try:
-            run_chunk(*args, None, attrs)
+            run_chunk(*args[:4], None, attrs, *args[4:])
         except Exception as exc:  # noqa: BLE001 - one chunk's failure must not stop the others
             yield task, exc
         else:
@@ -282,7 +302,7 @@ def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
     from distributed import as_completed
 
     with _client(workers, len(jobs), scheduler) as client:
-        futures = {client.submit(run_chunk, *args, 1, attrs, pure=False): task
+        futures = {client.submit(run_chunk, *args[:4], 1, attrs, *args[4:], pure=False): task
                    for task, args in jobs}
         for future in as_completed(futures):
             try:
@@ -323,30 +343,46 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
     afterwards :class:`RuntimeError` names every failed one; finished chunks are kept. Local
     workers are spawned processes: a script calling this needs ``if __name__ == "__main__":``.
     """
+    return run_sweeps([(sweep, out)], workers, scheduler, progress, attrs)[0]
+
+
+def run_sweeps(sweeps: list[tuple], workers: int | None = None,
+               scheduler: str | None = None, progress: bool = True,
+               attrs: dict | None = None, allow_failed: bool = False) -> list[list[Path]]:
+    """:func:`run_sweep` of several ``(sweep, out)`` pairs as one set of tasks on one cluster
+    (a study's sweeps: each worker compiles its kernels once). Returns each sweep's run files.
+    A triple ``(sweep, out, budget_s)`` gives that sweep's chunks a wall-clock budget each
+    (:func:`run_chunk`). ``allow_failed``: log failed chunks instead of raising (their files
+    are then missing or partial; :func:`unfinished` lists them)."""
     from tqdm import tqdm
 
     _require(scheduler is None or workers is None,
              "give either workers (a local cluster) or scheduler, not both")
     _require(workers is None or workers >= 0, f"workers must be >= 0, got {workers}")
-    out = claim(sweep, out)
-    tasks, todo = sweep.tasks(), unfinished(sweep, out)
-    jobs = [(t, (sweep.scenes[t.point].to_toml(), str(t.path(out)), t.start, t.stop))
-            for t in todo]
+    jobs, total, done = [], 0, 0
+    for sweep, out, *budget in sweeps:
+        out = claim(sweep, out)
+        tasks, todo = sweep.tasks(), unfinished(sweep, out)
+        label = out.name if len(sweeps) > 1 else ""
+        jobs += [(f"{label}: {t}" if label else t,
+                  (sweep.scenes[t.point].to_toml(), str(t.path(out)), t.start, t.stop,
+                   *budget[:1]))
+                 for t in todo]
+        total, done = total + len(tasks), done + len(tasks) - len(todo)
     failed = []
     if jobs:
         outcomes = (_run_here(jobs, attrs) if workers == 0 and scheduler is None
                     else _run_dask(jobs, workers, scheduler, attrs))
-        with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="chunk",
-                  disable=not progress) as bar:
+        with tqdm(total=total, initial=done, unit="chunk", disable=not progress) as bar:
             for task, exc in outcomes:
                 if exc is not None:
                     log.error("%s failed: %s: %s", task, type(exc).__name__, exc)
                     failed.append(f"{task}: {type(exc).__name__}: {exc}")
                 bar.update()
-    if failed:
-        raise RuntimeError(f"{len(failed)} of {len(tasks)} chunks failed (the others are kept; "
+    if failed and not allow_failed:
+        raise RuntimeError(f"{len(failed)} of {total} chunks failed (the others are kept; "
                            "run the sweep again to retry them):\n  " + "\n  ".join(failed))
-    return [t.path(out) for t in tasks]
+    return [[t.path(Path(item[1]).resolve()) for t in item[0].tasks()] for item in sweeps]
 
 
 #: Variables of ``sweep.nc``: name -> (where in :func:`transport.observables.summarize`'s
