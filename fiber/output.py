@@ -87,6 +87,11 @@ def track(q: np.ndarray, ds: float) -> dict[str, np.ndarray]:
     return {"com": com, "end_to_end": x[:, -1] - x[:, 0], "orientation": phi}
 
 
+class CutOffError(ValueError):
+    """A run file whose state and frames disagree: killed while a block of frames was written
+    (HDF5 writes are not atomic); it cannot be resumed, only started again."""
+
+
 def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]:
     """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the square
     lattice ``spacing`` (pillar ``(i, j)`` at ``(i, j) spacing``): ``gap (M,)`` the smallest
@@ -197,9 +202,9 @@ class _FilamentFile:
     def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         k = f.dimensions["time"].size
         if int(f["q_last_step"][...]) != int(f["step"][k - 1]):
-            raise ValueError("--resume: the file was cut off while a frame was written (its "
-                             f"state is at step {int(f['q_last_step'][...])}, its last frame at "
-                             f"step {int(f['step'][k - 1])}); start the run again")
+            raise CutOffError("--resume: the file was cut off while a frame was written (its "
+                              f"state is at step {int(f['q_last_step'][...])}, its last frame at "
+                              f"step {int(f['step'][k - 1])}); start the run again")
         state = {name[len("state_"):]: np.array(f[name][...])
                  for name in f.variables if name.startswith("state_")}
         return np.array(f["q_last"][...]), state
@@ -366,4 +371,4 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
     return path
 
 
-__all__ = ["contact_track", "run_to_file", "track"]
+__all__ = ["CutOffError", "contact_track", "run_to_file", "track"]

@@ -155,7 +155,7 @@ def test_bad_criteria_name_the_parameter(key, value):
 def test_fractions_with_intervals_over_members():
     # 3 members: member 0 glides 3 times, member 1 is trapped once, member 2 has no encounter
     log = {"member": np.array([0, 0, 0, 1]), "mode": np.array([3, 3, 3, 0]),
-           "censored": np.zeros(4, bool)}
+           "censored": np.zeros(4, bool), "duration": np.array([1.0, 1.0, 1.0, 9.0])}
     f = fractions(log, members=np.array([0, 1, 2]))
     assert f["gliding"]["fraction"] == pytest.approx(0.75)
     assert f["trapping"]["fraction"] == pytest.approx(0.25)
@@ -164,6 +164,11 @@ def test_fractions_with_intervals_over_members():
     assert lo <= 0.75 <= hi and hi - lo > 0.1       # three members: a wide interval
     assert f["encounters"] == {"count": 4, "members": 3}
     assert sum(f[m]["fraction"] for m in MODES) == pytest.approx(1.0)
+    # by time, the one long trap outweighs the three glides
+    assert f["trapping"]["time_fraction"] == pytest.approx(0.75)
+    assert f["gliding"]["time_fraction"] == pytest.approx(0.25)
+    lo, hi = f["trapping"]["time_ci95"]
+    assert lo <= 0.75 <= hi
 
 
 def test_ccdf():

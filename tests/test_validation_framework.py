@@ -131,10 +131,11 @@ def test_report_only_selects_validations_and_benchmarks(fake_validations, toy_be
                                                         tmp_path):
     from validation.report import select
 
-    names, bench = select(["toy", "test-ok"], benchmarks=True)
-    assert (names, bench) == (["test-ok"], ["toy"])
+    names, bench, studies = select(["toy", "test-ok"], benchmarks=True)
+    assert (names, bench, studies) == (["test-ok"], ["toy"], [])
+    assert select(["fig9b"], benchmarks=True) == ([], [], ["fig9b"])
     assert select(["test-ok"], benchmarks=True)[1] == []
-    with pytest.raises(ValueError, match="--only toy with --no-benchmarks selects nothing"):
+    with pytest.raises(ValueError, match="--only toy with --no-benchmarks/--no-studies selects"):
         select(["toy"], benchmarks=False)
     with pytest.raises(ValueError, match="nosuch.*not a validation"):
         select(["nosuch"], benchmarks=True)

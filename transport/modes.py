@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import h5netcdf
 import numpy as np
@@ -234,34 +235,47 @@ def classify(frames: Frames, criteria: Criteria | None = None) -> dict[str, np.n
 
 
 def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
-              ) -> dict[str, dict[str, float]]:
-    """Mode fractions over the uncensored encounters of ``log``, each with its 95 % bootstrap
-    interval over members (``members``: every member of the ensemble, including those without
-    an encounter; default those in the log). Also the encounter count and rate per member."""
+              ) -> dict[str, dict[str, Any]]:
+    """Mode fractions over the uncensored encounters of ``log``: by count (``fraction``) and
+    by time (``time_fraction``, the share of the time spent in encounters: a few long traps
+    can outweigh many short glides), each with its 95 % bootstrap interval over members
+    (``members``: every member of the ensemble, including those without an encounter; default
+    those in the log). Also the encounter count and members (``encounters``)."""
     keep = ~log["censored"]
     mem, mode = log["member"][keep], log["mode"][keep]
+    dur = log["duration"][keep] if "duration" in log else np.ones(len(mem))
     members = np.unique(log["member"]) if members is None else np.asarray(members)
     counts = np.zeros((len(members), len(MODES)))
+    times = np.zeros_like(counts)
     index = {int(v): i for i, v in enumerate(members)}
-    for m, k in zip(mem, mode):
+    for m, k, d in zip(mem, mode, dur):
         counts[index[int(m)], k] += 1
-    total = counts.sum()
-    rng = np.random.default_rng(BOOT_SEED)
+        times[index[int(m)], k] += d
     n = len(members)
-    out: dict[str, dict[str, float]] = {}
-    if n == 0 or total == 0:
+    out: dict[str, dict[str, Any]] = {}
+    if n == 0 or counts.sum() == 0:
         for name in MODES:
-            out[name] = {"fraction": math.nan, "ci95": [math.nan, math.nan]}
+            out[name] = {"fraction": math.nan, "ci95": [math.nan, math.nan],
+                         "time_fraction": math.nan, "time_ci95": [math.nan, math.nan]}
         out["encounters"] = {"count": 0, "members": n}
         return out
+    rng = np.random.default_rng(BOOT_SEED)
     w = rng.multinomial(n, np.full(n, 1.0 / n), size=N_BOOT).astype(float)
-    boot = w @ counts                                            # (B, modes)
-    tot = boot.sum(axis=1, keepdims=True)
-    frac_b = np.divide(boot, tot, out=np.full_like(boot, np.nan), where=tot > 0)
+
+    def shares(per_member):
+        boot = w @ per_member                                   # (B, modes)
+        tot = boot.sum(axis=1, keepdims=True)
+        b = np.divide(boot, tot, out=np.full_like(boot, np.nan), where=tot > 0)
+        return per_member.sum(axis=0) / per_member.sum(), b
+
+    f, fb = shares(counts)
+    tf, tb = shares(times)
     for k, name in enumerate(MODES):
-        lo, hi = np.nanpercentile(frac_b[:, k], [2.5, 97.5])
-        out[name] = {"fraction": float(counts[:, k].sum() / total), "ci95": [float(lo), float(hi)]}
-    out["encounters"] = {"count": int(total), "members": n}
+        out[name] = {"fraction": float(f[k]),
+                     "ci95": [float(v) for v in np.nanpercentile(fb[:, k], [2.5, 97.5])],
+                     "time_fraction": float(tf[k]),
+                     "time_ci95": [float(v) for v in np.nanpercentile(tb[:, k], [2.5, 97.5])]}
+    out["encounters"] = {"count": int(counts.sum()), "members": n}
     return out
 
 

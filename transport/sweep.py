@@ -222,7 +222,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     (``attrs``: further file attributes, :func:`fiber.output.run_to_file`).
 
     Resumes a partial file left by an interrupted run (one that cannot be resumed, killed while
-    being created, is started again: :func:`_readable`); a finished ``path`` is left as it is.
+    being created or while a block of frames was written, is started again: :func:`_readable`,
+    :class:`fiber.output.CutOffError`); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
     ``budget_s``: wall-clock seconds after which the chunk stops with :class:`BudgetExceeded`
     (at a frame; the partial file keeps every frame and resumes later), for a scheme that may
@@ -230,7 +231,7 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     """
     import numba
 
-    from fiber.output import run_to_file
+    from fiber.output import CutOffError, run_to_file
     from fiber.run import scene_from_dict
 
     final = Path(path)
@@ -255,9 +256,16 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
             if time.monotonic() > t_stop:
                 raise BudgetExceeded(f"{partial.name}: past its budget of {budget_s:g} s after "
                                      f"{done[0]} steps (kept; runs on when resumed)")
+    scene = scene_from_dict(tomllib.loads(scene_toml))
     try:
-        run_to_file(scene_from_dict(tomllib.loads(scene_toml)), partial, resume=True,
-                    members=np.arange(start, stop), attrs=attrs, progress=progress)
+        try:
+            run_to_file(scene, partial, resume=True, members=np.arange(start, stop),
+                        attrs=attrs, progress=progress)
+        except CutOffError as exc:
+            log.warning("%s: %s; starting the chunk again", partial, exc)
+            partial.unlink()
+            run_to_file(scene, partial, resume=True, members=np.arange(start, stop),
+                        attrs=attrs, progress=progress)
     except BlockingIOError as exc:  # HDF5's lock: another process writes this chunk
         raise RuntimeError(f"{partial} is open in another process (is a sweep into this "
                            "directory still running?)") from exc
@@ -313,21 +321,52 @@ def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
                 yield futures[future], None
 
 
+#: The client of :func:`shared_cluster` while one is open.
+_SHARED: list = []
+
+
+@contextmanager
+def _local_client(workers: int):
+    from distributed import Client, LocalCluster
+
+    with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                       env={"NUMBA_NUM_THREADS": "1"}) as cluster,
+          Client(cluster) as client):
+        yield client
+
+
+@contextmanager
+def shared_cluster(workers: int | None = None):
+    """A local cluster that every sweep run inside the ``with`` block uses (unless given a
+    ``scheduler``): its workers compile the kernels once for all the sweeps (the report's
+    studies; a kernel taking a flow or shape function compiles per process, about a minute)."""
+    from dask.system import CPU_COUNT
+
+    with _local_client(workers or CPU_COUNT) as client:
+        _SHARED.append(client)
+        try:
+            yield client
+        finally:
+            _SHARED.remove(client)
+
+
 @contextmanager
 def _client(workers: int | None, n_tasks: int, scheduler: str | None):
-    """A client of the cluster at ``scheduler``, or of a local one of ``workers`` processes
-    (default: the cores; no more than the tasks) of one thread each. The kernels parallelise
-    over members with numba: one thread per process (its pool too), not cores squared."""
+    """A client of the cluster at ``scheduler``, of the :func:`shared_cluster` if one is open,
+    or of a new local one of ``workers`` processes (default: the cores; no more than the
+    tasks) of one thread each. The kernels parallelise over members with numba: one thread
+    per process (its pool too), not cores squared."""
     from dask.system import CPU_COUNT
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is not None:
         with Client(scheduler) as client:
             yield client
         return
-    with (LocalCluster(n_workers=min(workers or CPU_COUNT, n_tasks), threads_per_worker=1,
-                       processes=True, env={"NUMBA_NUM_THREADS": "1"}) as cluster,
-          Client(cluster) as client):
+    if _SHARED:
+        yield _SHARED[-1]
+        return
+    with _local_client(min(workers or CPU_COUNT, n_tasks)) as client:
         yield client
 
 
@@ -348,12 +387,14 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
 
 def run_sweeps(sweeps: list[tuple], workers: int | None = None,
                scheduler: str | None = None, progress: bool = True,
-               attrs: dict | None = None, allow_failed: bool = False) -> list[list[Path]]:
+               attrs: dict | None = None, allow_failed: bool = False,
+               failures: list[str] | None = None) -> list[list[Path]]:
     """:func:`run_sweep` of several ``(sweep, out)`` pairs as one set of tasks on one cluster
     (a study's sweeps: each worker compiles its kernels once). Returns each sweep's run files.
     A triple ``(sweep, out, budget_s)`` gives that sweep's chunks a wall-clock budget each
     (:func:`run_chunk`). ``allow_failed``: log failed chunks instead of raising (their files
-    are then missing or partial; :func:`unfinished` lists them)."""
+    are then missing or partial; :func:`unfinished` lists them); ``failures`` receives one line
+    per failed chunk."""
     from tqdm import tqdm
 
     _require(scheduler is None or workers is None,
@@ -379,6 +420,8 @@ def run_sweeps(sweeps: list[tuple], workers: int | None = None,
                     log.error("%s failed: %s: %s", task, type(exc).__name__, exc)
                     failed.append(f"{task}: {type(exc).__name__}: {exc}")
                 bar.update()
+    if failures is not None:
+        failures += failed
     if failed and not allow_failed:
         raise RuntimeError(f"{len(failed)} of {total} chunks failed (the others are kept; "
                            "run the sweep again to retry them):\n  " + "\n  ".join(failed))

@@ -1,9 +1,13 @@
-"""The validation report: every registered validation, then the benchmarks, as HTML + JSON.
+"""The validation report: every registered validation, then the benchmarks, then the lattice
+studies, as HTML + JSON.
 
 ``report/index.html`` has one section per validation (its description, table of checks with
-pass/fail and wall times, and figures) followed by one per benchmark; ``report/summary.json``
-holds the same checks in the schema of :mod:`validation.check`. A validation that raises is
-reported as an error and the report goes on.
+pass/fail and wall times, and figures), one per benchmark and one per lattice study
+(:data:`REPORT_STUDIES`, run behind the validation gate with the report's speed, their runs kept
+in ``report/lattice-runs`` so that a second report reuses them); ``report/summary.json`` holds the
+same checks in the schema of :mod:`validation.check` (a study's section has no checks: it
+passes when it ran). A validation or study that raises is reported as an error and the report
+goes on.
 """
 from __future__ import annotations
 
@@ -34,6 +38,8 @@ class Section:
     table: list[dict[str, Any]] = field(default_factory=list)
     wall_s: float = 0.0
     error: str | None = None
+    #: ``validation``, ``benchmark`` or ``study``.
+    kind: str = "validation"
 
     @property
     def passed(self) -> bool:
@@ -77,7 +83,7 @@ def run_benchmark(name: str, quick: bool, outdir: Path) -> Section:
 
     bdir = outdir / name
     bdir.mkdir(parents=True, exist_ok=True)
-    sec = Section(name, name, "")
+    sec = Section(name, name, "", kind="benchmark")
     t0 = time.perf_counter()
     threads = numba.get_num_threads()
     err = io.StringIO()
@@ -102,30 +108,85 @@ def run_benchmark(name: str, quick: bool, outdir: Path) -> Section:
     return sec
 
 
-def select(only: list[str] | None, benchmarks: bool) -> tuple[list[str], list[str]]:
-    """The validations and benchmarks a report runs: every one (benchmarks unless
-    ``benchmarks`` is false), or those named in ``only`` (validation or benchmark names)."""
+#: The lattice studies of the report, in order: the numerical uncertainty first, so that the
+#: figures' captions can say whether a numerical error exceeds the statistical one.
+REPORT_STUDIES = ("uncertainty", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9a", "fig9b")
+#: The report's runs of the lattice studies, under its output folder.
+STUDY_RUNS = "lattice-runs"
+
+
+def select(only: list[str] | None, benchmarks: bool, studies: bool = True
+           ) -> tuple[list[str], list[str], list[str]]:
+    """The validations, benchmarks and lattice studies a report runs: every one (benchmarks
+    and studies unless ``benchmarks`` / ``studies`` is false), or those named in ``only``."""
     from .benchmarks import BENCHMARKS
 
     known = list(validations())
     if not only:
-        return known, list(BENCHMARKS) if benchmarks else []
-    bad = [n for n in only if n not in known and n not in BENCHMARKS]
+        return (known, list(BENCHMARKS) if benchmarks else [],
+                list(REPORT_STUDIES) if studies else [])
+    bad = [n for n in only if n not in known and n not in BENCHMARKS and n not in REPORT_STUDIES]
     if bad:
-        raise ValueError(f"--only {', '.join(bad)}: not a validation ({', '.join(known)}) "
-                         f"or a benchmark ({', '.join(BENCHMARKS)})")
+        raise ValueError(f"--only {', '.join(bad)}: not a validation ({', '.join(known)}), "
+                         f"a benchmark ({', '.join(BENCHMARKS)}) or a study "
+                         f"({', '.join(REPORT_STUDIES)})")
     chosen = ([n for n in known if n in only],
-              [n for n in BENCHMARKS if n in only] if benchmarks else [])
+              [n for n in BENCHMARKS if n in only] if benchmarks else [],
+              [n for n in REPORT_STUDIES if n in only] if studies else [])
     if not any(chosen):
-        raise ValueError(f"--only {', '.join(only)} with --no-benchmarks selects nothing")
+        raise ValueError(f"--only {', '.join(only)} with --no-benchmarks/--no-studies selects "
+                         "nothing")
     return chosen
 
 
+def run_study_section(name: str, quick: bool, outdir: Path) -> Section:
+    """Run lattice study ``name`` (:mod:`transport.studies`) behind the gate into
+    ``outdir/NAME``, its runs under ``outdir/lattice-runs``; its points as the table."""
+    from transport.studies import get
+
+    from .registry import Figure
+    from .study import run_study
+
+    study = get(name)
+    sec = Section(name, study.title, study.description, kind="study")
+    t0 = time.perf_counter()
+    try:
+        summary = run_study(study, outdir / name, quick, progress=False,
+                            runs=outdir / STUDY_RUNS)
+        sec.table = summary.get("table") or [_point_row(p) for p in summary.get("points", [])]
+        captions = summary.get("captions", {})
+        sec.figures = [Figure(outdir / name / f, captions.get(f, "")) for f in summary["figures"]]
+    except Exception:  # noqa: BLE001 -- a broken study is reported, not fatal
+        sec.error = traceback.format_exc()
+        log.error("study %s raised:\n%s", name, sec.error)
+    sec.wall_s = time.perf_counter() - t0
+    return sec
+
+
+def _point_row(p: dict[str, Any]) -> dict[str, Any]:
+    """One study point as a report row."""
+    import math
+
+    u = p.get("mean_velocity") or [math.nan, math.nan]
+    uc = p.get("mean_velocity_ci95") or [math.nan, math.nan]
+    row = {"Θ [deg]": round(math.degrees(p["theta"]), 2), "μ̄": p["mu_bar"],
+           "λ/a": p["spacing"], "L/a": p["L_over_a"], "filaments": p["members"],
+           "cells": round(p["cells_traversed"], 1),
+           "D_max [a u_inf]": f"{p['d_max_a_uinf']:.3g} ± {p['d_max_a_uinf_ci95']:.2g}",
+           "|U| [u_inf]": f"{math.hypot(*u):.3f} ± {math.hypot(*uc):.2g}"}
+    for m, v in p.get("modes", {}).items():
+        if m != "encounters":
+            row[m] = f"{v['fraction']:.2f} ({v['time_fraction']:.2f})"
+    row["encounters"] = p.get("modes", {}).get("encounters", {}).get("count")
+    return row
+
+
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
-                 benchmarks: bool = True, progress=print) -> list[Section]:
-    """Run validations (and benchmarks; :func:`select`) and write ``index.html`` and
-    ``summary.json``."""
-    names, bench = select(only, benchmarks)
+                 benchmarks: bool = True, progress=print, studies: bool = True) -> list[Section]:
+    """Run validations, benchmarks and lattice studies (:func:`select`) and write
+    ``index.html`` and ``summary.json``. The studies share one dask cluster
+    (:func:`transport.sweep.shared_cluster`): its workers compile the kernels once."""
+    names, bench, chosen = select(only, benchmarks, studies)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections = []
@@ -137,6 +198,18 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     for name in bench:
         progress(f"benchmark {name} ...")
         sections.append(run_benchmark(name, quick, outdir))
+    if chosen:
+        import distributed  # noqa: F401 - its import sets its loggers' levels, reset here
+
+        from transport.sweep import shared_cluster
+
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+        with shared_cluster():
+            for name in chosen:
+                progress(f"study {name} ...")
+                sections.append(run_study_section(name, quick, outdir))
+                sec = sections[-1]
+                progress(f"    {'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
     wall = time.perf_counter() - t0
     summary = {
         "passed": all(s.passed for s in sections),
@@ -146,7 +219,8 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "sections": [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
                       "error": s.error, "checks": s.checks, "table": s.table,
-                      "figures": [str(f.path.relative_to(outdir)) for f in s.figures]}
+                      "figures": [str(f.path.relative_to(outdir)) for f in s.figures],
+                      "kind": s.kind}
                      for s in sections],
     }
     (outdir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
@@ -180,7 +254,12 @@ def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> st
               f"<span class='{'pass' if s.passed else 'fail'}'>{'pass' if s.passed else 'FAIL'}"
               f"</span></li>" for s in sections]
     parts.append("</ul>")
+    headings = {"benchmark": "Benchmarks", "study": f"Lattice studies ({'quick' if quick else 'full'})"}
+    kind = "validation"
     for s in sections:
+        if s.kind != kind and s.kind in headings:
+            parts.append(f"<h1>{headings[s.kind]}</h1>")
+        kind = s.kind
         parts.append(f"<h2 id='{s.name}'>{html.escape(s.title)}</h2><p>{html.escape(s.description)}"
                      f"</p><p>wall time {s.wall_s:.1f} s</p>")
         if s.error:

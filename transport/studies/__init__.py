@@ -3,8 +3,10 @@
 
 A study module registers a :class:`Study` with :func:`register`: ``scenes(quick)``, the scenes it
 runs (the validation gate, :mod:`validation.gate`, reads from them which validations the
-study rests on), and ``run(out, quick, workers, attrs, progress)``, which writes the data with
-``attrs`` (the validation stamp) on every NetCDF file and returns the summary (JSON-ready).
+study rests on), and ``run(out, quick, workers, attrs, progress, runs=None)``, which writes the
+data with ``attrs`` (the validation stamp) on every NetCDF file and returns the summary
+(JSON-ready); its simulations go under ``runs`` (default ``out/runs``), where studies that share
+a sweep share its runs.
 The command adds ``code_version`` and ``validation`` to the summary and writes it. A new study
 only has to register (and be listed in :data:`STUDY_MODULES`).
 """
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 #: Modules imported to populate the registry.
-STUDY_MODULES = ["transport.studies.tracer_dispersion"]
+STUDY_MODULES = ["transport.studies.tracer_dispersion", "transport.studies.figures"]
 
 
 @dataclass(frozen=True)
@@ -26,7 +28,7 @@ class Study:
     description: str
     #: The scenes the study runs (quick or full): the gate reads its requirements from them.
     scenes: Callable[[bool], list]
-    #: ``run(out, quick, workers, attrs, progress) -> summary``.
+    #: ``run(out, quick, workers, attrs, progress, runs=None) -> summary``.
     run: Callable[..., dict[str, Any]]
     #: Does the study measure transport (then it also rests on the transport validation)?
     transport: bool = True

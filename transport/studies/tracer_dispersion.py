@@ -47,12 +47,15 @@ def scenes(quick: bool) -> list:
 
 
 def run(out: Path, quick: bool, workers: int | None = None, attrs: dict | None = None,
-        progress: bool = True) -> dict[str, Any]:
+        progress: bool = True, runs: Path | None = None) -> dict[str, Any]:
     from transport.sweep import collect, run_sweep
 
+    from .lattice import sweep_dir
+
     sw = sweep(quick)
-    run_sweep(sw, out / "runs", workers, progress=progress, attrs=attrs)
-    ds = collect(sw, out / "runs", min_start=MIN_START)
+    where = sweep_dir(runs, sw, "tracers") if runs else out / "runs"
+    run_sweep(sw, where, workers, progress=progress, attrs=attrs)
+    ds = collect(sw, where, min_start=MIN_START)
     data = out / "tracer_dispersion.nc"
     ds.to_netcdf(data, engine="h5netcdf")
     points = []

@@ -8,14 +8,16 @@ from .common import add_speed_arguments
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="run all validations and benchmarks; write an HTML report")
+    p = sub.add_parser("report", help="run all validations, benchmarks and lattice studies; write an HTML report")
     p.add_argument("--out", default="report", help="output folder (default: report/)")
     add_speed_arguments(p, "quick defaults", "full-resolution validations")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
-                   help="run only this validation or benchmark (repeatable; default: every "
-                        "validation, then every benchmark)")
+                   help="run only this validation, benchmark or lattice study (repeatable; "
+                        "default: every validation, benchmark, then study)")
     p.add_argument("--no-benchmarks", dest="benchmarks", action="store_false",
                    help="run no benchmark")
+    p.add_argument("--no-studies", dest="studies", action="store_false",
+                   help="run no lattice study")
     p.set_defaults(func=_report)
 
 
@@ -23,7 +25,8 @@ def _report(args: argparse.Namespace) -> int:
     from validation.report import build_report
 
     out = Path(args.out)
-    sections = build_report(out, quick=args.quick, only=args.only, benchmarks=args.benchmarks)
+    sections = build_report(out, quick=args.quick, only=args.only, benchmarks=args.benchmarks,
+                            studies=args.studies)
     failed = [s.name for s in sections if not s.passed]
     print(f"report written to {out / 'index.html'} ({len(sections) - len(failed)} sections "
           f"passed, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''})")

@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import json
-import time
 from pathlib import Path
 
+from ..study import run_study
 from .common import add_speed_arguments, add_unvalidated_argument, quiet_dask
-from .provenance import read_stamp
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--list", action="store_true", help="list the studies")
     add_speed_arguments(p, "small ensembles, short runs", "the study's full statistics")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --list)")
+    p.add_argument("--runs", metavar="DIR", default=None,
+                   help="where the simulations go (default OUT/runs); studies given the same "
+                        "DIR share the runs of a common sweep, and a killed study resumes")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local dask worker processes (default: this machine's cores); 0: none")
     add_unvalidated_argument(p)
@@ -35,29 +36,6 @@ def _study(args: argparse.Namespace) -> int:
         raise ValueError("--out DIR is required")
     quiet_dask(args.verbose)
     summary = run_study(get(args.name), Path(args.out), args.quick, args.workers,
-                        args.unvalidated, args.progress)
+                        args.unvalidated, args.progress, args.runs)
     print(f"wrote {Path(args.out) / 'summary.json'} ({', '.join(summary['figures'])})")
     return 0
-
-
-def run_study(study, out: Path, quick: bool, workers: int | None = None,
-              unvalidated: bool = False, progress: bool = True) -> dict:
-    """The gate, then the study; writes and returns ``out/summary.json``."""
-    from flow.version import code_version
-    from validation.check import _jsonable
-    from validation.gate import gate_scenes, stamp_attrs
-
-    stamp = gate_scenes(study.scenes(quick), transport=study.transport,
-                        unvalidated=unvalidated)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    summary = study.run(out, quick, workers, stamp_attrs(stamp) if stamp else None, progress)
-    # the stamp of the data (chunks run now and earlier, combined), not of this call alone
-    validation = read_stamp(out / summary["data"])[1] if summary.get("data") else None
-    validation = validation or (stamp.to_json() if stamp else {
-        "code_version": code_version(), "record_hash": None, "checks_passed": [],
-        "bypassed": False, "required": []})
-    summary = {**summary, "title": study.title, "code_version": code_version(),
-               "validation": validation, "wall_s": time.perf_counter() - t0}
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
-    return summary

@@ -1,0 +1,193 @@
+"""The paper's lattice studies (Figs 4-9) and the numerical uncertainty of their headline
+numbers: the scenes, the sweeps and the per-point analysis they share.
+
+Every study runs filaments at or around the paper's point (physics.md section 5): ``L/a =
+0.7``, ``l_p/L = 20``, ``mu_bar = 8e3``, ``lambda/a = 1.2`` (``eps = 0.455``), ``N = 32``, hard
+contact (physics.md section 4a), each member started from the Gibbs measure restricted to the
+fluid (centre of mass uniform over a cell). Choices stated once here:
+
+- ``dt = DT_MU / mu_bar`` (``2.5e-7 tau`` at ``mu_bar = 8e3``): the same flow strain per step
+  at every ``mu_bar``, so a cell costs the same number of steps at every flow strength; the
+  uncertainty study measures what halving it changes;
+- run length in cells: ``t_end = cells lambda eps / mu_bar``, the time the mean interstitial
+  flow (``u_inf / eps``) takes to cross ``cells`` lattice spacings (the paper: 700 cells;
+  filaments lag or lead the fluid, the summary gives the cells they crossed);
+- frames every ``SAVE_EVERY`` steps (``t_L / 35`` at the paper's point, ``t_L = L / u_inf``,
+  fine enough for the encounter classifier of :mod:`transport.modes`), shapes every
+  ``SHAPE_EVERY`` frames;
+- the dispersion fit (:mod:`transport.observables`) starts no earlier than
+  ``MIN_START_CELLS`` cell-crossing times of the mean flow (the filaments start from the
+  equilibrium shape distribution, not the flowing one).
+
+Runs live in content-addressed directories ``RUNS/<tag>-<hash>`` (:func:`sweep_dir`): studies
+that share a sweep (Figs 4, 6, 7a, 8 and 9b share the angle sweep) share its runs when given
+the same ``--runs`` root, and a killed study resumes where it stopped.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ELL, LP_OVER_L, MU_BAR, SPACING, NODES = 0.7, 20.0, 8e3, 1.2, 32
+#: ``dt * mu_bar``: the step's flow strain scale (``dt = 2.5e-7 tau`` at ``mu_bar = 8e3``).
+DT_MU = 2e-3
+SAVE_EVERY, SHAPE_EVERY = 10, 20
+THETAS = (0.0, math.pi / 8, math.pi / 6, math.pi / 4)
+PAPER_THETA = math.pi / 6
+SETTINGS = {
+    True: {"members": 16, "cells": 60, "members_per_task": 4, "min_start_cells": 1.0},
+    False: {"members": 150, "cells": 700, "members_per_task": 10, "min_start_cells": 10.0},
+}
+SEED = 2026
+
+
+def porosity(spacing: float) -> float:
+    """``eps = 1 - pi / (4 (lambda/a)^2)`` (physics.md section 1)."""
+    return 1.0 - math.pi / (4.0 * spacing**2)
+
+
+def cell_time(spacing: float, mu_bar: float) -> float:
+    """Time (tau) the mean interstitial flow ``u_inf / eps`` takes to cross one spacing."""
+    return spacing * porosity(spacing) / mu_bar
+
+
+def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR,
+                 spacing: float = SPACING, ell: float = ELL, nodes: int = NODES,
+                 dt_factor: float = 1.0, table_grid: int = 256, rule: str = "hard",
+                 members: int | None = None, cells: float | None = None) -> dict:
+    """The TOML tables of one lattice scene (module docstring for the choices)."""
+    s = SETTINGS[quick]
+    dt = DT_MU / mu_bar * dt_factor
+    save = max(1, round(SAVE_EVERY / dt_factor))
+    cells = s["cells"] if cells is None else cells
+    frames = max(8, round(cells * cell_time(spacing, mu_bar) / (save * dt)))
+    tables: dict[str, dict[str, Any]] = {
+        "filament": {"L_over_a": ell, "lp_over_L": LP_OVER_L, "nodes": nodes,
+                     "initial": "equilibrium"},
+        "flow": {"kind": "lattice", "mu_bar": mu_bar, "theta": theta, "spacing": spacing,
+                 "table_grid": table_grid},
+        "integrator": {"dt": dt, "t_end": frames * save * dt, "save_every": save,
+                       "shape_every": SHAPE_EVERY * save, "seed": SEED},
+        "ensemble": {"size": members or s["members"]},
+    }
+    if rule != "hard":
+        tables["obstacles"] = {"spacing": spacing, "rule": rule}
+    return tables
+
+
+def sweep(quick: bool, grid: dict[str, tuple] | None = None, **fixed):
+    """A :class:`transport.sweep.Sweep` over ``grid`` around :func:`scene_tables` ``(**fixed)``."""
+    from transport.sweep import Sweep
+
+    return Sweep(scene_tables(quick, **fixed), dict(grid or {}),
+                 members_per_task=SETTINGS[quick]["members_per_task"])
+
+
+def theta_sweep(quick: bool):
+    """The paper's point over the flow angles :data:`THETAS` (Figs 4, 6, 7a, 8, 9b)."""
+    return sweep(quick, {"flow.theta": THETAS}, theta=0.0)
+
+
+def sweep_dir(root: Path, sw, tag: str) -> Path:
+    """``root/<tag>-<hash>``: the directory of sweep ``sw``, named by its content."""
+    key = hashlib.sha256(json.dumps(sw.manifest(), sort_keys=True).encode()).hexdigest()[:10]
+    return Path(root) / f"{tag}-{key}"
+
+
+@dataclass(frozen=True)
+class Group:
+    """A sweep of a study and where its runs go."""
+
+    tag: str
+    sweep: Any
+
+    def dir(self, root: Path) -> Path:
+        return sweep_dir(root, self.sweep, self.tag)
+
+    def point_paths(self, root: Path, point: int) -> list[Path]:
+        d = self.dir(root)
+        return [t.path(d.resolve()) for t in self.sweep.chunks(point)]
+
+
+def run_groups(groups: list[Group], root: Path, workers: int | None, attrs: dict | None,
+               progress: bool, allow_failed: bool = False,
+               budgets: dict[str, float] | None = None,
+               failures: list[str] | None = None) -> None:
+    """Run the unfinished chunks of every group as one set of tasks; ``budgets``: tag -> a
+    wall-clock budget per chunk (:func:`transport.sweep.run_chunk`)."""
+    from transport.sweep import run_sweeps
+
+    budgets = budgets or {}
+    run_sweeps([(g.sweep, g.dir(root), *([budgets[g.tag]] if g.tag in budgets else []))
+                for g in groups], workers, progress=progress, attrs=attrs,
+               allow_failed=allow_failed, failures=failures)
+
+
+def analyse(paths: list[Path], scene, quick: bool, criteria=None) -> dict[str, Any]:
+    """The headline figures of one point: mean velocity, ``D_max`` with its 95 % interval,
+    mode fractions, encounter log (arrays), cells crossed."""
+    from transport.modes import Criteria, classify, fractions, load_frames
+    from transport.observables import fit_dispersion, load_track, mean_velocity
+
+    track = load_track(paths)
+    fl = scene.flow
+    min_start = SETTINGS[quick]["min_start_cells"] * cell_time(fl.spacing, fl.mu_bar)
+    try:
+        fit = fit_dispersion(track, min_start=min_start)
+        d_max, d_err, linear = fit.d_max, fit.d_max_stderr, fit.linear
+    except ValueError as exc:  # too short a run for a window after min_start
+        fit, d_max, d_err, linear = None, math.nan, math.nan, False
+        note = str(exc)
+    else:
+        note = ""
+    u, ue = mean_velocity(track)
+    frames = load_frames(paths)
+    log = classify(frames, criteria)
+    fr = fractions(log, frames.members)
+    per_uinf = 1.0 / fl.mu_bar              # a/tau -> u_inf
+    return {"theta": fl.theta, "mu_bar": fl.mu_bar, "spacing": fl.spacing,
+            "porosity": porosity(fl.spacing), "L_over_a": scene.filament.L_over_a,
+            "nodes": scene.filament.nodes, "members": int(track.com.shape[0]),
+            "duration": track.duration, "cells_traversed": track.cells_traversed(),
+            "d_max": d_max, "d_max_ci95": 1.96 * d_err, "d_max_units": "a^2/tau",
+            "d_max_a_uinf": d_max * per_uinf, "d_max_a_uinf_ci95": 1.96 * d_err * per_uinf,
+            "fit_linear": linear, "fit_note": note,
+            "fit_window": list(fit.window) if fit is not None else None,
+            "mean_velocity": (u * per_uinf).tolist(),
+            "mean_velocity_ci95": (1.96 * ue * per_uinf).tolist(),
+            "mean_velocity_units": "u_inf", "modes": fr,
+            "contact_time_fraction": float(np.mean(frames.gap
+                                                   < (criteria or Criteria()).contact_gap)),
+            "_fit": fit, "_log": log, "_frames": frames}
+
+
+def public(point: dict[str, Any]) -> dict[str, Any]:
+    """A point's figures without the arrays (keys starting with ``_``)."""
+    return {k: v for k, v in point.items() if not k.startswith("_")}
+
+
+__all__ = [
+    "DT_MU",
+    "ELL",
+    "MU_BAR",
+    "PAPER_THETA",
+    "SETTINGS",
+    "SPACING",
+    "THETAS",
+    "Group",
+    "analyse",
+    "cell_time",
+    "porosity",
+    "public",
+    "run_groups",
+    "scene_tables",
+    "sweep",
+    "sweep_dir",
+    "theta_sweep",
+]
