@@ -175,3 +175,27 @@ def test_ccdf():
     x, p = ccdf(np.array([3.0, 1.0, 2.0]))
     assert x.tolist() == [1.0, 2.0, 3.0]
     assert p.tolist() == pytest.approx([1.0, 2 / 3, 1 / 3])
+
+
+def _picked():
+    """Hand-picked simulated encounters (tests/data/make_encounters.py): the mode read off each
+    one's conformation sequence by eye."""
+    from pathlib import Path
+
+    data = np.load(Path(__file__).parent / "data" / "encounters.npz")
+    n = len([k for k in data.files if k.startswith("mode_")])
+    for i in range(n):
+        ell, mu, theta, spacing = data[f"params_{i}"]
+        fr = Frames(data[f"time_{i}"], *(data[f"{k}_{i}"][None] for k in (
+            "com", "end_to_end", "gap", "gap_other", "pillar")), np.array([0]), float(ell),
+            float(mu), float(theta), float(spacing))
+        yield str(data[f"mode_{i}"]), int(data[f"offset_{i}"]), fr
+
+
+@pytest.mark.parametrize("expected,offset,fr", list(_picked()),
+                         ids=lambda v: v if isinstance(v, str) else "")
+def test_hand_picked_simulated_encounters(expected, offset, fr):
+    log = classify(fr)
+    k = int(np.flatnonzero(np.isclose(log["start"], fr.time[offset]))[0])
+    assert not log["censored"][k]
+    assert MODES[log["mode"][k]] == expected

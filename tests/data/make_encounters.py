@@ -14,7 +14,13 @@ from pathlib import Path
 import numpy as np
 
 #: (tag prefix, point, member, start frame, mode by eye)
-PICKS: list[tuple[str, int, int, int, str]] = []
+PICKS: list[tuple[str, int, int, int, str]] = [
+    ("gallery", 1, 0, 87, "trapping"),        # Theta = pi/8: wraps the pillar's left side, 7 t_L
+    ("gallery-weak", 1, 3, 207, "vaulting"),  # mu_bar = 120: hinges on the pillar, turns 120 deg
+    ("gallery", 0, 0, 28, "squeezing"),       # Theta = 0: a U through the gap above the pillar
+    ("gallery-weak", 1, 0, 6, "gliding"),     # mu_bar = 120: slides off the pillar's top left
+]
+#: Frames kept before and after each picked encounter.
 MARGIN = 40
 
 
@@ -68,22 +74,29 @@ def show(root: Path, out: Path) -> None:
 
 
 def make(root: Path, path: Path) -> None:
-    arrays: dict[str, list] = {k: [] for k in ("com", "end_to_end", "gap", "gap_other",
-                                               "pillar", "time", "params", "mode")}
-    for tag, point, member, start, mode in PICKS:
+    """Each pick's frames from ``MARGIN`` before its encounter to ``MARGIN`` after it, as
+    arrays ``NAME_i`` (``com``, ``end_to_end``, ``gap``, ``gap_other``, ``pillar``, ``time``),
+    ``params_i`` (``L/a``, ``mu_bar``, ``theta``, spacing), ``mode_i`` and ``offset_i`` (the
+    encounter's first frame in the excerpt)."""
+    from transport.modes import classify
+
+    out: dict[str, np.ndarray] = {}
+    for i, (tag, point, member, start, mode) in enumerate(PICKS):
         fr, _ = _frames(root, tag, point)
+        log = classify(fr)
+        k = int(np.flatnonzero((log["member"] == member)
+                               & np.isclose(log["start"], fr.time[start]))[0])
         m = int(np.flatnonzero(fr.members == member)[0])
-        a, b = max(0, start - MARGIN), start + 4 * MARGIN
-        for k, v in (("com", fr.com), ("end_to_end", fr.end_to_end), ("gap", fr.gap),
-                     ("gap_other", fr.gap_other), ("pillar", fr.pillar)):
-            arrays[k].append(v[m, a:b])
-        arrays["time"].append(fr.time[a:b])
-        arrays["params"].append([fr.ell, fr.mu_bar, fr.theta, fr.spacing])
-        arrays["mode"].append(mode)
-    n = min(len(t) for t in arrays["time"])
-    np.savez_compressed(path, **{k: np.array([v[:n] if k not in ("params", "mode") else v
-                                              for v in vals])
-                                 for k, vals in arrays.items()})
+        stop = start + int(round(log["duration"][k] / np.median(np.diff(fr.time))))
+        a, b = max(0, start - MARGIN), min(len(fr.time), stop + MARGIN)
+        for name, v in (("com", fr.com), ("end_to_end", fr.end_to_end), ("gap", fr.gap),
+                        ("gap_other", fr.gap_other), ("pillar", fr.pillar)):
+            out[f"{name}_{i}"] = v[m, a:b]
+        out[f"time_{i}"] = fr.time[a:b]
+        out[f"params_{i}"] = np.array([fr.ell, fr.mu_bar, fr.theta, fr.spacing])
+        out[f"mode_{i}"] = np.array(mode)
+        out[f"offset_{i}"] = np.array(start - a)
+    np.savez_compressed(path, **out)
 
 
 if __name__ == "__main__":
