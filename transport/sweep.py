@@ -321,52 +321,21 @@ def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
                 yield futures[future], None
 
 
-#: The client of :func:`shared_cluster` while one is open.
-_SHARED: list = []
-
-
-@contextmanager
-def _local_client(workers: int):
-    from distributed import Client, LocalCluster
-
-    with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                       env={"NUMBA_NUM_THREADS": "1"}) as cluster,
-          Client(cluster) as client):
-        yield client
-
-
-@contextmanager
-def shared_cluster(workers: int | None = None):
-    """A local cluster that every sweep run inside the ``with`` block uses (unless given a
-    ``scheduler``): its workers compile the kernels once for all the sweeps (the report's
-    studies; a kernel taking a flow or shape function compiles per process, about a minute)."""
-    from dask.system import CPU_COUNT
-
-    with _local_client(workers or CPU_COUNT) as client:
-        _SHARED.append(client)
-        try:
-            yield client
-        finally:
-            _SHARED.remove(client)
-
-
 @contextmanager
 def _client(workers: int | None, n_tasks: int, scheduler: str | None):
-    """A client of the cluster at ``scheduler``, of the :func:`shared_cluster` if one is open,
-    or of a new local one of ``workers`` processes (default: the cores; no more than the
-    tasks) of one thread each. The kernels parallelise over members with numba: one thread
-    per process (its pool too), not cores squared."""
+    """A client of the cluster at ``scheduler``, or of a local one of ``workers`` processes
+    (default: the cores; no more than the tasks) of one thread each. The kernels parallelise
+    over members with numba: one thread per process (its pool too), not cores squared."""
     from dask.system import CPU_COUNT
-    from distributed import Client
+    from distributed import Client, LocalCluster
 
     if scheduler is not None:
         with Client(scheduler) as client:
             yield client
         return
-    if _SHARED:
-        yield _SHARED[-1]
-        return
-    with _local_client(min(workers or CPU_COUNT, n_tasks)) as client:
+    with (LocalCluster(n_workers=min(workers or CPU_COUNT, n_tasks), threads_per_worker=1,
+                       processes=True, env={"NUMBA_NUM_THREADS": "1"}) as cluster,
+          Client(cluster) as client):
         yield client
 
 

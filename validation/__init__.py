@@ -2,5 +2,13 @@
 from .check import Check, compare
 from .registry import Figure, Outcome, Validation, register, run_validation, validations
 
-__all__ = ["Check", "compare", "Figure", "Outcome", "Validation", "register", "validations",
-           "run_validation"]
+__all__ = [
+           "Check",
+           "Figure",
+           "Outcome",
+           "Validation",
+           "compare",
+           "register",
+           "run_validation",
+           "validations",
+]

@@ -148,10 +148,11 @@ def run_study_section(name: str, quick: bool, outdir: Path) -> Section:
     from .study import run_study
 
     study = get(name)
-    sec = Section(name, study.title, study.description, kind="study")
+    sec = Section(name, study.title, study.description + " Table: one row per point; mode "
+                  "columns: the fraction of encounters by count (by time).", kind="study")
     t0 = time.perf_counter()
     try:
-        summary = run_study(study, outdir / name, quick, progress=False,
+        summary = run_study(study, outdir / name, quick, workers=0, progress=False,
                             runs=outdir / STUDY_RUNS)
         sec.table = summary.get("table") or [_point_row(p) for p in summary.get("points", [])]
         captions = summary.get("captions", {})
@@ -184,8 +185,10 @@ def _point_row(p: dict[str, Any]) -> dict[str, Any]:
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
                  benchmarks: bool = True, progress=print, studies: bool = True) -> list[Section]:
     """Run validations, benchmarks and lattice studies (:func:`select`) and write
-    ``index.html`` and ``summary.json``. The studies share one dask cluster
-    (:func:`transport.sweep.shared_cluster`): its workers compile the kernels once."""
+    ``index.html`` and ``summary.json``. The studies run in this process (``workers = 0``):
+    the kernels the validations compiled are reused (a kernel taking a flow or shape function
+    compiles per process, about two minutes for a lattice scene with contact: more than the
+    quick studies' runs take on a dask cluster)."""
     names, bench, chosen = select(only, benchmarks, studies)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -198,18 +201,11 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     for name in bench:
         progress(f"benchmark {name} ...")
         sections.append(run_benchmark(name, quick, outdir))
-    if chosen:
-        import distributed  # noqa: F401 - its import sets its loggers' levels, reset here
-
-        from transport.sweep import shared_cluster
-
-        logging.getLogger("distributed").setLevel(logging.WARNING)
-        with shared_cluster():
-            for name in chosen:
-                progress(f"study {name} ...")
-                sections.append(run_study_section(name, quick, outdir))
-                sec = sections[-1]
-                progress(f"    {'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+    for name in chosen:
+        progress(f"study {name} ...")
+        sections.append(run_study_section(name, quick, outdir))
+        sec = sections[-1]
+        progress(f"    {'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
     wall = time.perf_counter() - t0
     summary = {
         "passed": all(s.passed for s in sections),
@@ -231,7 +227,8 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:3px 6px}
 .pass{color:#070}.fail{color:#b00;font-weight:bold}img{max-width:100%}
-figure{display:inline-block;max-width:48%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}"""
+figure{display:inline-block;max-width:48%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}
+figure.wide{display:block;max-width:100%}figcaption{font-size:90%;color:#444}"""
 
 
 def _fmt(v: Any) -> str:
@@ -282,7 +279,8 @@ def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> st
             parts.append("</table>")
         for f in s.figures:
             rel = f.path.relative_to(outdir)
-            parts.append(f"<figure><img src='{rel}'><figcaption>{html.escape(f.caption)}"
+            wide = " class='wide'" if s.kind == "study" else ""
+            parts.append(f"<figure{wide}><img src='{rel}'><figcaption>{html.escape(f.caption)}"
                          f"</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)

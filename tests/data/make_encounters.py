@@ -25,8 +25,8 @@ MARGIN = 40
 
 
 def _frames(root: Path, tag: str, point: int):
-    from transport.modes import load_frames
     from transport.lattice import load_shapes
+    from transport.modes import load_frames
 
     d = next(p for p in sorted(root.iterdir()) if p.name.startswith(tag + "-"))
     paths = sorted((d / f"point-{point:04d}").glob("chunk-*.nc"))
@@ -54,7 +54,7 @@ def show(root: Path, out: Path) -> None:
                 for ax, k in zip(axes[0], sel):
                     m = int(np.flatnonzero(fr.members == log["member"][k])[0])
                     a = int(np.searchsorted(fr.time, log["start"][k]))
-                    b = a + int(round(log["duration"][k] / np.median(np.diff(fr.time))))
+                    b = a + round(log["duration"][k] / np.median(np.diff(fr.time)))
                     c = log["pillar"][k] * fr.spacing
                     for j, i in enumerate(np.linspace(a, b - 1, 8).round().astype(int)):
                         ax.plot(*(x[m, i] - c).T, color=plt.cm.plasma(j / 8), lw=1)
@@ -87,7 +87,7 @@ def make(root: Path, path: Path) -> None:
         k = int(np.flatnonzero((log["member"] == member)
                                & np.isclose(log["start"], fr.time[start]))[0])
         m = int(np.flatnonzero(fr.members == member)[0])
-        stop = start + int(round(log["duration"][k] / np.median(np.diff(fr.time))))
+        stop = start + round(log["duration"][k] / np.median(np.diff(fr.time)))
         a, b = max(0, start - MARGIN), min(len(fr.time), stop + MARGIN)
         for name, v in (("com", fr.com), ("end_to_end", fr.end_to_end), ("gap", fr.gap),
                         ("gap_other", fr.gap_other), ("pillar", fr.pillar)):

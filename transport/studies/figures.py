@@ -139,9 +139,50 @@ def mode_outputs(out: Path, name: str, points: list[dict], labels: list[str]) ->
     return [f"{name}_modes.png"]
 
 
+#: What to look for in each study's main figure.
+CAPTIONS = {
+    "fig4": "Densities folded into the cell centred on a pillar (drawn), arrows along the mean "
+            "flow. Paper: at Theta = 0 the chain and its centre of mass are caged between two "
+            "rows of pillars (a band along the symmetry plane); at pi/4 they follow the flow's "
+            "streamlines in x and y alike; at pi/6 they gather at the pillar (trapping).",
+    "fig5": "Centre-of-mass density at Theta = pi/6 for three flow strengths (trapping fraction "
+            "with its 95 % CI in each title). Paper: the stronger the flow, the more the density "
+            "gathers at the pillar.",
+    "fig6": "Nodes relative to the centre of mass (log scale), red circle of diameter L. Paper: "
+            "U shapes along the flow at Theta = 0, a sweep over pi/2 at pi/4, a featureless zoo "
+            "at pi/6.",
+    "fig7": "PSD of phi - Theta with 95 % bands over filaments; dotted: the cell-passing "
+            "frequency |U|/lambda. Paper: sharp peaks at Theta = 0 and pi/4 (periodic and "
+            "quasi-periodic), broad spectra at pi/8 and pi/6 (chaotic).",
+    "fig8": "Sigma(t) with 95 % bands. Paper: at Theta = 0 Sigma_xx plateaus (the squeezing "
+            "regime) before growing again, Sigma_yy saturates (caged); at pi/6 all three grow "
+            "linearly.",
+    "fig9a": "D_max versus mu_bar at Theta = pi/6 per porosity, 95 % CI. Paper: dispersion grows "
+             "with the flow at every porosity, most in the densest array in strong flow.",
+    "fig9b": "D_max and the mean speed versus Theta, 95 % CI. Paper: D_max largest near pi/8, "
+             "smallest at 0 and pi/4.",
+}
+MODES_CAPTION = ("Transport modes per pillar encounter (criteria below the panels): fractions "
+                 "by count and by time with 95 % CIs over filaments; CCDF of encounter durations "
+                 "and of trapping hold-up times in L/u_inf.")
+GALLERY_CAPTION = ("One encounter per mode (of median duration among its mode's), shapes from "
+                   "dark to yellow around its pillar; vaulting is looked for in a weak flow "
+                   "(mu_bar = 120) as well: the paper sees it below buckling.")
+
+
+def _captions(name: str, figures: list[str], root: Path | None = None) -> dict[str, str]:
+    note = f" Numerical error: {_numerical_note(root)}." if root is not None else ""
+    out = {}
+    for f in figures:
+        out[f] = (MODES_CAPTION if f.endswith("_modes.png") else
+                  GALLERY_CAPTION if f.endswith("_gallery.png") else CAPTIONS.get(name, "") + note)
+    return out
+
+
 def _summary(name: str, quick: bool, data: str, figures: list[str], points: list[dict],
-             **extra) -> dict[str, Any]:
+             root: Path | None = None, **extra) -> dict[str, Any]:
     return {"study": name, "quick": quick, "data": data, "figures": figures,
+            "captions": _captions(name, figures, root),
             "settings": {k: v for k, v in lat.SETTINGS[quick].items()},
             "units": {"length": "a", "time": "tau", "d_max": "a^2/tau (and a u_inf)",
                       "mean_velocity": "u_inf"},
@@ -218,7 +259,7 @@ def run_fig4(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     labels = [_deg(t) for t in lat.THETAS]
     figs = ["fig4.png", *mode_outputs(out, "fig4", points, labels)]
     figs += gallery(out, "fig4", quick, root, workers, attrs, progress)
-    return _summary("fig4", quick, "fig4.nc", figs, points)
+    return _summary("fig4", quick, "fig4.nc", figs, points, root)
 
 
 # ---------------------------------------------------------------- gallery of modes
@@ -247,7 +288,7 @@ def gallery(out: Path, name: str, quick: bool, root: Path, workers, attrs, progr
     groups = _gallery_groups(quick)
     lat.run_groups(groups, root, workers, attrs, progress)
     picks: dict[int, tuple] = {}
-    for g, p in [(g, p) for g in groups for p in range(len(g.sweep.scenes))]:
+    for g, p in [(grp, i) for grp in groups for i in range(len(grp.sweep.scenes))]:
         scene = g.sweep.scenes[p]
         paths = g.point_paths(root, p)
         pt = lat.analyse(paths, scene, quick)
@@ -334,7 +375,7 @@ def run_fig5(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     fig.savefig(out / "fig5.png", dpi=100)
     plt.close(fig)
     figs = ["fig5.png", *mode_outputs(out, "fig5", points, [f"μ̄={m:g}" for m in FIG5_MU])]
-    return _summary("fig5", quick, "fig5.nc", figs, points)
+    return _summary("fig5", quick, "fig5.nc", figs, points, root)
 
 
 # ---------------------------------------------------------------- fig6: conformations
@@ -376,7 +417,7 @@ def run_fig6(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     fig.savefig(out / "fig6.png", dpi=100)
     plt.close(fig)
     figs = ["fig6.png", *mode_outputs(out, "fig6", points, [_deg(t) for t in lat.THETAS])]
-    return _summary("fig6", quick, "fig6.nc", figs, points)
+    return _summary("fig6", quick, "fig6.nc", figs, points, root)
 
 
 # ---------------------------------------------------------------- fig7: orientation PSD
@@ -435,7 +476,7 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     plt.close(fig)
     labels = [_deg(t) for t in lat.THETAS] + [f"L/a={v:g}" for v in FIG7_LENGTHS]
     figs = ["fig7.png", *mode_outputs(out, "fig7", pa + pb, labels)]
-    return _summary("fig7", quick, "fig7.nc", figs, pa + pb)
+    return _summary("fig7", quick, "fig7.nc", figs, pa + pb, root)
 
 
 # ---------------------------------------------------------------- fig8: MSD tensor
@@ -490,7 +531,7 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     fig.savefig(out / "fig8.png", dpi=100)
     plt.close(fig)
     figs = ["fig8.png", *mode_outputs(out, "fig8", points, [_deg(t) for t in FIG8_THETAS])]
-    return _summary("fig8", quick, "fig8.nc", figs, points)
+    return _summary("fig8", quick, "fig8.nc", figs, points, root)
 
 
 # ---------------------------------------------------------------- fig9: D_max
@@ -539,7 +580,7 @@ def run_fig9a(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
     plt.close(fig)
     labels = [f"μ̄={p['mu_bar']:g},λ={p['spacing']:g}" for p in points]
     figs = ["fig9a.png", *mode_outputs(out, "fig9a", points, labels)]
-    return _summary("fig9a", quick, "fig9a.nc", figs, points)
+    return _summary("fig9a", quick, "fig9a.nc", figs, points, root)
 
 
 def run_fig9b(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
@@ -570,7 +611,7 @@ def run_fig9b(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
     fig.savefig(out / "fig9b.png", dpi=100)
     plt.close(fig)
     figs = ["fig9b.png", *mode_outputs(out, "fig9b", points, [_deg(t) for t in lat.THETAS])]
-    return _summary("fig9b", quick, "fig9b.nc", figs, points)
+    return _summary("fig9b", quick, "fig9b.nc", figs, points, root)
 
 
 # ---------------------------------------------------------------- numerical uncertainty
@@ -665,8 +706,27 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
     (root / UNCERTAINTY_FILE).write_text(json.dumps(_jsonable(result), indent=1))
     _write(_uncertainty_dataset(rows), out / "uncertainty.nc", groups, root)
     fig = _plot_uncertainty(out / "uncertainty.png", rows)
+    caption = ("D_max, mean speed and mode fractions at the paper's point under each numerical "
+               "change, 95 % CIs; a change counts as exceeding the statistical error where it is "
+               "larger than the two CIs in quadrature (summary.json: rows[].differences). A "
+               "variant that did not complete is named in the title.")
     return {"study": "uncertainty", "quick": quick, "data": "uncertainty.nc",
-            "figures": [fig.name], "rows": rows, "settings": lat.SETTINGS[quick]}
+            "figures": [fig.name], "captions": {fig.name: caption}, "rows": rows,
+            "table": [_uncertainty_row(r) for r in rows], "settings": lat.SETTINGS[quick]}
+
+
+def _uncertainty_row(r: dict) -> dict[str, Any]:
+    if not r["completed"]:
+        return {"variant": r["variant"], "completed": False,
+                "note": r["note"] + ("; " + r["failures"][0] if r.get("failures") else "")}
+    row = {"variant": r["variant"], "completed": True,
+           "D_max [a u_inf]": f"{r['d_max_a_uinf']:.3g} ± {r['d_max_a_uinf_ci95']:.2g}",
+           "|U| [u_inf]": f"{float(np.hypot(*r['mean_velocity'])):.3f}"}
+    for k, v in r.get("differences", {}).items():
+        scale = 1.0 / lat.MU_BAR if k == "d_max" else 1.0
+        row[f"Δ {k}"] = (f"{v['change'] * scale:+.3g} ± {v['ci95'] * scale:.2g}"
+                         + (" EXCEEDS" if v["exceeds"] else ""))
+    return row
 
 
 def _uncertainty_dataset(rows: list[dict]):
