@@ -30,6 +30,8 @@ UNCERTAINTY_FILE = "uncertainty.json"
 
 
 def _root(out: Path, runs) -> Path:
+    """The runs root (``runs``, default ``out/runs``); creates ``out``."""
+    Path(out).mkdir(parents=True, exist_ok=True)
     return Path(runs) if runs else Path(out) / "runs"
 
 
