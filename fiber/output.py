@@ -244,16 +244,19 @@ class _TracerFile:
 
 
 #: Frames are written in blocks, at least every ``FLUSH_SECONDS`` of wall time: a killed run
-#: loses at most that much work; any exception flushes what was computed.
+#: loses at most that much work; any exception flushes what was computed. Each block opens and
+#: closes the file: ``h5netcdf.File.flush`` does not flush HDF5's buffers (h5netcdf 1.9), so a
+#: file held open loses everything since it was opened when the process is killed (measured: a
+#: chunk killed after 97 000 steps kept its first frame only).
 FLUSH_SECONDS, FLUSH_FRAMES = 2.0, 4096
 
 
-def _flush(f, layout, buffer: list) -> None:
+def _flush(path: Path, layout, buffer: list) -> None:
     frames = buffer[:]
     buffer.clear()  # frames leave the buffer before they are written: never written twice
     if frames:
-        layout.append_block(f, frames)
-    f.flush()
+        with h5netcdf.File(path, "a") as f:
+            layout.append_block(f, frames)
 
 
 #: Tracer steps (members x steps) per kernel call of a tracer run: one block of frames.
@@ -266,20 +269,19 @@ def _run_tracers(stepper, layout, path, x, members, step, hits, progress) -> Non
     integ = stepper.scene.integrator
     every, total = integ.save_every, integ.n_steps
     per_block = max(1, TRACER_BLOCK_STEPS // max(1, len(members) * every))
-    with h5netcdf.File(path, "a") as f:
-        while step < total:
-            n_frames = min(per_block, (total - step) // every)
-            if n_frames == 0:  # a last, shorter frame
-                xs, hs = stepper.frames(x, members, step, 1, total - step, hits)
-                steps = np.array([total])
-            else:
-                xs, hs = stepper.frames(x, members, step, n_frames, every, hits)
-                steps = step + every * np.arange(1, n_frames + 1)
+    while step < total:
+        n_frames = min(per_block, (total - step) // every)
+        if n_frames == 0:  # a last, shorter frame
+            xs, hs = stepper.frames(x, members, step, 1, total - step, hits)
+            steps = np.array([total])
+        else:
+            xs, hs = stepper.frames(x, members, step, n_frames, every, hits)
+            steps = step + every * np.arange(1, n_frames + 1)
+        with h5netcdf.File(path, "a") as f:  # closed per block: written to disk (_flush)
             layout.append_block(f, xs, hs, steps)
-            f.flush()
-            if progress is not None:
-                progress(int(steps[-1] - step))
-            step = int(steps[-1])
+        if progress is not None:
+            progress(int(steps[-1] - step))
+        step = int(steps[-1])
 
 
 def _last_frame(path: Path, scene, layout, members: np.ndarray):
@@ -351,21 +353,20 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
         return path
     buffer: list = []
     last_flush = time.monotonic()
-    with h5netcdf.File(path, "a") as f:
-        try:
-            while step < total:
-                n = min(integ.save_every, total - step)
-                stepper.advance(q, members, step, n)
-                extra = _checkpoint(stepper, len(members))
-                step += n
-                buffer.append((q.copy(), step, {k: v.copy() for k, v in extra.items()}))
-                if time.monotonic() - last_flush > FLUSH_SECONDS or len(buffer) >= FLUSH_FRAMES:
-                    _flush(f, layout, buffer)
-                    last_flush = time.monotonic()
-                if progress is not None:
-                    progress(n)
-        finally:  # an exception (or Ctrl-C) keeps every frame computed so far
-            _flush(f, layout, buffer)
+    try:
+        while step < total:
+            n = min(integ.save_every, total - step)
+            stepper.advance(q, members, step, n)
+            extra = _checkpoint(stepper, len(members))
+            step += n
+            buffer.append((q.copy(), step, {k: v.copy() for k, v in extra.items()}))
+            if time.monotonic() - last_flush > FLUSH_SECONDS or len(buffer) >= FLUSH_FRAMES:
+                _flush(path, layout, buffer)
+                last_flush = time.monotonic()
+            if progress is not None:
+                progress(n)
+    finally:  # an exception (or Ctrl-C) keeps every frame computed so far
+        _flush(path, layout, buffer)
     if isinstance(stepper, ContactStepper) and integ.n_steps > 0:
         write_stats(stepper, path)  # rejection counts, accepted-dt statistics, gap histograms
     return path
