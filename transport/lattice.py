@@ -96,7 +96,8 @@ def orientation_psd(phi: np.ndarray, dt: float, theta: float, mu_bar: float,
     nper = max(16, t // segments)
     if t < nper:
         raise ValueError(f"orientation_psd needs >= {nper} frames, got {t}")
-    fs = 1.0 / (dt / mu_bar) if mu_bar > 0 else 1.0 / dt   # frames per (a / u_inf)
+    fs = 1.0 / (dt * mu_bar) if mu_bar > 0 else 1.0 / dt   # frames per a / u_inf (1 tau is
+    #                                                         mu_bar a / u_inf)
     f, p = welch(ang, fs=fs, nperseg=nper, detrend="linear", axis=-1)
     f, p = f[1:], p[:, 1:]                                 # drop the zero frequency
     rng = np.random.default_rng(BOOT_SEED)
