@@ -5,7 +5,8 @@ Filament runs save two cadences. Every ``integrator.save_every`` steps (dimensio
 ``orientation (member, time)`` (:func:`track`), ``time`` in units of ``tau`` and ``step``;
 among obstacles also the contact track (:func:`contact_track`): ``gap (member, time)`` the
 smallest node gap, ``pillar (member, time, xy)`` the lattice index of that node's pillar and
-``gap_other (member, time)`` the smallest gap to any other pillar (the transport modes of
+``gap_other (member, time)`` the smallest gap of the nodes whose own pillar is another one
+(``inf`` if every node's is that one; the transport modes of
 :mod:`transport.modes` are functions of these saved frames).
 Every ``integrator.shape_every`` steps (dimension ``shape_time``; default every frame): the
 full shapes ``x (member, shape_time, node, xy)`` (unwrapped node positions, units of ``a``) and
@@ -96,7 +97,9 @@ def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]
     """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the square
     lattice ``spacing`` (pillar ``(i, j)`` at ``(i, j) spacing``): ``gap (M,)`` the smallest
     signed node gap, ``pillar (M, 2)`` the index of that node's pillar and ``gap_other (M,)``
-    the smallest gap to a different pillar (``inf`` if every node is by the same one).
+    the smallest gap among the nodes whose own pillar (that of their cell) is a different one
+    (``inf`` if every node's is the same; a node's gap to a pillar other than its own is not
+    computed).
 
     A node's pillar is that of its cell, the nearest one for the shapes mirror symmetric about
     both axes (:func:`flow.obstacle_kernels.lattice_gap`, ``reach = 0``); for others it is the

@@ -11,8 +11,8 @@ its own length), so they mean the same at every ``mu_bar``.
 The criteria (:class:`Criteria`, defaults in brackets):
 
 - **Encounter**: a maximal run of frames in which some node is within ``contact_gap``
-  [0.05 a] of one pillar (the pillar of the closest node); lift-offs shorter than ``merge``
-  [0.25 t_L] from the same pillar are bridged. An encounter cut by the start or the end of
+  [0.05 a] of one pillar (the pillar of the closest node); lift-offs from the same pillar
+  lasting up to ``merge`` [0.25 t_L] are bridged. An encounter cut by the start or the end of
   the run is *censored*: logged, but left out of fractions and hold-up statistics.
 - **Trapping**: the centre of mass is *held*: its speed, averaged over a window of
   ``speed_window`` [1 t_L] centred on the frame, is below ``trap_speed`` [0.1 u_inf], for a
@@ -50,7 +50,7 @@ import numpy as np
 
 MODES = ("trapping", "vaulting", "squeezing", "gliding")
 #: Frame variables the classifier reads.
-FRAME_VARIABLES = ("com", "end_to_end", "orientation", "gap", "gap_other", "pillar")
+FRAME_VARIABLES = ("com", "end_to_end", "gap", "gap_other", "pillar")
 N_BOOT, BOOT_SEED = 400, 20261217
 
 

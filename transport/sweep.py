@@ -225,9 +225,9 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     being created or while a block of frames was written, is started again: :func:`_readable`,
     :class:`fiber.output.CutOffError`); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
-    ``budget_s``: wall-clock seconds after which the chunk stops with :class:`BudgetExceeded`
-    (at a frame; the partial file keeps every frame and resumes later), for a scheme that may
-    stall.
+    ``budget_s``: wall-clock seconds (from its first frame: compiling the kernels does not
+    count) after which the chunk stops with :class:`BudgetExceeded` (at a frame; the partial
+    file keeps every frame and resumes later), for a scheme that may stall.
     """
     import numba
 
@@ -248,12 +248,12 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     if budget_s is not None:
         import time
 
-        t_stop = time.monotonic() + budget_s
-        done = [0]
+        t_stop, done = [None], [0]
 
-        def progress(n: int) -> None:
+        def progress(n: int) -> None:  # the clock starts at the first frame: after compiling
             done[0] += n
-            if time.monotonic() > t_stop:
+            t_stop[0] = t_stop[0] or time.monotonic() + budget_s
+            if time.monotonic() > t_stop[0]:
                 raise BudgetExceeded(f"{partial.name}: past its budget of {budget_s:g} s after "
                                      f"{done[0]} steps (kept; runs on when resumed)")
     scene = scene_from_dict(tomllib.loads(scene_toml))

@@ -272,7 +272,7 @@ def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> st
                     else f"<td>{_fmt(c[k])}</td>" for k in cols) + "</tr>")
             parts.append("</table>")
         if s.table:
-            cols = list(s.table[0])
+            cols = list(dict.fromkeys(k for r in s.table for k in r))  # every row's keys
             parts.append("<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
             parts += ["<tr>" + "".join(f"<td>{_fmt(r.get(k))}</td>" for k in cols) + "</tr>"
                       for r in s.table]

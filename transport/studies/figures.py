@@ -108,8 +108,8 @@ def mode_outputs(out: Path, name: str, points: list[dict], labels: list[str]) ->
             f = np.array([p["modes"][mode][key] for p in points])
             lo = np.array([p["modes"][mode][ci][0] for p in points])
             hi = np.array([p["modes"][mode][ci][1] for p in points])
-            ax.bar(xs + (j - 1.5) * w, f, w, yerr=[f - lo, hi - f], capsize=2, label=mode,
-                   color=f"C{j}")
+            ax.bar(xs + (j - 1.5) * w, f, w, capsize=2, label=mode, color=f"C{j}",
+                   yerr=[np.clip(f - lo, 0, None), np.clip(hi - f, 0, None)])
         ax.set_xticks(xs, labels, fontsize=7, rotation=20 if len(points) > 4 else 0)
         ax.set_ylim(0, 1.05)
         ax.legend(fontsize=7, ncol=2)
@@ -289,19 +289,17 @@ def gallery(out: Path, name: str, quick: bool, root: Path, workers, attrs, progr
 
     groups = _gallery_groups(quick)
     lat.run_groups(groups, root, workers, attrs, progress)
-    picks: dict[int, tuple] = {}
+    cands: dict[int, list] = {m: [] for m in range(len(MODES))}
     for g, p in [(grp, i) for grp in groups for i in range(len(grp.sweep.scenes))]:
         scene = g.sweep.scenes[p]
         paths = g.point_paths(root, p)
         pt = lat.analyse(paths, scene, quick)
         log = pt["_log"]
         x, _ = load_shapes(paths)
-        for mode in range(len(MODES)):
-            sel = np.flatnonzero((log["mode"] == mode) & ~log["censored"])
-            if mode in picks or not len(sel):
-                continue
-            k = sel[np.argsort(log["duration"][sel])[len(sel) // 2]]
-            picks[mode] = (log, k, x, pt["_frames"], scene)
+        for k in np.flatnonzero(~log["censored"]):
+            cands[int(log["mode"][k])].append((log["duration"][k], log, k, x, pt["_frames"],
+                                               scene))
+    picks = {m: sorted(c, key=lambda v: v[0])[len(c) // 2][1:] for m, c in cands.items() if c}
     plt = _plt()
     fig, axes = plt.subplots(1, len(MODES), figsize=(3.2 * len(MODES), 3.4))
     for mode, ax in enumerate(axes):
@@ -538,9 +536,11 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
 
 # ---------------------------------------------------------------- fig9: D_max
 def _fig9a_groups(quick: bool) -> list[Group]:
-    return [Group(f"porosity-mu{mu:g}", lat.sweep(quick, {"flow.spacing": FIG9A_SPACINGS},
-                                                  theta=lat.PAPER_THETA, mu_bar=mu))
-            for mu in FIG9A_MU[quick]]
+    """One point per flow strength and spacing (``dt`` follows ``mu_bar``, the run length the
+    spacing: a grid over either key would share the other's)."""
+    return [Group(f"porosity-mu{mu:g}-s{s:g}",
+                  lat.sweep(quick, theta=lat.PAPER_THETA, mu_bar=mu, spacing=s))
+            for mu in FIG9A_MU[quick] for s in FIG9A_SPACINGS]
 
 
 def _points_dataset(points: list[dict]):
@@ -646,8 +646,12 @@ def _progress_of(paths: list[Path], t_end: float) -> str:
     for p in paths:
         for q in (p, p.with_suffix(".partial.nc")):
             if q.exists():
-                with h5netcdf.File(q, "r") as f:
-                    reached.append(float(f["time"][-1]))
+                try:
+                    with h5netcdf.File(q, "r") as f:
+                        t = np.array(f["time"][...])
+                    reached.append(float(t[-1]) if len(t) else 0.0)
+                except (OSError, KeyError) as exc:  # locked, or killed while created
+                    return f"progress unknown ({type(exc).__name__}: {exc})"
                 break
         else:
             reached.append(0.0)
@@ -668,37 +672,32 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
     lat.run_groups(groups, root, workers, attrs, progress, allow_failed=True,
                    budgets={rule_tag: PAPER_RULE_BUDGET_S[quick]}, failures=failures)
     rows, ref = [], None
-    for name, g in zip(VARIANTS, groups):
+    for k, (name, g) in enumerate(zip(VARIANTS, groups)):
         missing = unfinished(g.sweep, g.dir(root))
-        if missing:
-            budget = PAPER_RULE_BUDGET_S[quick] if g.tag == rule_tag else None
-            rows.append({"variant": name, "completed": False,
-                         "note": f"{len(missing)} of {len(g.sweep.tasks())} chunks did not "
-                                 "complete" + (f" within {budget:g} s each" if budget else "")
-                                 + "; " + _progress_of(g.point_paths(root, 0),
-                                                       g.sweep.scenes[0].integrator.t_end),
-                         "failures": sorted({f.split(": ", 2)[-1] for f in failures
-                                             if f.startswith(g.dir(root).name)})})
+        budget = PAPER_RULE_BUDGET_S[quick] if g.tag == rule_tag else None
+        mine = sorted({f.split(": ", 2)[-1] for f in failures if f.startswith(g.dir(root).name)})
+        p = None
+        if not missing:
+            try:
+                p = _analyse(g, root, quick)[0]
+            except (ValueError, OSError, KeyError) as exc:
+                mine.append(f"analysis: {type(exc).__name__}: {exc}")
+        if p is None:
+            note = (f"{len(missing)} of {len(g.sweep.tasks())} chunks did not complete"
+                    + (f" within {budget:g} s each" if budget else "") if missing
+                    else "its analysis failed")
+            rows.append({"variant": name, "completed": False, "failures": mine,
+                         "note": note + "; " + _progress_of(g.point_paths(root, 0),
+                                                            g.sweep.scenes[0].integrator.t_end)})
             continue
-        p = _analyse(g, root, quick)[0]
         row = {"variant": name, "completed": True, **lat.public(p)}
-        if ref is None:
+        if k == 0:
             ref = p
+        elif ref is None:
+            row["differences"], row["exceeds"] = None, None
+            row["note"] = "no reference to compare with (the reference did not complete)"
         else:
-            diffs = {"d_max": (p["d_max"] - ref["d_max"],
-                               math.hypot(p["d_max_ci95"], ref["d_max_ci95"]))}
-            sp = float(np.hypot(*p["mean_velocity"]))
-            sr = float(np.hypot(*ref["mean_velocity"]))
-            diffs["speed"] = (sp - sr, math.hypot(float(np.hypot(*p["mean_velocity_ci95"])),
-                                                  float(np.hypot(*ref["mean_velocity_ci95"]))))
-            for m in MODES:
-                a, b = p["modes"][m], ref["modes"][m]
-                half = lambda c: 0.5 * (c["ci95"][1] - c["ci95"][0])
-                diffs[f"fraction_{m}"] = (a["fraction"] - b["fraction"],
-                                          math.hypot(half(a), half(b)))
-            row["differences"] = {k: {"change": d, "ci95": e,
-                                      "exceeds": bool(abs(d) > e) if math.isfinite(e) else None}
-                                  for k, (d, e) in diffs.items()}
+            row["differences"] = _differences(p, ref)
             row["exceeds"] = any(v["exceeds"] for v in row["differences"].values())
         rows.append(row)
     result = {"rows": rows, "headline": ["d_max", "speed", *[f"fraction_{m}" for m in MODES]]}
@@ -724,11 +723,32 @@ def _uncertainty_row(r: dict) -> dict[str, Any]:
     row = {"variant": r["variant"], "completed": True,
            "D_max [a u_inf]": f"{r['d_max_a_uinf']:.3g} ± {r['d_max_a_uinf_ci95']:.2g}",
            "|U| [u_inf]": f"{float(np.hypot(*r['mean_velocity'])):.3f}"}
-    for k, v in r.get("differences", {}).items():
+    for k, v in (r.get("differences") or {}).items():
         scale = 1.0 / lat.MU_BAR if k == "d_max" else 1.0
         row[f"Δ {k}"] = (f"{v['change'] * scale:+.3g} ± {v['ci95'] * scale:.2g}"
                          + (" EXCEEDS" if v["exceeds"] else ""))
     return row
+
+
+def _differences(p: dict, ref: dict) -> dict[str, dict]:
+    """Each headline number's change from the reference and the 95 % half-width of the
+    difference (the two CIs in quadrature); ``exceeds``: the change is the larger (``None``
+    where either is not finite)."""
+    from transport.modes import MODES
+
+    def half(c):
+        return 0.5 * (c["ci95"][1] - c["ci95"][0])
+
+    diffs = {"d_max": (p["d_max"] - ref["d_max"], math.hypot(p["d_max_ci95"], ref["d_max_ci95"]))}
+    sp, sr = float(np.hypot(*p["mean_velocity"])), float(np.hypot(*ref["mean_velocity"]))
+    diffs["speed"] = (sp - sr, math.hypot(float(np.hypot(*p["mean_velocity_ci95"])),
+                                          float(np.hypot(*ref["mean_velocity_ci95"]))))
+    for m in MODES:
+        a, b = p["modes"][m], ref["modes"][m]
+        diffs[f"fraction_{m}"] = (a["fraction"] - b["fraction"], math.hypot(half(a), half(b)))
+    return {k: {"change": d, "ci95": e,
+                "exceeds": bool(abs(d) > e) if math.isfinite(d) and math.isfinite(e) else None}
+            for k, (d, e) in diffs.items()}
 
 
 def _uncertainty_dataset(rows: list[dict]):
@@ -763,8 +783,8 @@ def _plot_uncertainty(path: Path, rows: list[dict]) -> Path:
         f = np.array([r["modes"][m]["fraction"] for r in done])
         lo = np.array([r["modes"][m]["ci95"][0] for r in done])
         hi = np.array([r["modes"][m]["ci95"][1] for r in done])
-        axes[2].errorbar(f, y + (j - 1.5) * 0.15, xerr=[f - lo, hi - f], fmt="o", capsize=2,
-                         color=f"C{j}", label=m)
+        axes[2].errorbar(f, y + (j - 1.5) * 0.15, fmt="o", capsize=2, color=f"C{j}", label=m,
+                         xerr=[np.clip(f - lo, 0, None), np.clip(hi - f, 0, None)])
     axes[2].set_xlabel("mode fraction, 95 % CI")
     axes[2].legend(fontsize=7)
     for ax in axes:

@@ -12,7 +12,8 @@ fluid (centre of mass uniform over a cell). Choices stated once here:
 - run length in cells: ``t_end = cells lambda eps / mu_bar``, the time the mean interstitial
   flow (``u_inf / eps``) takes to cross ``cells`` lattice spacings (the paper: 700 cells;
   filaments lag or lead the fluid, the summary gives the cells they crossed);
-- frames every ``SAVE_EVERY`` steps (``t_L / 35`` at the paper's point, ``t_L = L / u_inf``,
+- frames every ``SAVE_EVERY`` steps (``t_L / 35`` at ``L/a = 0.7``, ``t_L / 20`` at 0.4;
+  ``t_L = L / u_inf``,
   fine enough for the encounter classifier of :mod:`transport.modes`), shapes every
   ``SHAPE_EVERY`` frames;
 - the dispersion fit (:mod:`transport.observables`) starts no earlier than
