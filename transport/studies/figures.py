@@ -191,6 +191,17 @@ def _summary(name: str, quick: bool, data: str, figures: list[str], points: list
             "points": [lat.public(p) for p in points], **extra}
 
 
+def _finish(fig, out: Path, name: str, quick: bool, root: Path, points: list[dict],
+            labels: list[str], extra=()) -> dict[str, Any]:
+    """Save and close a study's main figure ``NAME.png``, write its mode outputs
+    (:func:`mode_outputs`) and return its summary; ``extra``: further figures' names."""
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png", dpi=100)
+    _plt().close(fig)
+    figs = [f"{name}.png", *mode_outputs(out, name, points, labels), *extra]
+    return _summary(name, quick, f"{name}.nc", figs, points, root)
+
+
 # ---------------------------------------------------------------- fig4: densities
 def _theta_group(quick: bool) -> Group:
     return Group("theta", lat.theta_sweep(quick))
@@ -255,13 +266,9 @@ def run_fig4(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
                  f"flow). L/a = {lat.ELL}, λ/a = {S}, μ̄ = {lat.MU_BAR:g}, l_p/L = "
                  f"{lat.LP_OVER_L:g}; {m['members']} filaments × {m['cells']} cells per angle",
                  fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig4.png", dpi=100)
-    plt.close(fig)
     labels = [_deg(t) for t in lat.THETAS]
-    figs = ["fig4.png", *mode_outputs(out, "fig4", points, labels)]
-    figs += gallery(out, "fig4", quick, root, workers, attrs, progress)
-    return _summary("fig4", quick, "fig4.nc", figs, points, root)
+    return _finish(fig, out, "fig4", quick, root, points, labels,
+                   extra=gallery(out, "fig4", quick, root, workers, attrs, progress))
 
 
 # ---------------------------------------------------------------- gallery of modes
@@ -371,11 +378,7 @@ def run_fig5(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="pdf [1/a²]")
     fig.suptitle(f"Fig 5: centre-of-mass density at Θ = 30°, L/a = {lat.ELL}, λ/a = {S}",
                  fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig5.png", dpi=100)
-    plt.close(fig)
-    figs = ["fig5.png", *mode_outputs(out, "fig5", points, [f"μ̄={m:g}" for m in FIG5_MU])]
-    return _summary("fig5", quick, "fig5.nc", figs, points, root)
+    return _finish(fig, out, "fig5", quick, root, points, [f"μ̄={m:g}" for m in FIG5_MU])
 
 
 # ---------------------------------------------------------------- fig6: conformations
@@ -413,11 +416,7 @@ def run_fig6(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         ax.set_yticks([])
     fig.suptitle("Fig 6: node density with the centre of mass subtracted (log10 pdf; red: "
                  "circle of diameter L, the allowed spread; arrow: flow)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig6.png", dpi=100)
-    plt.close(fig)
-    figs = ["fig6.png", *mode_outputs(out, "fig6", points, [_deg(t) for t in lat.THETAS])]
-    return _summary("fig6", quick, "fig6.nc", figs, points, root)
+    return _finish(fig, out, "fig6", quick, root, points, [_deg(t) for t in lat.THETAS])
 
 
 # ---------------------------------------------------------------- fig7: orientation PSD
@@ -471,12 +470,8 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         ax.legend(fontsize=8)
     fig.suptitle("Fig 7: power spectral density of the orientation (Welch, per filament, "
                  "averaged)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig7.png", dpi=100)
-    plt.close(fig)
     labels = [_deg(t) for t in lat.THETAS] + [f"L/a={v:g}" for v in FIG7_LENGTHS]
-    figs = ["fig7.png", *mode_outputs(out, "fig7", pa + pb, labels)]
-    return _summary("fig7", quick, "fig7.nc", figs, pa + pb, root)
+    return _finish(fig, out, "fig7", quick, root, pa + pb, labels)
 
 
 # ---------------------------------------------------------------- fig8: MSD tensor
@@ -527,11 +522,7 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         ax.legend(fontsize=8)
     fig.suptitle(f"Fig 8: ensemble MSD tensor of the centre of mass, 95 % bootstrap bands over "
                  f"filaments; {_numerical_note(root)}", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig8.png", dpi=100)
-    plt.close(fig)
-    figs = ["fig8.png", *mode_outputs(out, "fig8", points, [_deg(t) for t in FIG8_THETAS])]
-    return _summary("fig8", quick, "fig8.nc", figs, points, root)
+    return _finish(fig, out, "fig8", quick, root, points, [_deg(t) for t in FIG8_THETAS])
 
 
 # ---------------------------------------------------------------- fig9: D_max
@@ -577,12 +568,8 @@ def run_fig9a(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
     ax.legend(fontsize=8)
     ax.set_title(f"Fig 9a: D_max versus μ̄ at Θ = 30°, 95 % CI\n{_numerical_note(root)}",
                  fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig9a.png", dpi=100)
-    plt.close(fig)
     labels = [f"μ̄={p['mu_bar']:g},λ={p['spacing']:g}" for p in points]
-    figs = ["fig9a.png", *mode_outputs(out, "fig9a", points, labels)]
-    return _summary("fig9a", quick, "fig9a.nc", figs, points, root)
+    return _finish(fig, out, "fig9a", quick, root, points, labels)
 
 
 def run_fig9b(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
@@ -609,11 +596,7 @@ def run_fig9b(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
     b.set_ylabel("mean speed [u_inf]")
     b.legend(fontsize=8)
     b.set_title("mean transport speed, 95 % CI", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig9b.png", dpi=100)
-    plt.close(fig)
-    figs = ["fig9b.png", *mode_outputs(out, "fig9b", points, [_deg(t) for t in lat.THETAS])]
-    return _summary("fig9b", quick, "fig9b.nc", figs, points, root)
+    return _finish(fig, out, "fig9b", quick, root, points, [_deg(t) for t in lat.THETAS])
 
 
 # ---------------------------------------------------------------- numerical uncertainty
