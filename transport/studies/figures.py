@@ -685,9 +685,7 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
         rows.append(row)
     result = {"rows": rows, "headline": ["d_max", "speed", *[f"fraction_{m}" for m in MODES]]}
     (root / UNCERTAINTY_FILE).parent.mkdir(parents=True, exist_ok=True)
-    from validation.check import _jsonable
-
-    (root / UNCERTAINTY_FILE).write_text(json.dumps(_jsonable(result), indent=1))
+    (root / UNCERTAINTY_FILE).write_text(json.dumps(result, indent=1, default=_json_value))
     _write(_uncertainty_dataset(rows), out / "uncertainty.nc", groups, root)
     fig = _plot_uncertainty(out / "uncertainty.png", rows)
     caption = ("D_max, mean speed and mode fractions at the paper's point under each numerical "
@@ -732,6 +730,11 @@ def _differences(p: dict, ref: dict) -> dict[str, dict]:
     return {k: {"change": d, "ci95": e,
                 "exceeds": bool(abs(d) > e) if math.isfinite(d) and math.isfinite(e) else None}
             for k, (d, e) in diffs.items()}
+
+
+def _json_value(v):
+    """JSON of the numpy values in a summary (``json.dumps(default=...)``)."""
+    return v.tolist() if isinstance(v, np.ndarray) else v.item()
 
 
 def _uncertainty_dataset(rows: list[dict]):
