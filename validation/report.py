@@ -148,8 +148,9 @@ def run_study_section(name: str, quick: bool, outdir: Path) -> Section:
     from .study import run_study
 
     study = get(name)
-    sec = Section(name, study.title, study.description + " Table: one row per point; mode "
-                  "columns: the fraction of encounters by count (by time).", kind="study")
+    sec = Section(name, study.title, study.description + (
+        "" if name == "uncertainty" else " Table: one row per point; mode columns: the fraction "
+        "of encounters by count (by time)."), kind="study")
     t0 = time.perf_counter()
     try:
         summary = run_study(study, outdir / name, quick, workers=0, progress=False,
@@ -232,6 +233,8 @@ figure.wide{display:block;max-width:100%}figcaption{font-size:90%;color:#444}"""
 
 
 def _fmt(v: Any) -> str:
+    if v is None:
+        return "–"
     if isinstance(v, float):
         return f"{v:.6g}"
     if isinstance(v, dict):
