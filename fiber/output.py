@@ -79,7 +79,11 @@ def track(q: np.ndarray, ds: float) -> dict[str, np.ndarray]:
     (M,)``, the angle from the x axis of the gyration tensor's dominant eigenvector, in
     ``(-pi/2, pi/2]`` (physics.md section 5 measures it from the flow direction: subtract
     ``flow.theta``)."""
-    x = positions(q, ds)
+    return _shape_track(positions(q, ds))
+
+
+def _shape_track(x: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`track` from node positions ``x (M, N, 2)``."""
     com = x.mean(axis=1)
     d = x - com[:, None, :]
     gxx, gyy = np.mean(d[..., 0] ** 2, axis=1), np.mean(d[..., 1] ** 2, axis=1)
@@ -131,9 +135,10 @@ class _FilamentFile:
     def frame(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """The fine-cadence variables of one frame: :func:`track`, and among obstacles
         :func:`contact_track`."""
-        out = track(q, self.scene.filament.ds)
+        x = positions(q, self.scene.filament.ds)  # once for both tracks
+        out = _shape_track(x)
         if self.pillars is not None:
-            out |= contact_track(positions(q, self.scene.filament.ds), *self.pillars)
+            out |= contact_track(x, *self.pillars)
         return out
 
     def create(self, f, q0: np.ndarray, state: dict[str, np.ndarray], members) -> None:
