@@ -97,6 +97,20 @@ class CutOffError(ValueError):
     (HDF5 writes are not atomic); it cannot be resumed, only started again."""
 
 
+def cut_off(f) -> str | None:
+    """Why the open run file ``f`` cannot be resumed because it was cut off while a block of
+    frames was written (its saved state and its last frame are at different steps), or ``None``.
+    A file without a saved state (a tracer run) is never cut off."""
+    k = f.dimensions["time"].size
+    if "q_last_step" not in f.variables or k == 0:
+        return None
+    state, frame = int(f["q_last_step"][...]), int(f["step"][k - 1])
+    if state == frame:
+        return None
+    return (f"the file was cut off while a frame was written (its state is at step {state}, "
+            f"its last frame at step {frame})")
+
+
 def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]:
     """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the square
     lattice ``spacing`` (pillar ``(i, j)`` at ``(i, j) spacing``): ``gap (M,)`` the smallest
@@ -208,11 +222,8 @@ class _FilamentFile:
         f["step"][k:k + n] = steps  # last: a frame counts once its step is written
 
     def last(self, f) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        k = f.dimensions["time"].size
-        if int(f["q_last_step"][...]) != int(f["step"][k - 1]):
-            raise CutOffError("--resume: the file was cut off while a frame was written (its "
-                              f"state is at step {int(f['q_last_step'][...])}, its last frame at "
-                              f"step {int(f['step'][k - 1])}); start the run again")
+        if (why := cut_off(f)) is not None:
+            raise CutOffError(f"--resume: {why}; start the run again")
         state = {name[len("state_"):]: np.array(f[name][...])
                  for name in f.variables if name.startswith("state_")}
         return np.array(f["q_last"][...]), state
@@ -380,4 +391,4 @@ def run_to_file(scene, path: str | Path, resume: bool = False, progress=None,
     return path
 
 
-__all__ = ["CutOffError", "contact_track", "run_to_file", "track"]
+__all__ = ["CutOffError", "contact_track", "cut_off", "run_to_file", "track"]

@@ -16,7 +16,7 @@ import xarray as xr
 import validation.cli
 from fiber.output import run_to_file
 from fiber.run import scene_from_dict
-from transport.sweep import collect, load_sweep, run_sweep, unfinished
+from transport.sweep import collect, load_sweep, run_sweep, run_sweeps, unfinished
 
 SCENE = """\
 [filament]
@@ -190,6 +190,43 @@ def test_unreadable_partial_started_again(finished, tmp_path):
     (out / "point-0003" / "chunk-0002.nc").unlink()
     (out / "point-0003" / "chunk-0002.partial.nc").write_bytes(b"\x89HDF\r\n")
     run_sweep(load_sweep(finished[0]), out, workers=0, progress=False)
+    assert_same_files(finished[1], out)
+
+
+def test_cut_off_partial_started_again(finished, tmp_path, caplog):
+    """A partial file whose saved state is not at its last frame (killed while a block of frames
+    was written) is run again from the start, and the log says why."""
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(finished[1], out)
+    chunk = out / "point-0003" / "chunk-0002.nc"
+    partial = chunk.with_suffix(".partial.nc")
+    chunk.replace(partial)
+    with h5netcdf.File(partial, "a") as f:
+        f["q_last_step"][...] = int(f["step"][0])
+    with caplog.at_level("WARNING", logger="transport.sweep"):
+        run_sweep(load_sweep(finished[0]), out, workers=0, progress=False)
+    assert "cut off while a frame was written" in caplog.text
+    assert_same_files(finished[1], out)
+
+
+def test_chunk_past_its_budget_kept_and_resumed(finished, tmp_path):
+    """A sweep whose chunks have no wall-clock budget left stops each chunk at a frame
+    (BudgetExceeded, named per chunk), keeps what it ran, and runs on when started again."""
+    sweep, out, failures = load_sweep(finished[0]), tmp_path / "out", []
+    run_sweeps([(sweep, out, 0.0)], workers=0, progress=False, allow_failed=True,
+               failures=failures)
+    assert len(failures) == len(sweep.tasks())
+    assert all("BudgetExceeded" in line and "past its budget" in line for line in failures)
+    partials = sorted(out.rglob("*.partial.nc"))
+    assert len(partials) == len(sweep.tasks())
+    for partial in partials:
+        with h5netcdf.File(partial, "r") as f:
+            assert f.dimensions["time"].size in (2, 3)  # frame 0, and the one or two it ran
+    with pytest.raises(RuntimeError, match=rf"{len(failures)} of {len(failures)} chunks failed"):
+        run_sweeps([(sweep, tmp_path / "again", 0.0)], workers=0, progress=False)
+    run_sweep(sweep, out, workers=0, progress=False)
     assert_same_files(finished[1], out)
 
 

@@ -222,8 +222,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     (``attrs``: further file attributes, :func:`fiber.output.run_to_file`).
 
     Resumes a partial file left by an interrupted run (one that cannot be resumed, killed while
-    being created or while a block of frames was written, is started again: :func:`_readable`,
-    :class:`fiber.output.CutOffError`); a finished ``path`` is left as it is.
+    being created or while a block of frames was written, is started again:
+    :func:`_not_resumable`); a finished ``path`` is left as it is.
     ``numba_threads`` caps this thread's numba kernels (one per dask worker thread).
     ``budget_s``: wall-clock seconds (from its first frame: compiling the kernels does not
     count) after which the chunk stops with :class:`BudgetExceeded` (at a frame; the partial
@@ -231,7 +231,7 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     """
     import numba
 
-    from fiber.output import CutOffError, run_to_file
+    from fiber.output import run_to_file
     from fiber.run import scene_from_dict
 
     final = Path(path)
@@ -240,9 +240,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     if numba_threads is not None:
         numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     partial = final.with_suffix(".partial.nc")
-    if partial.exists() and not _readable(partial):
-        log.warning("%s is not a resumable run file (killed while being created?): "
-                    "starting the chunk again", partial)
+    if partial.exists() and (why := _not_resumable(partial)) is not None:
+        log.warning("%s: %s; starting the chunk again", partial, why)
         partial.unlink()
     progress = None
     if budget_s is not None:
@@ -258,14 +257,8 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
                                      f"{done[0]} steps (kept; runs on when resumed)")
     scene = scene_from_dict(tomllib.loads(scene_toml))
     try:
-        try:
-            run_to_file(scene, partial, resume=True, members=np.arange(start, stop),
-                        attrs=attrs, progress=progress)
-        except CutOffError as exc:
-            log.warning("%s: %s; starting the chunk again", partial, exc)
-            partial.unlink()
-            run_to_file(scene, partial, resume=True, members=np.arange(start, stop),
-                        attrs=attrs, progress=progress)
+        run_to_file(scene, partial, resume=True, members=np.arange(start, stop),
+                    attrs=attrs, progress=progress)
     except BlockingIOError as exc:  # HDF5's lock: another process writes this chunk
         raise RuntimeError(f"{partial} is open in another process (is a sweep into this "
                            "directory still running?)") from exc
@@ -273,45 +266,64 @@ def run_chunk(scene_toml: str, path: str, start: int, stop: int,
     return str(final)
 
 
-def _readable(path: Path) -> bool:
-    """Whether ``path`` is a run file a resume can read: it opens, its attributes and variables
-    read, and it holds a first frame. A file killed while HDF5 created it can fail at any of
-    these (``OSError``, or ``KeyError`` for a half-written object header)."""
+def _not_resumable(path: Path) -> str | None:
+    """Why ``path`` is not a run file a resume can read, or ``None`` if it is: it opens, its
+    attributes and variables read, it holds a first frame, and its state is that of its last
+    frame (:func:`fiber.output.cut_off`). A file killed while HDF5 created it can fail at any
+    of these (``OSError``, or ``KeyError`` for a half-written object header)."""
     import h5netcdf
+
+    from fiber.output import cut_off
 
     try:
         with h5netcdf.File(path, "r") as f:
             dict(f.attrs)
             for var in f.variables.values():
                 var.shape  # noqa: B018 -- reads the object header
-            return "step" in f.variables and f.dimensions["time"].size > 0
+            if "step" not in f.variables or f.dimensions["time"].size == 0:
+                return "it holds no frame (killed while being created?)"
+            return cut_off(f)
     except BlockingIOError:
-        return True  # locked by its writer: run_to_file reports it
-    except (OSError, KeyError, ValueError):
-        return False
+        return None  # locked by its writer: run_to_file reports it
+    except (OSError, KeyError, ValueError) as exc:
+        return f"it does not open as a run file ({type(exc).__name__}: killed while being created?)"
 
 
-def _run_here(jobs: list[tuple[Task, tuple]], attrs: dict | None = None
-              ) -> Iterator[tuple[Task, BaseException | None]]:
+class _Job(NamedTuple):
+    """One chunk to run: :func:`run_chunk`'s arguments, and the label its failure is named by."""
+
+    label: Any
+    scene_toml: str
+    path: str
+    start: int
+    stop: int
+    budget_s: float | None = None
+
+    def run(self, numba_threads: int | None, attrs: dict | None) -> str:
+        return run_chunk(self.scene_toml, self.path, self.start, self.stop, numba_threads,
+                         attrs, self.budget_s)
+
+
+def _run_here(jobs: list[_Job], attrs: dict | None = None
+              ) -> Iterator[tuple[Any, BaseException | None]]:
     """Each job in this process, in order; a failure is yielded, not raised."""
-    for task, args in jobs:
+    for job in jobs:
         try:
-            run_chunk(*args[:4], None, attrs, *args[4:])
+            job.run(None, attrs)
         except Exception as exc:  # noqa: BLE001 - one chunk's failure must not stop the others
-            yield task, exc
+            yield job.label, exc
         else:
-            yield task, None
+            yield job.label, None
 
 
-def _run_dask(jobs: list[tuple[Task, tuple]], workers: int | None,
-              scheduler: str | None, attrs: dict | None = None
-              ) -> Iterator[tuple[Task, BaseException | None]]:
+def _run_dask(jobs: list[_Job], workers: int | None, scheduler: str | None,
+              attrs: dict | None = None) -> Iterator[tuple[Any, BaseException | None]]:
     """Each job as one dask task, yielded as it finishes (successfully or not)."""
     from distributed import as_completed
 
     with _client(workers, len(jobs), scheduler) as client:
-        futures = {client.submit(run_chunk, *args[:4], 1, attrs, *args[4:], pure=False): task
-                   for task, args in jobs}
+        futures = {client.submit(_Job.run, job, 1, attrs, pure=False): job.label
+                   for job in jobs}
         for future in as_completed(futures):
             try:
                 future.result()
@@ -374,9 +386,8 @@ def run_sweeps(sweeps: list[tuple], workers: int | None = None,
         out = claim(sweep, out)
         tasks, todo = sweep.tasks(), unfinished(sweep, out)
         label = out.name if len(sweeps) > 1 else ""
-        jobs += [(f"{label}: {t}" if label else t,
-                  (sweep.scenes[t.point].to_toml(), str(t.path(out)), t.start, t.stop,
-                   *budget[:1]))
+        jobs += [_Job(f"{label}: {t}" if label else t, sweep.scenes[t.point].to_toml(),
+                      str(t.path(out)), t.start, t.stop, *budget[:1])
                  for t in todo]
         total, done = total + len(tasks), done + len(tasks) - len(todo)
     failed = []
