@@ -41,6 +41,22 @@ def test_variants_change_one_thing_each():
     assert scene_from_dict(lat.scene_tables(True, table_grid=128)).flow.table_grid == 128
 
 
+@pytest.mark.parametrize("quick", [True, False])
+def test_uncertainty_reference_is_the_angle_sweeps_point(quick, tmp_path):
+    """The reference of the uncertainty table is the paper's point of the shared angle sweep
+    (not a second run of the same scene); every other variant is a run of its own."""
+    from transport.studies import figures
+
+    (ref, point), *others = figures._variants(quick)
+    assert ref.dir(tmp_path) == figures._theta_group(quick).dir(tmp_path)
+    alone = lat.sweep(quick, theta=lat.PAPER_THETA)
+    assert ref.sweep.scenes[point].to_toml() == alone.scenes[0].to_toml()
+    assert [(t.start, t.stop) for t in ref.sweep.chunks(point)] == \
+        [(t.start, t.stop) for t in alone.chunks(0)]
+    dirs = {g.dir(tmp_path) for g, _ in others}
+    assert len(dirs) == len(others) and ref.dir(tmp_path) not in dirs
+
+
 def test_run_directories_are_named_by_content(tmp_path):
     a, b = lat.theta_sweep(True), lat.theta_sweep(True)
     assert lat.sweep_dir(tmp_path, a, "theta") == lat.sweep_dir(tmp_path, b, "theta")

@@ -616,9 +616,20 @@ VARIANTS = {
 PAPER_RULE_BUDGET_S = {True: 60.0, False: 3600.0}
 
 
+def _variants(quick: bool) -> list[tuple[Group, int]]:
+    """Each variant's group and point. The reference is the angle sweep's point at the paper's
+    angle (the same scene and members: shared with Figs 4, 6, 7a, 8, 9b, not run twice)."""
+    out = []
+    for k, kw in enumerate(VARIANTS.values()):
+        if kw:
+            out.append((Group(f"variant{k}", lat.sweep(quick, theta=lat.PAPER_THETA, **kw)), 0))
+        else:
+            out.append((_theta_group(quick), list(lat.THETAS).index(lat.PAPER_THETA)))
+    return out
+
+
 def _variant_groups(quick: bool) -> list[Group]:
-    return [Group(f"variant{k}", lat.sweep(quick, theta=lat.PAPER_THETA, **kw))
-            for k, kw in enumerate(VARIANTS.values())]
+    return [g for g, _ in _variants(quick)]
 
 
 def _progress_of(paths: list[Path], t_end: float) -> str:
@@ -649,29 +660,30 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
     from transport.sweep import unfinished
 
     root = _root(out, runs)
-    groups = _variant_groups(quick)
+    variants = _variants(quick)
+    groups = [g for g, _ in variants]
     rule_tag = groups[list(VARIANTS).index("paper's contact rule")].tag
     failures: list[str] = []
     lat.run_groups(groups, root, workers, attrs, progress, allow_failed=True,
                    budgets={rule_tag: PAPER_RULE_BUDGET_S[quick]}, failures=failures)
     rows, ref = [], None
-    for k, (name, g) in enumerate(zip(VARIANTS, groups)):
-        missing = unfinished(g.sweep, g.dir(root))
+    for k, (name, (g, point)) in enumerate(zip(VARIANTS, variants)):
+        missing = [t for t in unfinished(g.sweep, g.dir(root)) if t.point == point]
         budget = PAPER_RULE_BUDGET_S[quick] if g.tag == rule_tag else None
         mine = sorted({f.split(": ", 2)[-1] for f in failures if f.startswith(g.dir(root).name)})
         p = None
         if not missing:
             try:
-                p = _analyse(g, root, quick)[0]
+                p = lat.analyse(g.point_paths(root, point), g.sweep.scenes[point], quick)
             except (ValueError, OSError, KeyError) as exc:
                 mine.append(f"analysis: {type(exc).__name__}: {exc}")
         if p is None:
-            note = (f"{len(missing)} of {len(g.sweep.tasks())} chunks did not complete"
+            note = (f"{len(missing)} of {len(g.sweep.chunks(point))} chunks did not complete"
                     + (f" within {budget:g} s each" if budget else "") if missing
                     else "its analysis failed")
+            t_end = g.sweep.scenes[point].integrator.t_end
             rows.append({"variant": name, "completed": False, "failures": mine,
-                         "note": note + "; " + _progress_of(g.point_paths(root, 0),
-                                                            g.sweep.scenes[0].integrator.t_end)})
+                         "note": note + "; " + _progress_of(g.point_paths(root, point), t_end)})
             continue
         row = {"variant": name, "completed": True, **lat.public(p)}
         if k == 0:
