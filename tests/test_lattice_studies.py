@@ -57,6 +57,20 @@ def test_uncertainty_reference_is_the_angle_sweeps_point(quick, tmp_path):
     assert len(dirs) == len(others) and ref.dir(tmp_path) not in dirs
 
 
+def test_passage_frequency_follows_the_lattice_direction():
+    """Along x the period is the spacing, along the diagonal sqrt(2) spacing (the sharp peak of
+    Fig 7a at pi/4 sits there, not at |U|/lambda); between lattice directions there is none."""
+    from transport.studies.figures import passage_frequency
+
+    assert passage_frequency((2.4, 0.0), 1.2) == pytest.approx(2.0)
+    assert passage_frequency((0.0, -2.4), 1.2) == pytest.approx(2.0)
+    assert passage_frequency((2.0, 2.0), 1.2) == pytest.approx(2.0 / 1.2)
+    assert passage_frequency((math.cos(0.47), math.sin(0.47)), 1.0) == pytest.approx(
+        1 / math.sqrt(5))                           # (2, 1) is 26.6 deg, within 1 of 26.9
+    assert passage_frequency((math.cos(0.38), math.sin(0.38)), 1.2) is None  # 21.8 deg
+    assert passage_frequency((0.0, 0.0), 1.2) is None
+
+
 def test_run_directories_are_named_by_content(tmp_path):
     a, b = lat.theta_sweep(True), lat.theta_sweep(True)
     assert lat.sweep_dir(tmp_path, a, "theta") == lat.sweep_dir(tmp_path, b, "theta")

@@ -153,8 +153,10 @@ CAPTIONS = {
     "fig6": "Nodes relative to the centre of mass (log scale), red circle of diameter L. Paper: "
             "U shapes along the flow at Theta = 0, a sweep over pi/2 at pi/4, a featureless zoo "
             "at pi/6.",
-    "fig7": "PSD of phi - Theta with 95 % bands over filaments; dotted: the cell-passing "
-            "frequency |U|/lambda. Paper: sharp peaks at Theta = 0 and pi/4 (periodic and "
+    "fig7": "PSD of phi - Theta with 95 % bands over filaments; dotted: the lattice-passage "
+            "frequency |U|/|R|, R the shortest lattice vector along the mean velocity (lambda "
+            "at Theta = 0, sqrt(2) lambda at pi/4; none where the motion follows no lattice "
+            "direction within 1 degree). Paper: sharp peaks at Theta = 0 and pi/4 (periodic and "
             "quasi-periodic), broad spectra at pi/8 and pi/6 (chaotic).",
     "fig8": "Sigma(t) with 95 % bands. Paper: at Theta = 0 Sigma_xx plateaus (the squeezing "
             "regime) before growing again, Sigma_yy saturates (caged); at pi/6 all three grow "
@@ -436,6 +438,28 @@ def _psds(group: Group, root: Path) -> list[dict]:
     return res
 
 
+def passage_frequency(velocity, spacing: float, max_index: int = 2,
+                      tolerance_deg: float = 1.0) -> float | None:
+    """The frequency ``|U| / |R|`` at which a filament moving at ``velocity`` passes lattice
+    period after lattice period: ``R = (i, j) spacing`` the shortest lattice vector (``|i|,
+    |j| <= max_index``) within ``tolerance_deg`` of the velocity's direction; ``None`` where
+    there is none (the motion follows no low-order lattice direction: no period)."""
+    u = np.asarray(velocity, float)
+    speed = float(np.hypot(*u))
+    if speed == 0.0:
+        return None
+    best = None
+    for i in range(-max_index, max_index + 1):
+        for j in range(-max_index, max_index + 1):
+            if math.gcd(i, j) != 1:
+                continue
+            cos = (i * u[0] + j * u[1]) / (speed * math.hypot(i, j))
+            if cos >= math.cos(math.radians(tolerance_deg)):
+                length = spacing * math.hypot(i, j)
+                best = length if best is None else min(best, length)
+    return None if best is None else speed / best
+
+
 def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
     import xarray as xr
 
@@ -462,11 +486,12 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         for k, (s, p, lab) in enumerate(zip(series, pts, labels)):
             ax.loglog(s["frequency"], s["psd"], color=f"C{k}", lw=1.2, label=lab)
             ax.fill_between(s["frequency"], s["lo"], s["hi"], color=f"C{k}", alpha=0.2, lw=0)
-            u = np.hypot(*p["mean_velocity"])
-            ax.axvline(u / lat.SPACING, color=f"C{k}", lw=0.6, ls=":")
+            f_pass = passage_frequency(p["mean_velocity"], lat.SPACING)
+            if f_pass is not None:
+                ax.axvline(f_pass, color=f"C{k}", lw=0.6, ls=":")
         ax.set_xlabel("frequency [u_inf / a]")
         ax.set_ylabel("PSD of φ − Θ [rad² a / u_inf]")
-        ax.set_title(f"{title}; band: 95 % CI over filaments; dotted: |U| / λ", fontsize=9)
+        ax.set_title(f"{title}; band: 95 % CI over filaments; dotted: |U| / |R|", fontsize=9)
         ax.legend(fontsize=8)
     fig.suptitle("Fig 7: power spectral density of the orientation (Welch, per filament, "
                  "averaged)", fontsize=9)
