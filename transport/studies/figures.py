@@ -158,7 +158,8 @@ CAPTIONS = {
             "at Theta = 0, sqrt(2) lambda at pi/4; none where the motion follows no lattice "
             "direction within 1 degree). Paper: sharp peaks at Theta = 0 and pi/4 (periodic and "
             "quasi-periodic), broad spectra at pi/8 and pi/6 (chaotic).",
-    "fig8": "Sigma(t) with 95 % bands. Paper: at Theta = 0 Sigma_xx plateaus (the squeezing "
+    "fig8": "Sigma(t) with 95 % bands; the ensemble slope is fitted on the run's last three "
+            "quarters (grey), after the transient. Paper: at Theta = 0 Sigma_xx plateaus (the squeezing "
             "regime) before growing again, Sigma_yy saturates (caged); at pi/6 all three grow "
             "linearly.",
     "fig9a": "D_max versus mu_bar at Theta = pi/6 per porosity, 95 % CI. Paper: dispersion grows "
@@ -515,11 +516,11 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     points = [_analyse(g, root, quick)[i] for i in idx]
     fits = []
     for i in idx:
-        sc = g.sweep.scenes[i]
-        ms = lat.SETTINGS[quick]["min_start_cells"] * lat.cell_time(sc.flow.spacing,
-                                                                    sc.flow.mu_bar)
-        fits.append(fit_dispersion(load_track(g.point_paths(root, i)), "ensemble",
-                                   min_start=ms))
+        track = load_track(g.point_paths(root, i))
+        span = float(track.time[-1] - track.time[0])
+        # The run's last three quarters: at Theta = 0 the transient lasts ~35 a/u_inf (60
+        # cells), which the automatic window cannot see through the ensemble's wide errors.
+        fits.append(fit_dispersion(track, "ensemble", window=(span / 4, span)))
     n = min(len(f.lag) for f in fits)
     comp = ["xx", "yy", "xy"]
     ds = xr.Dataset({k: (("theta", "time", "component"), np.array([getattr(f, k)[:n]
@@ -540,8 +541,8 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
         ax.axvspan(f.window[0] * mu, f.window[1] * mu, color="0.92", zorder=-1)
         ax.set_xlabel("time [a / u_inf]")
         ax.set_ylabel("Σ [a²]")
-        ax.set_title(f"Θ = {_deg(th)}: this estimator's D_max = {f.d_max / mu:.3g} ± "
-                     f"{1.96 * f.d_max_stderr / mu:.2g} a u_inf (fit on the grey window);\n"
+        ax.set_title(f"Θ = {_deg(th)}: ensemble D_max = {f.d_max / mu:.3g} ± "
+                     f"{1.96 * f.d_max_stderr / mu:.2g} a u_inf (grey: last 3/4 of the run);\n"
                      f"time-averaged (the headline): {p['d_max_a_uinf']:.3g} ± "
                      f"{p['d_max_a_uinf_ci95']:.2g}", fontsize=8)
         ax.legend(fontsize=8)
