@@ -57,6 +57,35 @@ def test_uncertainty_reference_is_the_angle_sweeps_point(quick, tmp_path):
     assert len(dirs) == len(others) and ref.dir(tmp_path) not in dirs
 
 
+@pytest.mark.parametrize("quick", [True, False])
+def test_the_papers_point_is_run_once_for_every_study(quick, tmp_path):
+    """Fig 5 (mu_bar = 8e3), Fig 9a (8e3 at lambda/a = 1.2), Fig 7b (L/a = 0.7 at pi/4) and the
+    uncertainty reference are points of the angle sweep; every other point has its own sweep."""
+    from transport.studies import figures
+
+    theta = figures._theta_group(quick).dir(tmp_path)
+    refs = {"fig5": figures._mu_points(quick), "fig9a": figures._fig9a_points(quick),
+            "fig7b": figures._length_points(quick), "uncertainty": figures._variants(quick)}
+    shared = {name: [(i, g.sweep.scenes[i].flow.theta) for g, i in r if g.dir(tmp_path) == theta]
+              for name, r in refs.items()}
+    assert shared == {"fig5": [(2, lat.PAPER_THETA)], "fig9a": [(2, lat.PAPER_THETA)],
+                      "fig7b": [(3, math.pi / 4)], "uncertainty": [(2, lat.PAPER_THETA)]}
+    # the same scene is one directory whichever study names it (fig5 and fig9a share
+    # mu_bar = 2e3 at lambda/a = 1.2); different scenes are different directories
+    dirs: dict = {}
+    for r in refs.values():
+        for g, i in r:
+            dirs.setdefault(g.dir(tmp_path), set()).add(g.sweep.scenes[i].to_toml())
+    assert all(len(scenes) == 1 for d, scenes in dirs.items() if d != theta)
+    tomls = [next(iter(v)) for d, v in dirs.items() if d != theta]
+    assert len(tomls) == len(set(tomls))
+    (fig9a_2e3,) = [g.dir(tmp_path) for g, i in refs["fig9a"]
+                    if (g.sweep.scenes[i].flow.mu_bar, g.sweep.scenes[i].flow.spacing) == (2e3, 1.2)]
+    assert figures._mu_points(quick)[1][0].dir(tmp_path) == fig9a_2e3
+    for g, i in refs["fig9a"]:
+        assert g.sweep.scenes[i].flow.spacing in figures.FIG9A_SPACINGS
+
+
 def test_passage_frequency_follows_the_lattice_direction():
     """Along x the period is the spacing, along the diagonal sqrt(2) spacing (the sharp peak of
     Fig 7a at pi/4 sits there, not at |U|/lambda); between lattice directions there is none."""

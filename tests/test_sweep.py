@@ -230,6 +230,25 @@ def test_chunk_past_its_budget_kept_and_resumed(finished, tmp_path):
     assert_same_files(finished[1], out)
 
 
+def test_only_some_points_run(finished, tmp_path):
+    """A SweepRun with points runs those points' chunks only, bit for bit as a whole sweep
+    would; a point outside the grid is refused before anything runs."""
+    from transport.sweep import SweepRun
+
+    sweep, out = load_sweep(finished[0]), tmp_path / "out"
+    run_sweeps([SweepRun(sweep, out, points=frozenset({1}))], workers=0, progress=False)
+    assert sorted({t.point for t in unfinished(sweep, out)}) == [0, 2, 3]
+    ref = run_files(finished[1])
+    mine = run_files(out)
+    assert list(mine) == [k for k in ref if k.startswith("point-0001")]
+    for name in mine:
+        for var in mine[name]:
+            assert np.array_equal(mine[name][var], ref[name][var]), (name, var)
+    with pytest.raises(ValueError, match=r"points \[4\] are not grid points.*0\.\.3"):
+        run_sweeps([SweepRun(sweep, tmp_path / "other", points=frozenset({4}))], workers=0)
+    assert not (tmp_path / "other").exists()
+
+
 def test_inline_scene_same_as_base_file(finished, tmp_path):
     scene = (finished[0].parent / "scene.toml").read_text().replace("[", "[scene.")
     text = finished[0].read_text().replace('base = "scene.toml"', "")

@@ -351,6 +351,18 @@ def _client(workers: int | None, n_tasks: int, scheduler: str | None):
         yield client
 
 
+@dataclass(frozen=True)
+class SweepRun:
+    """One sweep of :func:`run_sweeps`: into the directory ``out``, each chunk within a
+    wall-clock budget of ``budget_s`` (:func:`run_chunk`; ``None``: none), only the chunks of
+    the grid ``points`` (``None``: every point)."""
+
+    sweep: Sweep
+    out: str | Path
+    budget_s: float | None = None
+    points: frozenset[int] | None = None
+
+
 def run_sweep(sweep: Sweep, out: str | Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
               attrs: dict | None = None) -> list[Path]:
@@ -370,10 +382,10 @@ def run_sweeps(sweeps: list[tuple], workers: int | None = None,
                scheduler: str | None = None, progress: bool = True,
                attrs: dict | None = None, allow_failed: bool = False,
                failures: list[str] | None = None) -> list[list[Path]]:
-    """:func:`run_sweep` of several ``(sweep, out)`` pairs as one set of tasks on one cluster
-    (a study's sweeps: each worker compiles its kernels once). Returns each sweep's run files.
-    A triple ``(sweep, out, budget_s)`` gives that sweep's chunks a wall-clock budget each
-    (:func:`run_chunk`). ``allow_failed``: log failed chunks instead of raising (their files
+    """:func:`run_sweep` of several sweeps as one set of tasks on one cluster (a study's
+    sweeps: each worker compiles its kernels once): ``(sweep, out)`` pairs or
+    :class:`SweepRun` (a budget per chunk, or only some points). Returns each sweep's run files
+    (of every point). ``allow_failed``: log failed chunks instead of raising (their files
     are then missing or partial; :func:`unfinished` lists them); ``failures`` receives one line
     per failed chunk."""
     from tqdm import tqdm
@@ -381,13 +393,24 @@ def run_sweeps(sweeps: list[tuple], workers: int | None = None,
     _require(scheduler is None or workers is None,
              "give either workers (a local cluster) or scheduler, not both")
     _require(workers is None or workers >= 0, f"workers must be >= 0, got {workers}")
+    runs = [item if isinstance(item, SweepRun) else SweepRun(*item) for item in sweeps]
     jobs, total, done = [], 0, 0
-    for sweep, out, *budget in sweeps:
-        out = claim(sweep, out)
-        tasks, todo = sweep.tasks(), unfinished(sweep, out)
-        label = out.name if len(sweeps) > 1 else ""
+    for run in runs:
+        if run.points is not None:
+            bad = sorted(p for p in run.points if not 0 <= p < len(run.sweep.scenes))
+            _require(not bad, f"points {bad} are not grid points of the sweep into {run.out} "
+                              f"(0..{len(run.sweep.scenes) - 1})")
+    for run in runs:
+        sweep, out = run.sweep, claim(run.sweep, run.out)
+
+        def wanted(t: Task, run=run) -> bool:
+            return run.points is None or t.point in run.points
+
+        tasks = [t for t in sweep.tasks() if wanted(t)]
+        todo = [t for t in unfinished(sweep, out) if wanted(t)]
+        label = out.name if len(runs) > 1 else ""
         jobs += [_Job(f"{label}: {t}" if label else t, sweep.scenes[t.point].to_toml(),
-                      str(t.path(out)), t.start, t.stop, *budget[:1])
+                      str(t.path(out)), t.start, t.stop, run.budget_s)
                  for t in todo]
         total, done = total + len(tasks), done + len(tasks) - len(todo)
     failed = []
@@ -405,7 +428,7 @@ def run_sweeps(sweeps: list[tuple], workers: int | None = None,
     if failed and not allow_failed:
         raise RuntimeError(f"{len(failed)} of {total} chunks failed (the others are kept; "
                            "run the sweep again to retry them):\n  " + "\n  ".join(failed))
-    return [[t.path(Path(item[1]).resolve()) for t in item[0].tasks()] for item in sweeps]
+    return [[t.path(Path(run.out).resolve()) for t in run.sweep.tasks()] for run in runs]
 
 
 #: Variables of ``sweep.nc``: name -> (where in :func:`transport.observables.summarize`'s

@@ -11,6 +11,7 @@ fractions and more). Quick: 16 filaments over 60 cells per point; full: the pape
 """
 from __future__ import annotations
 
+import inspect
 import json
 import math
 from pathlib import Path
@@ -47,6 +48,30 @@ def _plt():
 def _analyse(group: Group, root: Path, quick: bool) -> list[dict[str, Any]]:
     return [lat.analyse(group.point_paths(root, p), group.sweep.scenes[p], quick)
             for p in range(len(group.sweep.scenes))]
+
+
+def _analyse_points(refs: list[tuple[Group, int]], root: Path, quick: bool) -> list[dict]:
+    return [lat.analyse(g.point_paths(root, i), g.sweep.scenes[i], quick) for g, i in refs]
+
+
+def _point(quick: bool, **kw) -> tuple[Group, int]:
+    """The scene :func:`lattice.scene_tables` ``(quick, **kw)`` as a ``(group, point)``
+    reference: the angle sweep's point where that is the same scene with the same members, else
+    a one-point sweep tagged by what differs from the paper's point (``mu_bar2000-spacing1.5``).
+    The same scene is so one run directory, whichever study asks for it."""
+    alone, theta = lat.sweep(quick, **kw), _theta_group(quick)
+    mine = (alone.scenes[0].to_toml(), [(t.start, t.stop) for t in alone.chunks(0)])
+    for i, scene in enumerate(theta.sweep.scenes):
+        if (scene.to_toml(), [(t.start, t.stop) for t in theta.sweep.chunks(i)]) == mine:
+            return theta, i
+    defaults = {k: p.default for k, p in inspect.signature(lat.scene_tables).parameters.items()}
+    changed = sorted((k, v) for k, v in kw.items() if defaults.get(k) != v)
+    tag = "-".join(f"{k}{v:g}" if isinstance(v, (int, float)) else f"{k}{v}" for k, v in changed)
+    return Group(tag or "paper", alone), 0
+
+
+def _groups(refs: list[tuple[Group, int]]) -> list[Group]:
+    return list({g.tag: g for g, _ in refs}.values())
 
 
 def _stamp(groups: list[Group], root: Path) -> dict:
@@ -347,9 +372,8 @@ def gallery(out: Path, name: str, quick: bool, root: Path, workers, attrs, progr
 
 
 # ---------------------------------------------------------------- fig5: COM density vs mu_bar
-def _mu_groups(quick: bool) -> list[Group]:
-    return [Group(f"mu{mu:g}", lat.sweep(quick, theta=lat.PAPER_THETA, mu_bar=mu))
-            for mu in FIG5_MU]
+def _mu_points(quick: bool) -> list[tuple[Group, int]]:
+    return [_point(quick, mu_bar=mu) for mu in FIG5_MU]
 
 
 def run_fig5(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
@@ -358,9 +382,10 @@ def run_fig5(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     from transport.lattice import folded_density
 
     root = _root(out, runs)
-    groups = _mu_groups(quick)
-    lat.run_groups(groups, root, workers, attrs, progress)
-    points = [pt for g in groups for pt in _analyse(g, root, quick)]
+    refs = _mu_points(quick)
+    groups = _groups(refs)
+    lat.run_groups(refs, root, workers, attrs, progress)
+    points = _analyse_points(refs, root, quick)
     S, bins = lat.SPACING, 48
     com = np.array([folded_density(p["_frames"].com, S, bins) for p in points])
     e = np.linspace(-S / 2, S / 2, bins + 1)
@@ -368,7 +393,7 @@ def run_fig5(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
                     {"mu_bar": np.array(FIG5_MU), "x": 0.5 * (e[1:] + e[:-1]),
                      "y": 0.5 * (e[1:] + e[:-1])})
     _write(ds, out / "fig5.nc", groups, root)
-    shape = groups[0].sweep.scenes[0].obstacles.obstacle
+    shape = refs[0][0].sweep.scenes[refs[0][1]].obstacles.obstacle
     plt = _plt()
     fig, axes = plt.subplots(1, len(FIG5_MU), figsize=(3.3 * len(FIG5_MU), 3.4))
     for ax, mu, d, p in zip(axes, FIG5_MU, com, points):
@@ -423,16 +448,16 @@ def run_fig6(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
 
 
 # ---------------------------------------------------------------- fig7: orientation PSD
-def _length_group(quick: bool) -> Group:
-    return Group("length", lat.sweep(quick, {"filament.L_over_a": FIG7_LENGTHS},
-                                     theta=math.pi / 4))
+def _length_points(quick: bool) -> list[tuple[Group, int]]:
+    return [_point(quick, theta=math.pi / 4, ell=ell) for ell in FIG7_LENGTHS]
 
 
-def _psds(group: Group, root: Path) -> list[dict]:
+def _psds(refs: list[tuple[Group, int]], root: Path) -> list[dict]:
     from transport.lattice import load_orientation, orientation_psd
 
     res = []
-    for p, scene in enumerate(group.sweep.scenes):
+    for group, p in refs:
+        scene = group.sweep.scenes[p]
         phi, t = load_orientation(group.point_paths(root, p))
         res.append(orientation_psd(phi, float(np.median(np.diff(t))), scene.flow.theta,
                                    scene.flow.mu_bar))
@@ -465,10 +490,11 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     import xarray as xr
 
     root = _root(out, runs)
-    ga, gb = _theta_group(quick), _length_group(quick)
-    lat.run_groups([ga, gb], root, workers, attrs, progress)
-    pa, pb = _analyse(ga, root, quick), _analyse(gb, root, quick)
-    sa, sb = _psds(ga, root), _psds(gb, root)
+    ga, rb = _theta_group(quick), _length_points(quick)
+    ra = [(ga, i) for i in range(len(ga.sweep.scenes))]
+    lat.run_groups([ga, *rb], root, workers, attrs, progress)
+    pa, pb = _analyse(ga, root, quick), _analyse_points(rb, root, quick)
+    sa, sb = _psds(ra, root), _psds(rb, root)
     data = {}
     for tag, series, coord in (("theta", sa, lat.THETAS), ("length", sb, FIG7_LENGTHS)):
         f = series[0]["frequency"]
@@ -477,7 +503,7 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
                                     {"units": "rad^2 a/u_inf"})
         data[f"frequency_{tag}"] = ((f"frequency_{tag}",), f, {"units": "u_inf/a"})
     ds = xr.Dataset(data, {"theta": np.array(lat.THETAS), "length": np.array(FIG7_LENGTHS)})
-    _write(ds, out / "fig7.nc", [ga, gb], root)
+    _write(ds, out / "fig7.nc", _groups([*ra, *rb]), root)
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, series, pts, labels, title in (
@@ -552,11 +578,10 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
 
 
 # ---------------------------------------------------------------- fig9: D_max
-def _fig9a_groups(quick: bool) -> list[Group]:
+def _fig9a_points(quick: bool) -> list[tuple[Group, int]]:
     """One point per flow strength and spacing (``dt`` follows ``mu_bar``, the run length the
     spacing: a grid over either key would share the other's)."""
-    return [Group(f"porosity-mu{mu:g}-s{s:g}",
-                  lat.sweep(quick, theta=lat.PAPER_THETA, mu_bar=mu, spacing=s))
+    return [_point(quick, mu_bar=mu, spacing=s)
             for mu in FIG9A_MU[quick] for s in FIG9A_SPACINGS]
 
 
@@ -577,10 +602,10 @@ def _points_dataset(points: list[dict]):
 
 def run_fig9a(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
     root = _root(out, runs)
-    groups = _fig9a_groups(quick)
-    lat.run_groups(groups, root, workers, attrs, progress)
-    points = [pt for g in groups for pt in _analyse(g, root, quick)]
-    _write(_points_dataset(points), out / "fig9a.nc", groups, root)
+    refs = _fig9a_points(quick)
+    lat.run_groups(refs, root, workers, attrs, progress)
+    points = _analyse_points(refs, root, quick)
+    _write(_points_dataset(points), out / "fig9a.nc", _groups(refs), root)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     for k, s in enumerate(FIG9A_SPACINGS):
@@ -643,19 +668,9 @@ PAPER_RULE_BUDGET_S = {True: 60.0, False: 3600.0}
 
 
 def _variants(quick: bool) -> list[tuple[Group, int]]:
-    """Each variant's group and point. The reference is the angle sweep's point at the paper's
-    angle (the same scene and members: shared with Figs 4, 6, 7a, 8, 9b, not run twice)."""
-    out = []
-    for k, kw in enumerate(VARIANTS.values()):
-        if kw:
-            out.append((Group(f"variant{k}", lat.sweep(quick, theta=lat.PAPER_THETA, **kw)), 0))
-        else:
-            out.append((_theta_group(quick), list(lat.THETAS).index(lat.PAPER_THETA)))
-    return out
-
-
-def _variant_groups(quick: bool) -> list[Group]:
-    return [g for g, _ in _variants(quick)]
+    """Each variant's ``(group, point)``: the reference is the angle sweep's point at the
+    paper's angle (:func:`_point`)."""
+    return [_point(quick, **kw) for kw in VARIANTS.values()]
 
 
 def _progress_of(paths: list[Path], t_end: float) -> str:
@@ -687,10 +702,10 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
 
     root = _root(out, runs)
     variants = _variants(quick)
-    groups = [g for g, _ in variants]
-    rule_tag = groups[list(VARIANTS).index("paper's contact rule")].tag
+    groups = _groups(variants)
+    rule_tag = variants[list(VARIANTS).index("paper's contact rule")][0].tag
     failures: list[str] = []
-    lat.run_groups(groups, root, workers, attrs, progress, allow_failed=True,
+    lat.run_groups(variants, root, workers, attrs, progress, allow_failed=True,
                    budgets={rule_tag: PAPER_RULE_BUDGET_S[quick]}, failures=failures)
     rows, ref = [], None
     for k, (name, (g, point)) in enumerate(zip(VARIANTS, variants)):
@@ -829,6 +844,10 @@ def _scenes(groups_fn):
     return lambda quick: [s for g in groups_fn(quick) for s in g.sweep.scenes]
 
 
+def _point_scenes(refs_fn):
+    return lambda quick: [g.sweep.scenes[i] for g, i in refs_fn(quick)]
+
+
 register(Study("fig4", "Fig 4: chain and centre-of-mass densities in one cell, over Θ",
                "Probability densities of the chain and of its centre of mass folded into one "
                "cell at the paper's point, for four flow angles; modes per encounter and a "
@@ -836,23 +855,24 @@ register(Study("fig4", "Fig 4: chain and centre-of-mass densities in one cell, o
                _scenes(lambda q: [_theta_group(q), *_gallery_groups(q)]), run_fig4))
 register(Study("fig5", "Fig 5: centre-of-mass density at Θ = 30° for several μ̄",
                "Centre-of-mass density at Theta = pi/6 for three flow strengths.",
-               _scenes(_mu_groups), run_fig5))
+               _point_scenes(_mu_points), run_fig5))
 register(Study("fig6", "Fig 6: overlaid conformations with the centre of mass subtracted",
                "Node density relative to the centre of mass, per flow angle.",
                _scenes(lambda q: [_theta_group(q)]), run_fig6))
 register(Study("fig7", "Fig 7: power spectrum of the orientation φ(t)",
                "Welch PSD of the orientation over flow angles (a) and lengths (b).",
-               _scenes(lambda q: [_theta_group(q), _length_group(q)]), run_fig7))
+               _point_scenes(lambda q: [(_theta_group(q), i) for i in range(len(lat.THETAS))]
+                             + _length_points(q)), run_fig7))
 register(Study("fig8", "Fig 8: MSD tensor components versus time",
                "Ensemble Sigma_xx, Sigma_yy, Sigma_xy with bootstrap bands, Theta = 0, pi/6.",
                _scenes(lambda q: [_theta_group(q)]), run_fig8))
 register(Study("fig9a", "Fig 9a: D_max versus μ̄ for three porosities",
                "Largest dispersion coefficient versus flow strength at Theta = pi/6.",
-               _scenes(_fig9a_groups), run_fig9a))
+               _point_scenes(_fig9a_points), run_fig9a))
 register(Study("fig9b", "Fig 9b: D_max versus Θ",
                "Largest dispersion coefficient and mean speed versus the flow angle.",
                _scenes(lambda q: [_theta_group(q)]), run_fig9b))
 register(Study("uncertainty", "Numerical uncertainty of the headline numbers at Θ = 30°",
                "D_max, mean speed and mode fractions under N 16/32/64, dt/2, the flow table "
                "at half resolution and the paper's contact rule, against the CI.",
-               _scenes(_variant_groups), run_uncertainty))
+               _point_scenes(_variants), run_uncertainty))

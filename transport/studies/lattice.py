@@ -116,17 +116,28 @@ class Group:
         return [t.path(d.resolve()) for t in self.sweep.chunks(point)]
 
 
-def run_groups(groups: list[Group], root: Path, workers: int | None, attrs: dict | None,
+def run_groups(groups: list, root: Path, workers: int | None, attrs: dict | None,
                progress: bool, allow_failed: bool = False,
                budgets: dict[str, float] | None = None,
                failures: list[str] | None = None) -> None:
-    """Run the unfinished chunks of every group as one set of tasks; ``budgets``: tag -> a
-    wall-clock budget per chunk (:func:`transport.sweep.run_chunk`)."""
-    from transport.sweep import run_sweeps
+    """Run the unfinished chunks of ``groups`` as one set of tasks: each a :class:`Group` (every
+    point) or a ``(group, point)`` reference (that point only; a group named several times
+    runs the union once). ``budgets``: tag -> a wall-clock budget per chunk
+    (:func:`transport.sweep.run_chunk`)."""
+    from transport.sweep import SweepRun, run_sweeps
 
     budgets = budgets or {}
-    run_sweeps([(g.sweep, g.dir(root), *([budgets[g.tag]] if g.tag in budgets else []))
-                for g in groups], workers, progress=progress, attrs=attrs,
+    wanted: dict[Path, tuple[Group, set[int] | None]] = {}
+    for item in groups:
+        g, pts = (item, None) if isinstance(item, Group) else (item[0], {item[1]})
+        key = g.dir(root)
+        if key in wanted:
+            prev = wanted[key][1]
+            pts = None if prev is None or pts is None else prev | pts
+        wanted[key] = (g, pts)
+    run_sweeps([SweepRun(g.sweep, key, budgets.get(g.tag),
+                         None if pts is None else frozenset(pts))
+                for key, (g, pts) in wanted.items()], workers, progress=progress, attrs=attrs,
                allow_failed=allow_failed, failures=failures)
 
 
