@@ -45,13 +45,16 @@ def _plt():
     return plt
 
 
-def _analyse(group: Group, root: Path, quick: bool) -> list[dict[str, Any]]:
-    return [lat.analyse(group.point_paths(root, p), group.sweep.scenes[p], quick)
-            for p in range(len(group.sweep.scenes))]
+def _all_points(group: Group) -> list[tuple[Group, int]]:
+    return [(group, i) for i in range(len(group.sweep.scenes))]
 
 
 def _analyse_points(refs: list[tuple[Group, int]], root: Path, quick: bool) -> list[dict]:
     return [lat.analyse(g.point_paths(root, i), g.sweep.scenes[i], quick) for g, i in refs]
+
+
+def _analyse(group: Group, root: Path, quick: bool) -> list[dict[str, Any]]:
+    return _analyse_points(_all_points(group), root, quick)
 
 
 def _point(quick: bool, **kw) -> tuple[Group, int]:
@@ -491,9 +494,9 @@ def run_fig7(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
 
     root = _root(out, runs)
     ga, rb = _theta_group(quick), _length_points(quick)
-    ra = [(ga, i) for i in range(len(ga.sweep.scenes))]
+    ra = _all_points(ga)
     lat.run_groups([ga, *rb], root, workers, attrs, progress)
-    pa, pb = _analyse(ga, root, quick), _analyse_points(rb, root, quick)
+    pa, pb = _analyse_points(ra, root, quick), _analyse_points(rb, root, quick)
     sa, sb = _psds(ra, root), _psds(rb, root)
     data = {}
     for tag, series, coord in (("theta", sa, lat.THETAS), ("length", sb, FIG7_LENGTHS)):
@@ -539,7 +542,7 @@ def run_fig8(out: Path, quick: bool, workers=None, attrs=None, progress=True, ru
     g = _theta_group(quick)
     lat.run_groups([g], root, workers, attrs, progress)
     idx = [lat.THETAS.index(t) for t in FIG8_THETAS]
-    points = [_analyse(g, root, quick)[i] for i in idx]
+    points = _analyse_points([(g, i) for i in idx], root, quick)
     fits = []
     for i in idx:
         track = load_track(g.point_paths(root, i))
@@ -715,7 +718,7 @@ def run_uncertainty(out: Path, quick: bool, workers=None, attrs=None, progress=T
         p = None
         if not missing:
             try:
-                p = lat.analyse(g.point_paths(root, point), g.sweep.scenes[point], quick)
+                p = _analyse_points([(g, point)], root, quick)[0]
             except (ValueError, OSError, KeyError) as exc:
                 mine.append(f"analysis: {type(exc).__name__}: {exc}")
         if p is None:
@@ -861,8 +864,8 @@ register(Study("fig6", "Fig 6: overlaid conformations with the centre of mass su
                _scenes(lambda q: [_theta_group(q)]), run_fig6))
 register(Study("fig7", "Fig 7: power spectrum of the orientation φ(t)",
                "Welch PSD of the orientation over flow angles (a) and lengths (b).",
-               _point_scenes(lambda q: [(_theta_group(q), i) for i in range(len(lat.THETAS))]
-                             + _length_points(q)), run_fig7))
+               _point_scenes(lambda q: _all_points(_theta_group(q)) + _length_points(q)),
+               run_fig7))
 register(Study("fig8", "Fig 8: MSD tensor components versus time",
                "Ensemble Sigma_xx, Sigma_yy, Sigma_xy with bootstrap bands, Theta = 0, pi/6.",
                _scenes(lambda q: [_theta_group(q)]), run_fig8))
