@@ -97,7 +97,7 @@ class Stepper:
         self.filament, self.dt, self.seed = filament, float(dt), int(seed)
         self.implicitness = implicitness
         has_flow = not flow.is_zero and mu_bar != 0
-        self.fn, self.data = flow.kernel()
+        self.fkind, self.data = flow.kernel()
         self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
                              implicitness, mu_bar, PAR_RESERVED])
         self.flags = np.array([has_flow, noise, noise and ito_drift], dtype=np.int64)
@@ -121,12 +121,12 @@ class Stepper:
         if self.metropolis:
             acc = np.empty(len(q), dtype=np.int64)
             mh.advance_mh(q, members, self.seed, int(step0), int(n_steps), self.par,
-                          self.flags, self.fn, self.data, status, acc)
+                          self.flags, self.fkind, self.data, status, acc)
             self.accepted += int(acc.sum())
             self.proposed += int(np.where(status >= 0, status + 1, n_steps).sum())
         else:
             kernels.advance(q, members, self.seed, int(step0), int(n_steps), self.par,
-                            self.flags, self.fn, self.data, status)
+                            self.flags, self.fkind, self.data, status)
         bad = np.flatnonzero(status >= 0)
         if bad.size:
             m = int(bad[0])

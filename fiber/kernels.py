@@ -51,6 +51,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from flow.field import velocity_at
+
 from .rng import fill_normals, stream_key
 
 #: sqrt(1/2): Mhat^{-1/2} along the tangent, and the noise weight of an end node.
@@ -391,7 +393,7 @@ def _solve_rate(q, g, par, w, ab, rhs, out, factor):
 
 
 @njit(cache=True)
-def _load(q, z, par, flags, fn, data, w, g, flow_on, noise_on):
+def _load(q, z, par, flags, fkind, data, w, g, flow_on, noise_on):
     """``g = J^T F`` of the scaled nodal flow drag ``K u`` and/or noise ``sqrt(2kT/dt) K^{1/2} W``.
 
     Frames in ``w`` must be those of ``q``.
@@ -413,7 +415,7 @@ def _load(q, z, par, flags, fn, data, w, g, flow_on, noise_on):
         fx[i] = fy[i] = 0.0
         ttx, tty = tx[i], ty[i]
         if flow_on:
-            ux, uy = fn(data, px, py)
+            ux, uy = velocity_at(fkind, data, px, py)
             kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
             fx[i] = wr * mu_bar * (kxx * ux + kxy * uy)
             fy[i] = wr * mu_bar * (kxy * ux + kyy * uy)
@@ -448,7 +450,7 @@ def add_bending_noise(z, par, ns, g):
 
 
 @njit(cache=True)
-def step(q, z, par, flags, fn, data, w, ab, rhs, gw, rate):
+def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
 
     ``q += dt P^{-1} (g - kT (ell^4/ds) s)``, ``P = R + alpha dt A`` factored once (``g`` includes
@@ -470,7 +472,7 @@ def step(q, z, par, flags, fn, data, w, ab, rhs, gw, rate):
     for j in range(ns):
         gb[2 + j] = -sc * _lap(q, j, ns) / ds
     if noise or has_flow:
-        _load(q, z, par, flags, fn, data, w, gn, has_flow, noise)
+        _load(q, z, par, flags, fkind, data, w, gn, has_flow, noise)
         for k in range(ns + 2):
             gb[k] += gn[k]
     if noise:
@@ -490,7 +492,7 @@ def step(q, z, par, flags, fn, data, w, ab, rhs, gw, rate):
 
 
 @njit(cache=True, parallel=True)
-def advance(q, members, seed, step0, n_steps, par, flags, fn, data, status):
+def advance(q, members, seed, step0, n_steps, par, flags, fkind, data, status):
     """Advance every filament ``q[m]`` by ``n_steps`` steps in place, in parallel over ``m``.
 
     Filament ``m`` draws the normals of global step ``step0 + k`` from the stream of ensemble
@@ -514,7 +516,7 @@ def advance(q, members, seed, step0, n_steps, par, flags, fn, data, status):
             keep[:] = q[m]
             if flags[1] != 0:
                 fill_normals(key, step0 + k, z)
-            step(q[m], z, par, flags, fn, data, w, ab, rhs, gw, rate)
+            step(q[m], z, par, flags, fkind, data, w, ab, rhs, gw, rate)
             if not np.all(np.isfinite(q[m])):
                 q[m] = keep
                 status[m] = k

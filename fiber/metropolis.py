@@ -173,7 +173,7 @@ def log_acceptance(q, qn, par, w, t_sum, R, low, P, v, y):
 
 
 @njit(cache=True)
-def mh_step(q, qn, z, par, flags, fn, data, w, ab, rhs, gw, rate, t_sum, mats, base, v, y):
+def mh_step(q, qn, z, par, flags, fkind, data, w, ab, rhs, gw, rate, t_sum, mats, base, v, y):
     """Propose ``qn`` by :func:`fiber.kernels.step` (``flags``: drift off) and accept it into
     ``q`` or not; returns 1 if accepted, 0 if rejected, -1 if the proposal is not finite.
 
@@ -181,7 +181,7 @@ def mh_step(q, qn, z, par, flags, fn, data, w, ab, rhs, gw, rate, t_sum, mats, b
     those of ``qn``, then work; ``base[0]``, ``base[1]``: :func:`prepare` of ``q`` and ``qn``.
     """
     qn[:] = q
-    fk.step(qn, z, par, flags, fn, data, w, ab, rhs, gw, rate)
+    fk.step(qn, z, par, flags, fkind, data, w, ab, rhs, gw, rate)
     if not np.all(np.isfinite(qn)):
         return -1
     if not np.isfinite(base[0]):
@@ -201,7 +201,7 @@ def mh_step(q, qn, z, par, flags, fn, data, w, ab, rhs, gw, rate, t_sum, mats, b
 
 
 @njit(cache=True, parallel=True)
-def advance_mh(q, members, seed, step0, n_steps, par, flags, fn, data, status, accepted):
+def advance_mh(q, members, seed, step0, n_steps, par, flags, fkind, data, status, accepted):
     """Metropolis-adjusted :func:`fiber.kernels.advance` (no flow; ``flags`` with drift off).
 
     ``accepted[m]`` counts the accepted proposals of filament ``m``; ``status`` as in
@@ -225,7 +225,7 @@ def advance_mh(q, members, seed, step0, n_steps, par, flags, fn, data, status, a
         accepted[m] = 0
         for k in range(n_steps):
             fill_normals(key, step0 + k, z)
-            r = mh_step(q[m], qn, z, par, flags, fn, data, w, ab, rhs, gw, rate, t_sum, mats,
+            r = mh_step(q[m], qn, z, par, flags, fkind, data, w, ab, rhs, gw, rate, t_sum, mats,
                         base, v, y)
             if r < 0:
                 status[m] = k

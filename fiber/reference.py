@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flow.field import velocity_at
+
 from .kernels import normals_per_step
 from .rng import normals_reference
 
@@ -82,7 +84,7 @@ def divergence_reference(theta, ell, ds, c, adt, h=1e-5):
                for j, e in enumerate(eye))
 
 
-def _step(q, z, par, flags, fn, data):
+def _step(q, z, par, flags, fkind, data):
     ell, ds, c, kT, dt, alpha, mu_bar, _ = par
     ns = len(q) - 2
     n = ns + 1
@@ -92,7 +94,7 @@ def _step(q, z, par, flags, fn, data):
     x = q[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
     u = np.zeros(2 * n)
     if flags[0]:
-        u = mu_bar * np.array([fn(data, xi, yi) for xi, yi in x]).ravel()
+        u = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in x]).ravel()
     F = -D.T @ (A @ theta) + K @ u
     if flags[1]:
         F += np.sqrt(2 * kT / dt) * Kh @ z[:2 * n]
@@ -108,14 +110,14 @@ def _step(q, z, par, flags, fn, data):
     return q + dt * (qdot + drift)
 
 
-def advance_reference(q, members, seed, step0, n_steps, par, flags, fn, data, status):
+def advance_reference(q, members, seed, step0, n_steps, par, flags, fkind, data, status):
     """Reference of :func:`fiber.kernels.advance` (same arguments, same in-place contract)."""
     nn = normals_per_step(q.shape[1] - 1)
     for m in range(len(q)):
         status[m] = -1
         for k in range(n_steps):
             z = normals_reference(seed, int(members[m]), step0 + k, nn) if flags[1] else None
-            new = _step(q[m], z, par, flags, fn, data)
+            new = _step(q[m], z, par, flags, fkind, data)
             if not np.all(np.isfinite(new)):
                 status[m] = k
                 break
@@ -142,7 +144,7 @@ def log_acceptance_reference(q, qn, par):
     return _log_proposal(qn, q, par) - _log_proposal(q, qn, par) - de / kT
 
 
-def advance_metropolis_reference(q, members, seed, step0, n_steps, par, flags, fn, data, status,
+def advance_metropolis_reference(q, members, seed, step0, n_steps, par, flags, fkind, data, status,
                                  accepted):
     """Reference of :func:`fiber.metropolis.advance_mh` (same arguments and contract)."""
     from scipy.special import ndtr
@@ -153,7 +155,7 @@ def advance_metropolis_reference(q, members, seed, step0, n_steps, par, flags, f
         status[m], accepted[m] = -1, 0
         for k in range(n_steps):
             z = normals_reference(seed, int(members[m]), step0 + k, nn)
-            new = _step(q[m], z, par, flags, fn, data)
+            new = _step(q[m], z, par, flags, fkind, data)
             if not np.all(np.isfinite(new)):
                 status[m] = k
                 break

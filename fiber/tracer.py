@@ -33,7 +33,8 @@ import numpy as np
 from numba import njit, prange
 
 from flow import obstacle_kernels as ok
-from flow import table_kernels as TK
+from flow.field import FLOW_UNIFORM, FLOW_ZERO, velocity_at
+from flow.obstacle_kernels import SHAPE_NONE
 
 from .contact.params import ObstacleParams
 from .initial import member_rng
@@ -51,12 +52,6 @@ DRIFTS = ("heun", "euler")
 #: Wall treatments (``[obstacles] scheme``; ``auto`` is reflection).
 TRACER_SCHEMES = ("auto", "reflection", "projection")
 
-# flow and shape kinds of the kernel
-FLOW_NONE, FLOW_UNIFORM, FLOW_BICUBIC, FLOW_BILINEAR = 0, 1, 2, 3
-SHAPE_NONE, SHAPE_CIRCLE, SHAPE_ELLIPSE, SHAPE_ROUNDED, SHAPE_POLYGON = 0, 1, 2, 3, 4
-_SHAPE_KINDS = {"circle": SHAPE_CIRCLE, "ellipse": SHAPE_ELLIPSE,
-                "rounded_square": SHAPE_ROUNDED, "polygon": SHAPE_POLYGON}
-_FLOW_INTERP = {"bicubic-band": FLOW_BICUBIC, "bilinear": FLOW_BILINEAR}
 #: Reflections tried before a step falls back to the projection (a mirrored point can land in
 #: a neighbouring pillar only if the overshoot exceeds the gap between pillars).
 MAX_REFLECTIONS = 4
@@ -215,34 +210,10 @@ class TracerScene:
 
 
 @njit(cache=True)
-def _velocity(kind, data, x, y):
-    if kind == FLOW_BICUBIC:
-        return TK.bicubic_band(data, x, y)
-    if kind == FLOW_BILINEAR:
-        return TK.bilinear(data, x, y)
-    if kind == FLOW_UNIFORM:
-        return data[0], data[1]
-    return 0.0, 0.0
-
-
-@njit(cache=True)
-def _gap(kind, params, spacing, reach, x, y):
-    if kind == SHAPE_CIRCLE:
-        return ok.lattice_gap(ok.circle_gap, params, spacing, reach, x, y)
-    if kind == SHAPE_ELLIPSE:
-        return ok.lattice_gap(ok.ellipse_gap, params, spacing, reach, x, y)
-    if kind == SHAPE_ROUNDED:
-        return ok.lattice_gap(ok.rounded_square_gap, params, spacing, reach, x, y)
-    if kind == SHAPE_POLYGON:
-        return ok.lattice_gap(ok.polygon_gap, params, spacing, reach, x, y)
-    return np.inf, 0.0, 0.0
-
-
-@njit(cache=True)
 def tracer_gaps(shape_kind, oparams, spacing, reach, pts, g):
     """Signed distance of every row of ``pts (n, 2)`` to the nearest pillar into ``g``."""
     for i in range(pts.shape[0]):
-        g[i] = _gap(shape_kind, oparams, spacing, reach, pts[i, 0], pts[i, 1])[0]
+        g[i] = ok.lattice_gap(shape_kind, oparams, spacing, reach, pts[i, 0], pts[i, 1])[0]
 
 
 @njit(cache=True, parallel=True)
@@ -267,30 +238,31 @@ def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fd
             for j in range(every):
                 fill_normals(key, step0 + f * every + j, z)
                 ux, uy = 0.0, 0.0
-                if flow_kind != FLOW_NONE:
-                    ux, uy = _velocity(flow_kind, fdata, px, py)
+                if flow_kind != FLOW_ZERO:
+                    ux, uy = velocity_at(flow_kind, fdata, px, py)
                 nx = px + pe * ux * dt + amp * z[0]
                 ny = py + pe * uy * dt + amp * z[1]
-                if heun and flow_kind != FLOW_NONE:
+                if heun and flow_kind != FLOW_ZERO:
                     # predictor (brought back into the fluid if it landed in a pillar), then
                     # the trapezoidal drift with the same noise (weak order 2 for additive noise)
                     if shape_kind != SHAPE_NONE:
-                        g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                        g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
                         if g < 0.0:
                             nx -= 2.0 * g * gx
                             ny -= 2.0 * g * gy
-                    vx, vy = _velocity(flow_kind, fdata, nx, ny)
+                    vx, vy = velocity_at(flow_kind, fdata, nx, ny)
                     nx = px + 0.5 * pe * (ux + vx) * dt + amp * z[0]
                     ny = py + 0.5 * pe * (uy + vy) * dt + amp * z[1]
                 if shape_kind != SHAPE_NONE:
-                    g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                    g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
                     if g < 0.0:
                         count += 1
                         if reflect:
                             for _ in range(MAX_REFLECTIONS):
                                 nx -= 2.0 * g * gx
                                 ny -= 2.0 * g * gy
-                                g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                                g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing,
+                                                           reach, nx, ny)
                                 if g >= 0.0:
                                     break
                         for _ in range(MAX_REFLECTIONS):  # projection (or a reflection that
@@ -298,7 +270,7 @@ def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fd
                                 break
                             nx -= g * gx
                             ny -= g * gy
-                            g, gx, gy = _gap(shape_kind, oparams, spacing, reach, nx, ny)
+                            g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
                 px, py = nx, ny
             out_x[m, f, 0], out_x[m, f, 1] = px, py
             out_hits[m, f] = count
@@ -341,7 +313,7 @@ class TracerWalls:
         self.kernel_args = (SHAPE_NONE, np.zeros(1), 1.0, 0)
         if scene.walls:
             ob = scene.obstacles
-            self.kernel_args = (_SHAPE_KINDS[ob.shape], ob.obstacle.distance_kernel()[1],
+            self.kernel_args = (*ob.obstacle.distance_kernel(),
                                 float(ob.spacing), 0 if ob.obstacle.mirror_symmetric else 1)
 
     def gaps(self, pts: np.ndarray) -> np.ndarray:
@@ -360,14 +332,13 @@ class TracerStepper:
         i, fl = scene.integrator, scene.flow
         self.dt, self.seed = float(i.dt), int(i.seed)
         pe = scene.tracer.peclet
-        self.flow_kind, self.fdata = FLOW_NONE, np.zeros(1)
+        self.flow_kind, self.fdata = FLOW_ZERO, np.zeros(1)
         if pe > 0 and fl.kind == "uniform":
             self.flow_kind = FLOW_UNIFORM
             self.fdata = np.array([math.cos(fl.theta), math.sin(fl.theta)])
         elif pe > 0 and fl.kind == "lattice":
             field_ = lattice_field(scene)
-            self.flow_kind = _FLOW_INTERP[field_.interpolation]
-            self.fdata = field_.kernel()[1]
+            self.flow_kind, self.fdata = field_.kernel()
         self.walls = TracerWalls(scene)
         self.par = np.array([self.dt, pe, 1.0 if scene.reflects else 0.0,
                              1.0 if i.drift == "heun" else 0.0])

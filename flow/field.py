@@ -2,22 +2,48 @@
 
 A :class:`VelocityField` gives the imposed velocity at positions in units of the pillar
 diameter ``a``, normalised by the superficial velocity ``u_inf`` (lattice flows) or by the rate
-(shear, extension). For numba kernels it exposes a pure function and one flat ``float64``
-data array::
+(shear, extension). For numba kernels it exposes an integer kind and one flat ``float64`` data
+array::
 
-    fn, data = field.kernel()
-    ux, uy = fn(data, x, y)        # callable from inside @njit code
+    kind, data = field.kernel()
+    ux, uy = velocity_at(kind, data, x, y)     # callable from inside @njit code
 
-so an integrator takes ``(fn, data)`` and never knows which flow it is advancing in.
+so an integrator takes ``(kind, data)`` and never knows which flow it is advancing in. The kind
+is an integer rather than the lookup function itself: a kernel that took a function as an
+argument would be typed by that function object, which differs in every process, so numba's
+on-disk cache would miss and recompile the integrator in every process. A new flow adds its
+lookup, a kind and a branch of :func:`velocity_at`.
 """
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from . import table_kernels as TK
+
+#: Flow kinds of :func:`velocity_at`.
+FLOW_ZERO, FLOW_UNIFORM, FLOW_SHEAR, FLOW_EXTENSION, FLOW_BICUBIC, FLOW_BILINEAR = range(6)
+#: Kind of each tabulated interpolant (:data:`flow.table_kernels.INTERPOLANTS`).
+INTERPOLANT_KINDS = {"bicubic-band": FLOW_BICUBIC, "bilinear": FLOW_BILINEAR}
+
+
+@njit(cache=True)
+def velocity_at(kind, data, x, y):
+    """``(ux, uy)`` of the flow of kind ``kind`` with data ``data`` at ``(x, y)``."""
+    if kind == FLOW_BICUBIC:
+        return TK.bicubic_band(data, x, y)
+    if kind == FLOW_BILINEAR:
+        return TK.bilinear(data, x, y)
+    if kind == FLOW_UNIFORM:
+        return data[0], data[1]
+    if kind == FLOW_SHEAR:
+        return data[0] * y, 0.0
+    if kind == FLOW_EXTENSION:
+        return data[0] * x, -data[0] * y
+    return 0.0, 0.0
 
 
 class VelocityField(ABC):
@@ -27,44 +53,25 @@ class VelocityField(ABC):
     is_zero: bool = False
 
     @abstractmethod
-    def kernel(self) -> tuple[Callable, np.ndarray]:
-        """``(fn, data)`` with ``fn(data, x, y) -> (ux, uy)`` numba-jitted."""
+    def kernel(self) -> tuple[int, np.ndarray]:
+        """``(kind, data)`` for :func:`velocity_at` (``velocity_at(kind, data, x, y) ->
+        (ux, uy)`` inside numba code)."""
 
     def velocity(self, points: np.ndarray) -> np.ndarray:
         """Velocity at ``points`` of shape ``(n, 2)``; returns ``(n, 2)``."""
-        fn, data = self.kernel()
+        kind, data = self.kernel()
         pts = np.atleast_2d(np.asarray(points, dtype=float))
-        return _evaluate(fn, data, pts)
+        return _evaluate(kind, data, pts)
 
 
 @njit(cache=True)
-def _evaluate(fn, data, pts):
+def _evaluate(kind, data, pts):
     out = np.empty_like(pts)
     for i in range(pts.shape[0]):
-        ux, uy = fn(data, pts[i, 0], pts[i, 1])
+        ux, uy = velocity_at(kind, data, pts[i, 0], pts[i, 1])
         out[i, 0] = ux
         out[i, 1] = uy
     return out
-
-
-@njit(cache=True)
-def _zero(data, x, y):
-    return 0.0, 0.0
-
-
-@njit(cache=True)
-def _uniform(data, x, y):
-    return data[0], data[1]
-
-
-@njit(cache=True)
-def _shear(data, x, y):
-    return data[0] * y, 0.0
-
-
-@njit(cache=True)
-def _extension(data, x, y):
-    return data[0] * x, -data[0] * y
 
 
 @dataclass(frozen=True)
@@ -74,7 +81,7 @@ class NoFlow(VelocityField):
     is_zero = True
 
     def kernel(self):
-        return _zero, np.zeros(1)
+        return FLOW_ZERO, np.zeros(1)
 
 
 @dataclass(frozen=True)
@@ -85,7 +92,7 @@ class Uniform(VelocityField):
     theta: float = 0.0
 
     def kernel(self):
-        return _uniform, np.array([self.speed * np.cos(self.theta),
+        return FLOW_UNIFORM, np.array([self.speed * np.cos(self.theta),
                                    self.speed * np.sin(self.theta)])
 
 
@@ -96,7 +103,7 @@ class Shear(VelocityField):
     rate: float = 1.0
 
     def kernel(self):
-        return _shear, np.array([float(self.rate)])
+        return FLOW_SHEAR, np.array([float(self.rate)])
 
 
 @dataclass(frozen=True)
@@ -106,4 +113,4 @@ class Extension(VelocityField):
     rate: float = 1.0
 
     def kernel(self):
-        return _extension, np.array([float(self.rate)])
+        return FLOW_EXTENSION, np.array([float(self.rate)])

@@ -1,6 +1,6 @@
 """Signed distance and outward normal of one obstacle, as pure numba kernels.
 
-Every kernel has the signature ``fn(params float64[:], x, y) -> (g, nx, ny)``: ``g`` is the
+Every shape kernel has the signature ``fn(params float64[:], x, y) -> (g, nx, ny)``: ``g`` is the
 signed distance from ``(x, y)`` to the shape's boundary (positive in the fluid, negative inside
 the pillar) and ``(nx, ny)`` the unit gradient of ``g`` (the outward normal at the nearest
 boundary point). Each has a plain NumPy reference ``*_reference`` of the same signature that
@@ -17,6 +17,12 @@ asserts they agree. ``params`` layouts:
 - polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}]`` (counter-clockwise) exact distance to the
   nearest side; inside a side the sign is the side of its line, at a vertex it is + for a
   convex and - for a reflex vertex (the reference uses the even-odd crossing rule instead)
+
+Integrators take a shape as an integer kind (:data:`SHAPE_CIRCLE` ...) and its ``params``, and
+:func:`shape_gap` dispatches on the kind: a kernel that took the shape's function as an argument
+would be typed by that function object, which differs in every process, so numba's on-disk
+cache would miss and recompile it (minutes for the contact loop) in every process. A new shape
+adds its kernel, a kind and a branch of :func:`shape_gap`.
 """
 from __future__ import annotations
 
@@ -246,15 +252,36 @@ def polygon_gap_reference(params, x, y):
     return sign * d, nx, ny
 
 
+#: Shape kinds of :func:`shape_gap` (``SHAPE_NONE``: no pillar, ``g = inf``).
+SHAPE_NONE, SHAPE_CIRCLE, SHAPE_ELLIPSE, SHAPE_ROUNDED, SHAPE_POLYGON = 0, 1, 2, 3, 4
+#: Kind of each shape name (``[obstacles] shape``).
+SHAPE_KINDS = {"circle": SHAPE_CIRCLE, "ellipse": SHAPE_ELLIPSE,
+               "rounded_square": SHAPE_ROUNDED, "polygon": SHAPE_POLYGON}
+
+
 @njit(cache=True)
-def gaps(fn, params, pts, g, normal):
+def shape_gap(kind, params, x, y):
+    """``(g, nx, ny)`` of the shape of kind ``kind`` (:data:`SHAPE_KINDS`) at ``(x, y)``."""
+    if kind == SHAPE_CIRCLE:
+        return circle_gap(params, x, y)
+    if kind == SHAPE_ELLIPSE:
+        return ellipse_gap(params, x, y)
+    if kind == SHAPE_ROUNDED:
+        return rounded_square_gap(params, x, y)
+    if kind == SHAPE_POLYGON:
+        return polygon_gap(params, x, y)
+    return np.inf, 0.0, 0.0
+
+
+@njit(cache=True)
+def gaps(kind, params, pts, g, normal):
     """Signed distance and normal of every row of ``pts`` ``(n, 2)`` into ``g``, ``normal``."""
     for i in range(pts.shape[0]):
-        g[i], normal[i, 0], normal[i, 1] = fn(params, pts[i, 0], pts[i, 1])
+        g[i], normal[i, 0], normal[i, 1] = shape_gap(kind, params, pts[i, 0], pts[i, 1])
 
 
 @njit(cache=True)
-def lattice_gap(fn, params, spacing, reach, x, y):
+def lattice_gap(kind, params, spacing, reach, x, y):
     """Gap to the nearest pillar of the square lattice ``spacing`` (pillars at ``(i, j) spacing``).
 
     The home pillar is that of cell ``(round(x / S), round(y / S))``; ``reach = 1`` also checks
@@ -267,10 +294,10 @@ def lattice_gap(fn, params, spacing, reach, x, y):
     pillars two cells away are at least ``S`` away. An infinite ``spacing`` is one pillar.
     """
     if not math.isfinite(spacing):
-        return fn(params, x, y)
+        return shape_gap(kind, params, x, y)
     i, j = math.floor(x / spacing + 0.5), math.floor(y / spacing + 0.5)
     lx, ly = x - i * spacing, y - j * spacing
-    g, nx, ny = fn(params, lx, ly)
+    g, nx, ny = shape_gap(kind, params, lx, ly)
     if reach > 0:
         h = 0.5 * spacing
         for di in range(-1, 2):
@@ -279,7 +306,7 @@ def lattice_gap(fn, params, spacing, reach, x, y):
                 bx = 0.0 if di == 0 else max(0.0, h - di * lx)
                 by = 0.0 if dj == 0 else max(0.0, h - dj * ly)
                 if (di != 0 or dj != 0) and math.hypot(bx, by) < g:
-                    gg, mx, my = fn(params, lx - di * spacing, ly - dj * spacing)
+                    gg, mx, my = shape_gap(kind, params, lx - di * spacing, ly - dj * spacing)
                     if gg < g:
                         g, nx, ny = gg, mx, my
     return g, nx, ny
@@ -302,8 +329,14 @@ def lattice_gap_reference(fn, params, spacing, reach, x, y):
 
 
 @njit(cache=True)
-def lattice_gaps(fn, params, spacing, reach, pts, g, normal):
+def lattice_gaps(kind, params, spacing, reach, pts, g, normal):
     """:func:`lattice_gap` of every row of ``pts`` ``(n, 2)`` into ``g`` ``(n,)``, ``normal``."""
     for i in range(pts.shape[0]):
-        g[i], normal[i, 0], normal[i, 1] = lattice_gap(fn, params, spacing, reach,
+        g[i], normal[i, 0], normal[i, 1] = lattice_gap(kind, params, spacing, reach,
                                                        pts[i, 0], pts[i, 1])
+
+
+#: NumPy reference kernel of each shape kind (vectorised, for :func:`lattice_gap_reference`).
+SHAPE_REFERENCES = {SHAPE_CIRCLE: circle_gap_reference, SHAPE_ELLIPSE: ellipse_gap_reference,
+                    SHAPE_ROUNDED: rounded_square_gap_reference,
+                    SHAPE_POLYGON: polygon_gap_reference}

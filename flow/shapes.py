@@ -56,8 +56,9 @@ class Shape(ABC):
     smooth: ClassVar[bool] = True
 
     @abstractmethod
-    def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        """``(fn, params)``: numba ``fn(params, x, y) -> (g, nx, ny)``."""
+    def distance_kernel(self) -> tuple[int, np.ndarray]:
+        """``(kind, params)``: the shape's kind for :func:`flow.obstacle_kernels.shape_gap`
+        (``shape_gap(kind, params, x, y) -> (g, nx, ny)`` inside numba code)."""
 
     def params(self) -> dict[str, Any]:
         """Parameters that define the shape (for metadata, scenes, cache keys)."""
@@ -157,8 +158,8 @@ class Circle(Shape):
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         return occ.addCurveLoop([occ.addCircle(x0, y0, 0.0, self.diameter / 2)])
 
-    def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        return ok.circle_gap, np.array([self.diameter / 2])
+    def distance_kernel(self) -> tuple[int, np.ndarray]:
+        return ok.SHAPE_CIRCLE, np.array([self.diameter / 2])
 
 
 @dataclass(frozen=True)
@@ -199,8 +200,8 @@ class Ellipse(Shape):
             occ.rotate([(1, e)], x0, y0, 0.0, 0.0, 0.0, 1.0, math.pi / 2)
         return occ.addCurveLoop([e])
 
-    def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        return ok.ellipse_gap, np.array([self.semi_x, self.semi_y])
+    def distance_kernel(self) -> tuple[int, np.ndarray]:
+        return ok.SHAPE_ELLIPSE, np.array([self.semi_x, self.semi_y])
 
 
 def _arclength_map(t: np.ndarray, perimeter: float) -> np.ndarray:
@@ -271,8 +272,8 @@ class RoundedSquare(Shape):
                         ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.rounded_square_gap_reference, points)
 
-    def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        return ok.rounded_square_gap, np.array([self.half_side, self.corner_radius])
+    def distance_kernel(self) -> tuple[int, np.ndarray]:
+        return ok.SHAPE_ROUNDED, np.array([self.half_side, self.corner_radius])
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         """Four OCC lines and four circle arcs, counter-clockwise from ``(h, -c)``."""
@@ -382,8 +383,8 @@ class Polygon(Shape):
                         ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.polygon_gap_reference, points)
 
-    def distance_kernel(self) -> tuple[Callable, np.ndarray]:
-        return ok.polygon_gap, np.concatenate([[len(self.vertices)], self._v.ravel()])
+    def distance_kernel(self) -> tuple[int, np.ndarray]:
+        return ok.SHAPE_POLYGON, np.concatenate([[len(self.vertices)], self._v.ravel()])
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         pts = [occ.addPoint(x0 + x, y0 + y, 0.0, mesh_size) for x, y in self.vertices]

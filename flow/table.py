@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import table_kernels as TK
-from .field import VelocityField
+from .field import INTERPOLANT_KINDS, VelocityField
 from .lattice import Lattice
 
 log = logging.getLogger(__name__)
@@ -306,4 +306,4 @@ class LatticeFlow(VelocityField):
         self._data = pack(table, self.theta)
 
     def kernel(self):
-        return TK.INTERPOLANTS[self.interpolation][0], self._data
+        return INTERPOLANT_KINDS[self.interpolation], self._data

@@ -1,4 +1,4 @@
-"""Numba lookups of a tabulated cell flow: ``fn(data, x, y) -> (ux, uy)``.
+"""Numba lookups of a tabulated cell flow: ``bicubic_band(data, x, y) -> (ux, uy)``, ``bilinear``.
 
 ``data`` is one flat ``float64`` array (built by :func:`flow.table.pack`): a header (see the
 ``H_*`` indices), then padded full-cell arrays. Two interpolants share it:

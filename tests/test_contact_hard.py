@@ -55,8 +55,8 @@ def test_hard_step_agrees_with_dense_reference(lp):
     st, q, z = _pressed(lp)
     out = st.hard_step_once(q, z)
     assert out["lcp"] == hard.LCP_OK and out["active"] > 0
-    ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
-    qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
+    ref_fn = ok.SHAPE_REFERENCES[st.okind]
+    qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fkind, st.data, ref_fn,
                                          st.oparams, st.spacing, st.reach, st.ctl[8], st.ctl[9])
     assert len(rr) == out["rows"]
     np.testing.assert_allclose(out["q"], qr, rtol=1e-9, atol=1e-12)

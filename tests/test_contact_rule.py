@@ -83,17 +83,17 @@ def test_in_place_and_inside_pillar_raises():
 def test_penetrates_and_min_gap_agree_with_reference(shape, params):
     """Per member: the smallest gap over its nodes and whether any node has ``g <= 0``."""
     lat = ObstacleLattice(ObstacleParams(shape=shape, shape_params=params, spacing=1.5), 1.0)
-    fn, data, spacing, reach = lat.kernel_args
-    ref_fn = getattr(ok, fn.__name__ + "_reference")
+    kind, data, spacing, reach = lat.kernel_args
+    ref_fn = ok.SHAPE_REFERENCES[kind]
     rng = np.random.default_rng(5)
     x = rng.uniform(-4, 4, (64, 30, 2))
     x[0] = rng.uniform(0.8, 0.9, (30, 2))  # all nodes between pillars: never inside
     got, ref = np.empty(64), np.empty(64)
-    ck.member_min_gap(fn, data, spacing, reach, x, got)
+    ck.member_min_gap(kind, data, spacing, reach, x, got)
     ck.member_min_gap_reference(ref_fn, data, spacing, reach, x, ref)
     assert np.allclose(got, ref, atol=1e-13)
     pen, pen_ref = np.empty(64, dtype=bool), np.empty(64, dtype=bool)
-    ck.penetrates(fn, data, spacing, reach, x, pen)
+    ck.penetrates(kind, data, spacing, reach, x, pen)
     ck.penetrates_reference(ref_fn, data, spacing, reach, x, pen_ref)
     assert np.array_equal(pen, pen_ref) and np.array_equal(pen, lat.penetrates(x))
     assert not pen[0] and pen.sum() > 10

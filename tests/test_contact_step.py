@@ -44,10 +44,10 @@ def _kernel_step(q, z, stepper: ContactStepper):
     nr = 3 * n - 1
     x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     cg.node_positions(q, stepper.par[1], x)
-    cg.node_gaps(stepper.ofn, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
+    cg.node_gaps(stepper.okind, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
     qn = q.copy()
     out = es.evans_step(
-        qn, q.copy(), z, stepper.par, stepper.flags, stepper.fn, stepper.data, stepper.ofn,
+        qn, q.copy(), z, stepper.par, stepper.flags, stepper.fkind, stepper.data, stepper.okind,
         stepper.oparams, stepper.spacing, stepper.reach, stepper.ctl[cs.C_EPS], 4.0,
         np.zeros((N_WORK_ROWS, nq)), np.zeros((nr, 2 * BAND + 1)), np.zeros(nr),
         np.zeros((nr, 2 * BAND + 1)), np.zeros(nr), np.empty_like(stepper.par),
@@ -76,8 +76,8 @@ def test_step_agrees_with_dense_reference(lp):
     it is the plain step's (fiber.kernels vs fiber.reference), not the contact step's."""
     st, q, z = _pressed(lp, 1e3, drift=False)
     qk, (gk, pk) = _kernel_step(q, z, st)
-    ref_fn = getattr(ok, st.ofn.__name__ + "_reference")
-    qr, gr, pr = evans_step_reference(q, z, st.par, st.flags, st.fn, st.data, ref_fn,
+    ref_fn = ok.SHAPE_REFERENCES[st.okind]
+    qr, gr, pr = evans_step_reference(q, z, st.par, st.flags, st.fkind, st.data, ref_fn,
                                       st.oparams, st.spacing, st.reach, st.ctl[cs.C_EPS], 4.0)
     assert pk > 0  # the rule acted
     np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
@@ -91,7 +91,7 @@ def _kernel_explicit_velocity(st, q, z):
     w = np.zeros((N_WORK_ROWS, nq))
     kernels.node_frames(q[2:], w[kernels._CS], w[kernels._SN], w[kernels._TX], w[kernels._TY])
     F = np.empty((n, 2))
-    es.explicit_velocity(q, z, st.par, st.flags, st.fn, st.data, w, np.zeros((nr, 2 * BAND + 1)),
+    es.explicit_velocity(q, z, st.par, st.flags, st.fkind, st.data, w, np.zeros((nr, 2 * BAND + 1)),
                          np.zeros(nr), np.empty_like(st.par), np.zeros((3, nq)), F,
                          np.empty((n, 2)))
     return F
@@ -104,7 +104,7 @@ def test_explicit_velocity_has_the_explicit_tension(lp):
     velocity (C v = 0), which flow + noise alone is not; the tension is on (F != flow + noise)."""
     st, q, z = _pressed(lp, 10.0)  # gentle flow: the tension is a few % of it
     F = _kernel_explicit_velocity(st, q, z)
-    ref = explicit_velocity_reference(q, z, st.par, st.flags, st.fn, st.data)
+    ref = explicit_velocity_reference(q, z, st.par, st.flags, st.fkind, st.data)
     np.testing.assert_allclose(F, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
     f = st.filament
     _, K, _, D, A = _matrices(q[2:], f.L_over_a, f.ds, f.c)
@@ -201,9 +201,9 @@ def test_no_obstacle_scene_does_no_contact_work_and_is_bit_identical():
     q = initial_states(scene)
     alpha = resolve_implicitness(i.implicitness, noise=f.kT > 0)
     par = np.array([f.L_over_a, f.ds, f.c, f.kT, i.dt, alpha, 1e5, PAR_RESERVED])
-    fn, data = Uniform(1.0, 0.0).kernel()
+    kind, data = Uniform(1.0, 0.0).kernel()
     status = np.empty(len(q), dtype=np.int64)
-    kernels.advance(q, np.arange(len(q)), 7, 0, i.n_steps, par, np.array([1, 1, 1]), fn, data,
+    kernels.advance(q, np.arange(len(q)), 7, 0, i.n_steps, par, np.array([1, 1, 1]), kind, data,
                     status)
     np.testing.assert_array_equal(simulate(scene).q[:, -1], q)
 

@@ -34,8 +34,8 @@ def test_kernel_matches_numpy_reference(lp, flow, mu, drift, tol, alpha):
     q = _states(12, np.random.default_rng(1))
     q1, q2, s = q.copy(), q.copy(), np.empty(2, np.int64)
     members = np.array([3, 7])
-    kernels.advance(q1, members, 5, 10, 20, st.par, st.flags, st.fn, st.data, s)
-    advance_reference(q2, members, 5, 10, 20, st.par, st.flags, st.fn, st.data, s)
+    kernels.advance(q1, members, 5, 10, 20, st.par, st.flags, st.fkind, st.data, s)
+    advance_reference(q2, members, 5, 10, 20, st.par, st.flags, st.fkind, st.data, s)
     assert np.abs(q1 - q).max() > 1e-3  # something happened
     assert np.abs(q1 - q2).max() < tol * max(1.0, np.abs(q).max())
 

@@ -55,8 +55,8 @@ def test_kernel_matches_numpy_reference():
     q1, q2 = q.copy(), q.copy()
     status, a1, a2 = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64)
     members = np.array([4, 0, 9])
-    mh.advance_mh(q1, members, 5, 7, steps, s.par, s.flags, s.fn, s.data, status, a1)
-    advance_metropolis_reference(q2, members, 5, 7, steps, s.par, s.flags, s.fn, s.data, status,
+    mh.advance_mh(q1, members, 5, 7, steps, s.par, s.flags, s.fkind, s.data, status, a1)
+    advance_metropolis_reference(q2, members, 5, 7, steps, s.par, s.flags, s.fkind, s.data, status,
                                  a2)
     assert np.array_equal(a1, a2)
     assert 0 < a1.sum() < m * steps  # both accepted and rejected moves were exercised

@@ -13,8 +13,8 @@ SHAPES = [Circle(), Circle(0.3), Ellipse(), Ellipse(0.3, 0.45), Ellipse(0.5, 0.0
 IDS = [f"{s.kind}{i}" for i, s in enumerate(SHAPES)]
 
 
-def _reference(fn):
-    return getattr(ok, fn.__name__ + "_reference")
+def _reference(kind):
+    return ok.SHAPE_REFERENCES[kind]
 
 
 def _hard_points(shape, n=2000, seed=0):
@@ -31,11 +31,11 @@ def _hard_points(shape, n=2000, seed=0):
 
 @pytest.mark.parametrize("shape", SHAPES, ids=IDS)
 def test_kernel_agrees_with_reference(shape):
-    fn, params = shape.distance_kernel()
+    kind, params = shape.distance_kernel()
     pts = _hard_points(shape)
     g, normal = np.empty(len(pts)), np.empty_like(pts)
-    ok.gaps(fn, params, pts, g, normal)
-    gr, nx, ny = _reference(fn)(params, pts[:, 0], pts[:, 1])
+    ok.gaps(kind, params, pts, g, normal)
+    gr, nx, ny = _reference(kind)(params, pts[:, 0], pts[:, 1])
     scale = 1.0 + np.hypot(pts[:, 0], pts[:, 1])
     assert np.all(np.abs(g - gr) <= 1e-13 * scale)
     # normals may differ only where the nearest point is not unique (centre of a circle)
@@ -47,10 +47,10 @@ def test_kernel_agrees_with_reference(shape):
 def test_ellipse_nearest_point_to_machine_precision(shape):
     """The foot ``q = x - g n`` is on the ellipse and ``x - q`` is normal there, to ~1e-14, and
     no dense boundary sample is nearer (a stationary point that is the global minimum)."""
-    fn, params = shape.distance_kernel()
+    kind, params = shape.distance_kernel()
     pts = _hard_points(shape, n=20000)[:-20]  # far points: relative precision only
     g, n = np.empty(len(pts)), np.empty_like(pts)
-    ok.gaps(fn, params, pts, g, n)
+    ok.gaps(kind, params, pts, g, n)
     q = pts - g[:, None] * n
     a, b = shape.semi_x, shape.semi_y
     assert np.abs((q[:, 0] / a) ** 2 + (q[:, 1] / b) ** 2 - 1).max() < 1e-14 * max(a, b) / min(a, b)
@@ -92,14 +92,14 @@ def test_lattice_gap_is_nearest_pillar(shape, spacing_factor):
     kernel and reference agree."""
     hx, hy = shape.half_extent()
     spacing = spacing_factor * 2 * max(hx, hy)
-    fn, params = shape.distance_kernel()
+    kind, params = shape.distance_kernel()
     reach = 0 if shape.mirror_symmetric else 1
     pts = _lattice_points(spacing)
     g, n = np.empty(len(pts)), np.empty_like(pts)
-    ok.lattice_gaps(fn, params, spacing, reach, pts, g, n)
+    ok.lattice_gaps(kind, params, spacing, reach, pts, g, n)
     tol = 1e-13 * (1 + np.abs(pts).max(axis=1))
     assert np.all(np.abs(g - _brute_lattice(shape, spacing, pts[:, 0], pts[:, 1])) <= tol + 1e-9)
-    gr, nx, ny = ok.lattice_gap_reference(_reference(fn), params, spacing, reach, pts[:, 0],
+    gr, nx, ny = ok.lattice_gap_reference(_reference(kind), params, spacing, reach, pts[:, 0],
                                           pts[:, 1])
     assert np.all(np.abs(g - gr) <= tol)
 
@@ -108,18 +108,18 @@ def test_home_pillar_alone_is_wrong_for_an_asymmetric_polygon():
     """Why the 3x3 search exists: near the cell corners the nearest surface of the arrow
     polygon can belong to a neighbour's pillar."""
     shape, spacing = Polygon(ARROW), 1.0
-    fn, params = shape.distance_kernel()
+    kind, params = shape.distance_kernel()
     pts = _lattice_points(spacing)
     g0, g1, n = np.empty(len(pts)), np.empty(len(pts)), np.empty_like(pts)
-    ok.lattice_gaps(fn, params, spacing, 0, pts, g0, n)
-    ok.lattice_gaps(fn, params, spacing, 1, pts, g1, n)
+    ok.lattice_gaps(kind, params, spacing, 0, pts, g0, n)
+    ok.lattice_gaps(kind, params, spacing, 1, pts, g1, n)
     assert np.sum(g0 > g1 + 1e-6) > 10
 
 
 def test_infinite_spacing_is_one_pillar():
-    fn, params = Circle().distance_kernel()
+    kind, params = Circle().distance_kernel()
     pts = np.array([[3.0, 4.0], [0.0, 0.6], [-1e6, 0.0]])
     g, n = np.empty(3), np.empty_like(pts)
-    ok.lattice_gaps(fn, params, math.inf, 0, pts, g, n)
+    ok.lattice_gaps(kind, params, math.inf, 0, pts, g, n)
     assert np.allclose(g, [4.5, 0.1, 1e6 - 0.5])
     assert np.allclose(n, [[0.6, 0.8], [0.0, 1.0], [-1.0, 0.0]])

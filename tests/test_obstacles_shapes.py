@@ -6,6 +6,7 @@ import pytest
 from matplotlib.path import Path
 
 from flow import fem
+from flow import obstacle_kernels as ok
 from flow.lattice import Lattice
 from flow.mesh import MeshSizes, build_cell_mesh
 from flow.shapes import SHAPES, Circle, Ellipse, Polygon, RoundedSquare, make_shape
@@ -106,8 +107,8 @@ def test_registry_round_trip_and_kernel(kind):
     shape = SHAPES[kind]()
     params = dict(shape.params())
     assert make_shape(params.pop("shape"), **params) == shape
-    fn, data = shape.distance_kernel()
-    assert data.dtype == np.float64 and callable(fn)
+    kind, data = shape.distance_kernel()
+    assert data.dtype == np.float64 and kind in ok.SHAPE_REFERENCES
 
 
 @pytest.mark.parametrize("kwargs, key", [

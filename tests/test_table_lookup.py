@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from flow import Ellipse, Lattice, bem
-from flow.field import VelocityField
+from flow.field import VelocityField, velocity_at
 from flow.shapes import Shape
 from flow.table import LatticeFlow, build
 from flow.table_kernels import INTERPOLANTS
@@ -30,11 +30,11 @@ def ellipse():
 @pytest.mark.parametrize("interp", sorted(INTERPOLANTS))
 def test_numba_lookup_matches_numpy_reference(dense, interp):
     lattice, _, tables = dense
-    fn, data = LatticeFlow(tables[32], THETA, interp).kernel()
+    kind, data = LatticeFlow(tables[32], THETA, interp).kernel()
     ref = INTERPOLANTS[interp][1]
     pts = np.vstack([np.random.default_rng(1).uniform(-3, 3, (300, 2)),
                      sample_points(lattice, 200)["near"][:100]])
-    got = np.array([fn(data, x, y) for x, y in pts])
+    got = np.array([velocity_at(kind, data, x, y) for x, y in pts])
     want = np.array([ref(data, x, y) for x, y in pts])
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
 
@@ -68,12 +68,13 @@ def test_velocity_field_interface_periodic_and_zero_inside(dense):
     lattice, _, tables = dense
     flow = LatticeFlow(tables[64], THETA)
     assert isinstance(flow, VelocityField)
-    fn, data = flow.kernel()
+    kind, data = flow.kernel()
     assert data.dtype == np.float64 and data.ndim == 1
     p = np.array([[0.55, 0.1], [0.3, -0.45]])
     S = lattice.spacing
     np.testing.assert_allclose(flow.velocity(p + [3 * S, -2 * S]), flow.velocity(p), atol=1e-12)
-    assert fn(data, 0.1, 0.2) == (0.0, 0.0) and fn(data, S + 0.49, 0.0) == (0.0, 0.0)
+    assert velocity_at(kind, data, 0.1, 0.2) == (0.0, 0.0)
+    assert velocity_at(kind, data, S + 0.49, 0.0) == (0.0, 0.0)
 
 
 # interior lines (on the cell edge the mean velocity is the normalised flux by definition)

@@ -63,7 +63,7 @@ def nodal_velocity(par, w, F):
 
 
 @njit(cache=True)
-def explicit_velocity(q, z, par, flags, fn, data, w, ab0, rhs0, par0, ge, F, vb):
+def explicit_velocity(q, z, par, flags, fkind, data, w, ab0, rhs0, par0, ge, F, vb):
     """Explicit nodal velocity ``F`` at ``q``: flow ``mu_bar u``, noise (nodal, and the bending
     noise of the theta-method at ``alpha > 1/2``) and the line tension of the explicit state;
     frames of ``q`` in ``w``.
@@ -86,7 +86,7 @@ def explicit_velocity(q, z, par, flags, fn, data, w, ab0, rhs0, par0, ge, F, vb)
         gbend[2 + j] = -sc * fk._lap(q, j, ns) / ds
     gsum[:] = 0.0
     if flags[0] != 0 or flags[1] != 0:
-        fk._load(q, z, par, flags, fn, data, w, gsum, flags[0] != 0, flags[1] != 0)
+        fk._load(q, z, par, flags, fkind, data, w, gsum, flags[0] != 0, flags[1] != 0)
     if flags[1] != 0:  # the theta-method's bending noise is noise: explicit (alpha > 1/2 only)
         fk.add_bending_noise(z, par, ns, gsum)
     for k in range(ns + 2):
@@ -102,7 +102,7 @@ def explicit_velocity(q, z, par, flags, fn, data, w, ab0, rhs0, par0, ge, F, vb)
 
 
 @njit(cache=True)
-def correct_step(q, keep, z, par, flags, fn, data, w, ab, rhs, ab0, rhs0, par0, ge, gtmp, corr,
+def correct_step(q, keep, z, par, flags, fkind, data, w, ab, rhs, ab0, rhs0, par0, ge, gtmp, corr,
                  g, p, eps_c, m, F, Fc):
     """Add ``dt P^{-1} J^T K (Fc - F)`` to the trial state ``q`` (``keep``: the old state);
     returns the largest nodal correction ``dt |Fc - F|``.
@@ -113,7 +113,7 @@ def correct_step(q, keep, z, par, flags, fn, data, w, ab, rhs, ab0, rhs0, par0, 
     ds, c, dt = par[1], par[2], par[4]
     ns = q.shape[0] - 2
     n = ns + 1
-    explicit_velocity(keep, z, par, flags, fn, data, w, ab0, rhs0, par0, ge, F, Fc)
+    explicit_velocity(keep, z, par, flags, fkind, data, w, ab0, rhs0, par0, ge, F, Fc)
     apply_contact(F, g, p, eps_c, m, Fc)
     push = 0.0
     for i in range(n):
@@ -133,24 +133,24 @@ def correct_step(q, keep, z, par, flags, fn, data, w, ab, rhs, ab0, rhs0, par0, 
 
 
 @njit(cache=True)
-def explicit_penetrates(keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, w, ab0,
+def explicit_penetrates(keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, w, ab0,
                         rhs0, par0, ge, x, g, p, eps_c, m, F, Fc, gt, pt):
     """``True`` if the explicit-only displacement ``x + dt Fc`` puts a node at ``g <= 0``.
 
     ``x``, ``g``, ``p``: nodes, gaps and normals of ``keep``.
     """
     fk.node_frames(keep[2:], w[fk._CS], w[fk._SN], w[fk._TX], w[fk._TY])
-    explicit_velocity(keep, z, par, flags, fn, data, w, ab0, rhs0, par0, ge, F, Fc)
+    explicit_velocity(keep, z, par, flags, fkind, data, w, ab0, rhs0, par0, ge, F, Fc)
     apply_contact(F, g, p, eps_c, m, Fc)
     dt = par[4]
     for i in range(x.shape[0]):
         Fc[i, 0] = x[i, 0] + dt * Fc[i, 0]
         Fc[i, 1] = x[i, 1] + dt * Fc[i, 1]
-    return not node_gaps(ofn, oparams, spacing, reach, Fc, gt, pt) > 0.0
+    return not node_gaps(okind, oparams, spacing, reach, Fc, gt, pt) > 0.0
 
 
 @njit(cache=True)
-def evans_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, eps_c, m, w,
+def evans_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, eps_c, m, w,
                ab, rhs, ab0, rhs0, par0, gw, rate, x, g, p, F, Fc, xn, gn, pn):
     """One attempted step of ``q`` in place (``keep``: copy of the old state, gaps ``g``, ``p``
     of its nodes ``x``); returns the smallest gap of the trial state (nodes ``xn``, ``gn``,
@@ -159,19 +159,19 @@ def evans_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, e
     (like ``par``): work of the explicit tension solve (:func:`explicit_velocity`).
     """
     ds = par[1]
-    fk.step(q, z, par, flags, fn, data, w, ab, rhs, gw[:4], rate)
+    fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     near = False
     for i in range(g.shape[0]):
         near = near or g[i] < eps_c
     push = 0.0
     if near:
-        push = correct_step(q, keep, z, par, flags, fn, data, w, ab, rhs, ab0, rhs0, par0, gw[7:],
+        push = correct_step(q, keep, z, par, flags, fkind, data, w, ab, rhs, ab0, rhs0, par0, gw[7:],
                             gw[5], gw[6], g, p, eps_c, m, F, Fc)
     for k in range(q.shape[0]):
         if not math.isfinite(q[k]):
             return np.nan, push
     node_positions(q, ds, xn)
-    return node_gaps(ofn, oparams, spacing, reach, xn, gn, pn), push
+    return node_gaps(okind, oparams, spacing, reach, xn, gn, pn), push
 
 
 @njit(cache=True)

@@ -29,11 +29,11 @@ def node_positions_reference(q, ds, x):
 
 
 @njit(cache=True)
-def node_gaps(ofn, oparams, spacing, reach, x, g, p):
+def node_gaps(okind, oparams, spacing, reach, x, g, p):
     """Gaps ``g`` and normals ``p`` of the nodes ``x``; returns the smallest gap (nan-aware)."""
     best = np.inf
     for i in range(x.shape[0]):
-        g[i], p[i, 0], p[i, 1] = lattice_gap(ofn, oparams, spacing, reach, x[i, 0], x[i, 1])
+        g[i], p[i, 0], p[i, 1] = lattice_gap(okind, oparams, spacing, reach, x[i, 0], x[i, 1])
         if not g[i] >= best:  # also catches nan
             best = g[i]
     return best

@@ -194,7 +194,7 @@ def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
 
 
 @njit(cache=True)
-def _hold_verdict(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, w, ab, rhs,
+def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, w, ab, rhs,
                   gnoise, rate_n, rate, xn, gn, pn):
     """The ``hold`` scheme's verdict on the unconstrained trial ``q``: ``TRIAL_ADMISSIBLE``
     (every node outside; nodes, gaps and normals of ``q`` in ``xn``, ``gn``, ``pn``), ``HOLD``
@@ -213,17 +213,17 @@ def _hold_verdict(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach
     ds = par[1]
     ns = q.shape[0] - 2
     node_positions(q, ds, xn)
-    if node_gaps(ofn, oparams, spacing, reach, xn, gn, pn) > 0.0:
+    if node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0:
         return TRIAL_ADMISSIBLE
     gnoise[:] = 0.0
-    fk._load(keep, z, par, flags, fn, data, w, gnoise, False, True)
+    fk._load(keep, z, par, flags, fkind, data, w, gnoise, False, True)
     fk.add_bending_noise(z, par, ns, gnoise)
     fk._solve_rate(keep, gnoise, par, w, ab, rhs, rate_n, False)
     dt = par[4]
     for k in range(q.shape[0]):
         rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
     node_positions(rate_n, ds, xn)
-    return HOLD if node_gaps(ofn, oparams, spacing, reach, xn, gn, pn) > 0.0 else CONTACT
+    return HOLD if node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0 else CONTACT
 
 
 @njit(cache=True)
@@ -245,7 +245,7 @@ def _reflect(M, b, k, lam):
 
 
 @njit(cache=True)
-def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, delta, radius,
+def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, delta, radius,
               w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0,
               reflect=False, hold=False):
     """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
@@ -261,10 +261,10 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
     """
     ds, dt = par[1], par[4]
     n = x.shape[0]
-    fk.step(q, z, par, flags, fn, data, w, ab, rhs, gw[:4], rate)
+    fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     cs, sn = w[fk._CS], w[fk._SN]
     if hold:
-        verdict = _hold_verdict(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach,
+        verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach,
                                 w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn)
         if verdict == TRIAL_ADMISSIBLE:
             return gn.min(), 0, 0, 0, LCP_OK, False
@@ -304,7 +304,7 @@ def hard_step(q, keep, z, par, flags, fn, data, ofn, oparams, spacing, reach, de
             if not math.isfinite(q[j]):
                 return np.nan, k, 0, repairs, status, False
         node_positions(q, ds, xn)
-        gmin = node_gaps(ofn, oparams, spacing, reach, xn, gn, pn)
+        gmin = node_gaps(okind, oparams, spacing, reach, xn, gn, pn)
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
             break
         repairs += 1

@@ -131,7 +131,7 @@ def _trace(trace, trace_n, m, qm):
 
 
 @njit(cache=True, parallel=True)
-def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams, spacing, reach,
+def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, oparams, spacing, reach,
                     ctl, n_normals, dts, counters, stats, gap_hist, att_hist, rej_hist, ep_hist,
                     status, trace, trace_n):
     """Advance every member ``q[m]`` by simulated time ``t_span`` with reject-and-retry steps.
@@ -179,7 +179,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
         st = stats[mm]
         status[mm] = -1
         node_positions(q[mm], par[1], x)
-        if not node_gaps(ofn, oparams, spacing, reach, x, g, p) > 0.0:
+        if not node_gaps(okind, oparams, spacing, reach, x, g, p) > 0.0:
             status[mm] = 2
             continue
         t = 0.0
@@ -199,14 +199,14 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
             att_hist[mm, b] += 1
             if is_hard:
                 gmin, rows, active, repairs, lcp, held = hard.hard_step(
-                    q[mm], keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, delta,
+                    q[mm], keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, delta,
                     radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
                     bb, lam, F, Fc, reflect, hold)
                 accept = gmin > 0.0
                 _record_hard(st, rows, active, repairs, accept, held)
                 close, push = False, 0.0
             else:
-                gmin, push = evans_step(q[mm], keep, z, parm, flags, fn, data, ofn, oparams,
+                gmin, push = evans_step(q[mm], keep, z, parm, flags, fkind, data, okind, oparams,
                                         spacing, reach, eps_c, mexp, w, ab, rhs, ab0, rhs0, par0,
                                         gw, rate, x, g, p, F, Fc, xn, gn, pn)
                 close = push_max < np.inf and gmin > 0.0 and not approach_ok(g, gn, eps_c)
@@ -232,7 +232,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fn, data, ofn, oparams
                 else:
                     st[S_REJ_INSIDE] += 1
             elif _reject_cause(st, gmin, push, close, push_max) and not explicit_penetrates(
-                    keep, z, parm, flags, fn, data, ofn, oparams, spacing, reach, w, ab0, rhs0,
+                    keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, w, ab0, rhs0,
                     par0, gw[7:], x, g, p, eps_c, mexp, F, Fc, gn, pn):
                 st[S_REJ_IMPLICIT] += 1
             dts[mm] = dt * shrink

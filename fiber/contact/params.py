@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -170,7 +169,8 @@ class ObstacleParams:
 class ObstacleLattice:
     """The obstacle lattice of a scene bound to its kernels, for a filament of length ``ell``.
 
-    ``kernel_args`` ``(fn, params, spacing, reach)`` is what njit integrators pass to
+    ``kernel_args`` ``(kind, params, spacing, reach)`` (the shape kind of
+    :func:`flow.obstacle_kernels.shape_gap`) is what njit integrators pass to
     :func:`fiber.contact.evans.contact_velocity` and :func:`~fiber.contact.evans.penetrates`.
     """
 
@@ -187,10 +187,10 @@ class ObstacleLattice:
         return self.params.eps_c * self.ell
 
     @property
-    def kernel_args(self) -> tuple[Callable, np.ndarray, float, int]:
-        fn, data = self.params.obstacle.distance_kernel()
+    def kernel_args(self) -> tuple[int, np.ndarray, float, int]:
+        kind, data = self.params.obstacle.distance_kernel()
         reach = 0 if self.params.obstacle.mirror_symmetric else 1  # see lattice_gap
-        return fn, data, float(self.params.spacing), reach
+        return kind, data, float(self.params.spacing), reach
 
     def gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gap and outward normal of the nearest pillar for nodes ``x`` ``(n, 2)``."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flow.field import velocity_at
 from flow.obstacle_kernels import lattice_gap_reference
 
 from ..reference import _matrices, _step, bending_noise_reference
@@ -46,7 +47,7 @@ def _constraints(theta, n):
     return C
 
 
-def explicit_velocity_reference(q, z, par, flags, fn, data):
+def explicit_velocity_reference(q, z, par, flags, fkind, data):
     """Explicit nodal velocity ``u_e`` ``(N, 2)`` at ``q``: flow, noise, explicit line tension."""
     ell, ds, c, kT, dt = par[:5]
     mu_bar = par[6]
@@ -55,7 +56,7 @@ def explicit_velocity_reference(q, z, par, flags, fn, data):
     _, K, Kh, D, A = _matrices(theta, ell, ds, c)
     ue = np.zeros(2 * n)
     if flags[0]:
-        ue += mu_bar * np.array([fn(data, xi, yi) for xi, yi in _nodes(q, ds)]).ravel()
+        ue += mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in _nodes(q, ds)]).ravel()
     if flags[1]:
         ue += np.linalg.solve(K, np.sqrt(2 * kT / dt) * Kh @ z[:2 * n])
         # the theta-method's bending noise (alpha > 1/2) as the nodal force D^T g (J^T D^T = I)
@@ -76,7 +77,7 @@ def _rule_pass(q_new, V, g, p, eps_c, m, J, K, P, dt):
     return q_new + dt * np.linalg.solve(P, J.T @ K @ (Vc - V).ravel()), push
 
 
-def evans_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, reach, eps_c,
+def evans_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing, reach, eps_c,
                          m):
     """One attempted step from ``q``: ``(q_new, min gap of q_new, largest dt |correction|)``."""
     ell, ds, c, _, dt, alpha = par[:6]
@@ -84,10 +85,10 @@ def evans_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, 
     g, p = _gaps(ofn_ref, oparams, spacing, reach, _nodes(q, ds))
     P = J.T @ K @ J
     P[2:, 2:] += alpha * dt * A
-    q_new = _step(q, z, par, flags, fn, data)
+    q_new = _step(q, z, par, flags, fkind, data)
     push = 0.0
     if np.any(g < eps_c):
-        ue = explicit_velocity_reference(q, z, par, flags, fn, data)
+        ue = explicit_velocity_reference(q, z, par, flags, fkind, data)
         q_new, push = _rule_pass(q_new, ue, g, p, eps_c, m, J, K, P, dt)
     if not np.all(np.isfinite(q_new)):
         return q_new, np.nan, push
@@ -106,7 +107,7 @@ def _lcp_nnls(Mm, b):
     return lam
 
 
-def hard_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, reach, delta,
+def hard_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing, reach, delta,
                         radius, max_repairs=None):
     """Dense reference of :func:`fiber.contact.hard.hard_step`: ``(q_new, min gap, lam, rows)``.
 
@@ -124,7 +125,7 @@ def hard_step_reference(q, z, par, flags, fn, data, ofn_ref, oparams, spacing, r
     J, K, _, _, A = _matrices(q[2:], ell, ds, c)
     P = J.T @ K @ J
     P[2:, 2:] += alpha * dt * A
-    rate0 = (_step(q, z, par, flags, fn, data) - q) / dt
+    rate0 = (_step(q, z, par, flags, fkind, data) - q) / dt
     v0 = (J @ rate0).reshape(n, 2)
     x = _nodes(q, ds)
     g, p = _gaps(ofn_ref, oparams, spacing, reach, x)

@@ -58,9 +58,9 @@ class ContactStepper:
                              "'hard' or 'evans' ('none' runs the plain stepper)")
         base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
         self.filament, self.dt, self.seed = filament, base.dt, base.seed
-        self.par, self.flags, self.fn, self.data = base.par, base.flags, base.fn, base.data
+        self.par, self.flags, self.fkind, self.data = base.par, base.flags, base.fkind, base.data
         self.obstacles = ObstacleLattice(obstacles, filament.L_over_a)
-        self.ofn, self.oparams, self.spacing, self.reach = self.obstacles.kernel_args
+        self.okind, self.oparams, self.spacing, self.reach = self.obstacles.kernel_args
         rule = cs.RULE_HARD if obstacles.rule == "hard" else cs.RULE_EVANS
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
@@ -112,8 +112,8 @@ class ContactStepper:
         if self.audit is not None and step0 == 0:
             self.audit.add(q)
         cs.advance_contact(q, np.asarray(members, dtype=np.int64), self.seed,
-                           float(n_steps * self.dt), self.par, self.flags, self.fn, self.data,
-                           self.ofn, self.oparams, self.spacing, self.reach, self.ctl,
+                           float(n_steps * self.dt), self.par, self.flags, self.fkind, self.data,
+                           self.okind, self.oparams, self.spacing, self.reach, self.ctl,
                            fk.normals_per_step(self.filament.nodes), s["dt"],
                            s["counter"], s["stats"], s["gap_hist"], s["att_hist"],
                            s["rej_hist"], s["ep_hist"], status, trace, trace_n)
@@ -140,12 +140,12 @@ class ContactStepper:
         nr, cap = 3 * n - 1, hard.ROWS_PER_NODE * n
         x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         cg.node_positions(q, self.par[1], x)
-        cg.node_gaps(self.ofn, self.oparams, self.spacing, self.reach, x, g, p)
+        cg.node_gaps(self.okind, self.oparams, self.spacing, self.reach, x, g, p)
         qn, lam = np.array(q, dtype=float), np.zeros(cap)
         xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
         ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap)
         out = hard.hard_step(
-            qn, qn.copy(), z, self.par, self.flags, self.fn, self.data, self.ofn, self.oparams,
+            qn, qn.copy(), z, self.par, self.flags, self.fkind, self.data, self.okind, self.oparams,
             self.spacing, self.reach, self.ctl[cs.C_DELTA], self.ctl[cs.C_RADIUS],
             np.zeros((fk.N_WORK_ROWS, nq)), np.zeros((nr, 2 * fk.BAND + 1)), np.zeros(nr),
             np.zeros((10, nq)), np.zeros(nq), x, g, p, xn, gn, pn, ri, rp, rh, rt,

@@ -56,10 +56,10 @@ def time_reference(nodes: int, brownian: bool, steps: int) -> float:
     st = _stepper(nodes, brownian)
     q = _states(nodes, 1)
     status = np.empty(1, dtype=np.int64)
-    advance_reference(q.copy(), np.arange(1), st.seed, 0, 1, st.par, st.flags, st.fn, st.data,
+    advance_reference(q.copy(), np.arange(1), st.seed, 0, 1, st.par, st.flags, st.fkind, st.data,
                       status)  # warm (jitted flow and RNG helpers compile on first call)
     t0 = time.perf_counter()
-    advance_reference(q, np.arange(1), st.seed, 0, steps, st.par, st.flags, st.fn, st.data,
+    advance_reference(q, np.arange(1), st.seed, 0, steps, st.par, st.flags, st.fkind, st.data,
                       status)
     return (time.perf_counter() - t0) / steps * 1e6
 
