@@ -58,9 +58,14 @@ def test_hard_step_agrees_with_dense_reference(lp):
     ref_fn = ok.SHAPE_REFERENCES[st.okind]
     qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fkind, st.data, ref_fn,
                                          st.oparams, st.spacing, st.reach, st.ctl[8], st.ctl[9])
-    assert len(rr) == out["rows"]
+    # the reference makes every candidate a row; the kernel only those the step would violate:
+    # its rows are reference rows, and the reference's multipliers of the others are zero
+    ref_row = {int(i): r for r, (i, _, _, _) in reversed(list(enumerate(rr)))}
+    used = [ref_row[int(i)] for i in out["node"]]
+    assert 0 < out["rows"] < len(rr) and len(set(used)) == out["rows"]
     np.testing.assert_allclose(out["q"], qr, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(out["lam"], lr, rtol=1e-7, atol=1e-9 * lr.max())
+    np.testing.assert_allclose(out["lam"], lr[used], rtol=1e-7, atol=1e-9 * lr.max())
+    assert np.abs(np.delete(lr, used)).max() <= 1e-9 * lr.max()
     assert out["gmin"] == pytest.approx(gr, rel=1e-6, abs=1e-12)
 
 
@@ -74,6 +79,9 @@ def test_active_contacts_meet_the_target_gap_to_round_off():
     np.testing.assert_allclose(out["h_lin"][act], out["target"][act], rtol=0,
                                atol=1e-15 + 1e-12 * np.abs(out["gap"]).max())
     assert np.all(out["h_lin"][~act] >= out["target"][~act] - 1e-15)
+    # every candidate, a row or left out of the LCP, ends at its target or beyond
+    assert len(out["candidates"]) > out["rows"]
+    assert np.all(out["cand_h_lin"] >= st.ctl[8] - 1e-15 - 1e-12 * np.abs(out["gap"]).max())
     assert np.abs(out["x_new"] - out["x"]).max() > 1e-4  # the step moved the nodes
 
 

@@ -5,10 +5,17 @@ One attempted step from an accepted state ``q0`` (every node outside every pilla
 1. :func:`fiber.kernels.step` gives the unconstrained rate ``r0`` (flow, implicit bending,
    tension, Ito drift, noise) and leaves the factors of the saddle point of
    ``P = R + alpha dt A`` at ``q0`` in ``ab``; ``V0 = J r0`` are its nodal velocities.
-2. Contact rows: every node with gap ``g < search_radius`` gives a row ``(i, p, h)``: node
+2. Contact rows: every node with gap ``g < search_radius`` is a candidate ``(i, p, h)``: node
    ``i``, unit outward normal ``p`` and gap ``h`` of the pillar's supporting line at the
    nearest surface point (for a convex pillar the half-plane ``h + p . dx >= 0`` lies outside
-   it, so the linearised condition is conservative).
+   it, so the linearised condition is conservative). A candidate becomes a row of the LCP below
+   only when the step would leave it short of its target: first those the unconstrained step
+   violates, then, after each solve, those the rows' contact forces leave violated (their
+   linearised gaps need no solve: every row's response ``V^r`` is known at every node;
+   :func:`_add_violated`). A candidate left out would carry ``lam = 0``, so the LCP over the
+   rows has the solution of the LCP over every candidate, at one back-substitution per row
+   instead of per candidate (measured at the paper's point: 22 candidates and 3 rows per step
+   on average).
 3. Contact forces ``f = sum_r lam_r p_r e_{i_r}`` (``lam >= 0``): nodal velocities
    ``V = V0 + sum_r lam_r V^r``, ``V^r`` the constrained-chain response to a unit force ``p_r``
    on node ``i_r`` (one back-substitution with the same factors). With the Delassus matrix
@@ -177,6 +184,33 @@ def _add_row(i, px, py, h, ri, rp, rh, rt, delta, k, ab, rhs, n, V, W):
 
 
 @njit(cache=True)
+def _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, scale, ri, rp, rh, rt, ab, rhs,
+                  n, W, add):
+    """Rows for the candidates without one (``g < radius``, ``crow = -1``) whose linearised gap
+    ``g + dt p . (V0 + scale sum_r lam_r V^r)`` falls below ``delta`` (``add``: append them;
+    else only count them). Returns the row count with them. Rows of the candidates the step
+    leaves admissible would carry ``lam = 0``: leaving them out changes nothing but the cost
+    (one back-substitution per row), so the LCP is the one over every candidate."""
+    k0 = k
+    for i in range(n):
+        if crow[i] != -1 or not g[i] < radius:
+            continue
+        vx, vy = v0[i, 0], v0[i, 1]
+        for r in range(k0):
+            if lam[r] != 0.0:
+                vx += scale * lam[r] * V[r, i, 0]
+                vy += scale * lam[r] * V[r, i, 1]
+        if g[i] + dt * (p[i, 0] * vx + p[i, 1] * vy) < delta:
+            if not add:
+                k += 1
+                continue
+            kk = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W)
+            crow[i] = kk - 1 if kk > k else -2  # -2: no room left for its row
+            k = kk
+    return k
+
+
+@njit(cache=True)
 def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
     """``q = keep + dt (rate + J^+ sum_r lam_r V^r)``; ``dV`` (n, 2) work."""
     n = dV.shape[0]
@@ -274,30 +308,45 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
             gn[:] = g
             pn[:, :] = p
             return g.min(), 0, 0, 0, LCP_OK, True
-    k = 0
-    for i in range(n):
-        if g[i] < radius:
-            k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W)
     vx, vy = rate[0], rate[1]  # nodal velocities of the unconstrained step, V0 = J rate
     for i in range(n):
         if i > 0:
             vx -= ds * rate[1 + i] * sn[i - 1]
             vy += ds * rate[1 + i] * cs[i - 1]
         v0[i, 0], v0[i, 1] = vx, vy
+    # candidates: nodes within the search radius; a candidate is made a row only when the
+    # step would violate it (now, or once the other rows' forces act: _add_violated)
+    crow = np.full(n, -1, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if g[i] < radius and g[i] + dt * (p[i, 0] * v0[i, 0] + p[i, 1] * v0[i, 1]) < delta:
+            k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W)
+            crow[i] = k - 1
     repairs, status, solved = 0, LCP_OK, False
     lam[:] = 0.0
     while True:
+        while True:  # rows for the candidates the current contact forces leave violated
+            if k > 0:
+                for r in range(k):
+                    i = ri[r]
+                    b[r] = rh[r] + dt * (rp[r, 0] * v0[i, 0] + rp[r, 1] * v0[i, 1]) - rt[r]
+                    for s in range(k):
+                        M[r, s] = dt * W[r, s]
+                status = solve_lcp(M, b, k, lam, 50 + 10 * k)
+                if status != LCP_OK:
+                    return np.nan, k, 0, repairs, status, False
+            k_new = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 1.0, ri, rp,
+                                  rh, rt, ab, rhs, n, W, True)
+            if k_new == k:
+                break
+            k = k_new
         if k > 0:
-            for r in range(k):
-                i = ri[r]
-                b[r] = rh[r] + dt * (rp[r, 0] * v0[i, 0] + rp[r, 1] * v0[i, 1]) - rt[r]
-                for s in range(k):
-                    M[r, s] = dt * W[r, s]
-            status = solve_lcp(M, b, k, lam, 50 + 10 * k)
-            if status != LCP_OK:
-                return np.nan, k, 0, repairs, status, False
             if reflect:
                 _reflect(M, b, k, lam)
+                if _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 2.0, ri, rp,
+                                 rh, rt, ab, rhs, n, W, False) > k:
+                    for r in range(k):  # the mirror image crosses a candidate: project
+                        lam[r] *= 0.5
             _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV)
             solved = True
         for j in range(q.shape[0]):
@@ -317,6 +366,12 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
                     hit = r
             if hit >= 0:
                 rt[hit] += delta - gn[i]
+            elif (crow[i] == -1 and g[i] < radius
+                  and p[i, 0] * pn[i, 0] + p[i, 1] * pn[i, 1] > SAME_PILLAR_COS):
+                # the candidate row of this pillar, left out so far, with the raised target
+                k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, 2.0 * delta - gn[i],
+                             k, ab, rhs, n, V, W)
+                crow[i] = k - 1
             else:  # supporting line of the pillar entered, as seen from the old position
                 h = gn[i] + pn[i, 0] * (x[i, 0] - xn[i, 0]) + pn[i, 1] * (x[i, 1] - xn[i, 1])
                 k = _add_row(i, pn[i, 0], pn[i, 1], h, ri, rp, rh, rt, delta, k, ab, rhs, n,

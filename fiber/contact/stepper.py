@@ -135,7 +135,8 @@ class ContactStepper:
         """One hard-contact attempt from state ``q`` with normals ``z`` at ``dt`` (inspection
         and validation: :func:`fiber.contact.hard.hard_step` outside the loop). Returns the new
         state, the kernel's outputs, the rows ``(node, normal, gap, target)``, the multipliers,
-        the old and new node positions and the linearised gaps ``h + dt p . V`` of the rows."""
+        the old and new node positions and the linearised gaps ``h + dt p . V`` of the rows and
+        of every candidate (node within ``search_radius``, a row or left out)."""
         n, nq = len(q) - 1, len(q)
         nr, cap = 3 * n - 1, hard.ROWS_PER_NODE * n
         x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
@@ -158,7 +159,10 @@ class ContactStepper:
         vx = np.r_[dq[0], dq[0] - ds * np.cumsum(dq[2:] * np.sin(q[2:]))]
         vy = np.r_[dq[1], dq[1] + ds * np.cumsum(dq[2:] * np.cos(q[2:]))]
         h_lin = rh[:k] + rp[:k, 0] * vx[ri[:k]] + rp[:k, 1] * vy[ri[:k]]
+        cand = np.flatnonzero(g < self.ctl[cs.C_RADIUS])
+        cand_h_lin = g[cand] + p[cand, 0] * vx[cand] + p[cand, 1] * vy[cand]
         return {"q": qn, "gmin": out[0], "rows": k, "active": out[2], "repairs": out[3],
+                "candidates": cand, "cand_h_lin": cand_h_lin,
                 "lcp": out[4], "held": out[5], "node": ri[:k].copy(), "normal": rp[:k].copy(),
                 "gap": rh[:k].copy(), "target": rt[:k].copy(), "lam": lam[:k].copy(),
                 "h_lin": h_lin, "x": x, "x_new": xn.copy(), "gaps_new": gn.copy()}
