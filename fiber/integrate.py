@@ -78,18 +78,28 @@ class Trajectory:
     q: np.ndarray
 
 
+#: ``[integrator] flow_term`` values, in the order of :data:`fiber.kernels.FLOW_EULER`,
+#: :data:`~fiber.kernels.FLOW_TRAPEZOID`.
+FLOW_TERMS = ("euler", "trapezoid")
+
+
 class Stepper:
     """Constants of one run and the kernel call: ``advance(q, members, step0, n_steps)``.
 
     ``metropolis=True`` (no flow, finite ``l_p`` only) advances by the Metropolis-adjusted step
     of :mod:`fiber.metropolis`: exact Gibbs sampling at any ``dt``, counting ``proposed`` and
     ``accepted``; rejections hold the state, so use it for equilibrium statistics, not dynamics.
+    ``flow_term``: ``"euler"`` (explicit flow velocity) or ``"trapezoid"`` (the flow averaged
+    over the step's two ends, :func:`fiber.kernels.flow_correction`; one more flow lookup and
+    back-substitution per step).
     """
 
     def __init__(self, filament: Filament, dt: float, flow: VelocityField | None = None,
                  mu_bar: float = 1.0, seed: int = 0, implicitness: float | str | None = "auto",
-                 ito_drift: bool = True, metropolis: bool = False):
+                 ito_drift: bool = True, metropolis: bool = False, flow_term: str = "euler"):
         flow = NoFlow() if flow is None else flow
+        if flow_term not in FLOW_TERMS:
+            raise ValueError(f"flow_term must be one of {FLOW_TERMS}, got {flow_term!r}")
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
         noise = filament.kT > 0
@@ -100,7 +110,8 @@ class Stepper:
         self.fkind, self.data = flow.kernel()
         self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
                              implicitness, mu_bar, PAR_RESERVED])
-        self.flags = np.array([has_flow, noise, noise and ito_drift], dtype=np.int64)
+        self.flags = np.array([has_flow, noise, noise and ito_drift,
+                               FLOW_TERMS.index(flow_term)], dtype=np.int64)
         self.metropolis = bool(metropolis)
         if self.metropolis:
             if has_flow or not noise:

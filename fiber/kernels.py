@@ -42,7 +42,9 @@ constraints, ``lam`` the line tension, ``D v = n_j . (v_{j+1} - v_j)/ds``), band
 half-bandwidth 7 when the unknowns are ordered ``(vx_i, vy_i, lam_i)``; then ``dX0/dt = v_0``
 and ``dtheta/dt = D v``.
 
-``par = (ell, ds, c, kT, dt, alpha, mu_bar, reserved)``; ``flags = (has_flow, noise, drift)``.
+``par = (ell, ds, c, kT, dt, alpha, mu_bar, reserved)``; ``flags = (has_flow, noise, drift[,
+flow_term])``: the flow term is explicit Euler (``FLOW_EULER``, the default) or trapezoidal in
+the flow velocity (``FLOW_TRAPEZOID``, :func:`flow_correction`).
 Each step draws ``3N - 1`` standard normals (:mod:`fiber.rng`): ``W`` (2N), ``W'`` (N - 2), then
 one that only the Metropolis-adjusted step uses (:func:`normals_per_step`).
 """
@@ -61,9 +63,12 @@ SQRT_HALF = 0.7071067811865476
 BAND = 7
 #: Offsets of the unknowns (vx, vy) of nodes j, j + 1, j + 2 from 3 j (lambda rows skipped).
 _OFF = (0, 1, 3, 4, 6, 7)
-#: Rows of the per-filament work array.
-_TX, _TY, _CS, _SN, _FX, _FY = range(6)
-N_WORK_ROWS = 6
+#: Rows of the per-filament work array (``_UX``, ``_UY``: the flow at the nodes, kept by
+#: :func:`_load` for the trapezoidal flow term).
+_TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY = range(8)
+N_WORK_ROWS = 8
+#: ``flags[3]``: the flow term (:func:`step`); absent means Euler.
+FLOW_EULER, FLOW_TRAPEZOID = 0, 1
 
 
 @njit(cache=True)
@@ -416,6 +421,7 @@ def _load(q, z, par, flags, fkind, data, w, g, flow_on, noise_on):
         ttx, tty = tx[i], ty[i]
         if flow_on:
             ux, uy = velocity_at(fkind, data, px, py)
+            w[_UX, i], w[_UY, i] = ux, uy
             kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
             fx[i] = wr * mu_bar * (kxx * ux + kxy * uy)
             fy[i] = wr * mu_bar * (kxy * ux + kyy * uy)
@@ -450,6 +456,51 @@ def add_bending_noise(z, par, ns, g):
 
 
 @njit(cache=True)
+def flow_correction(q, rate, par, fkind, data, w, ab, rhs, out):
+    """Trapezoidal flow term: ``out = P^{-1} J^T K mu_bar (u(x*) - u(x)) / 2`` and the largest
+    nodal displacement ``dt |J out|`` it makes (units of ``a``; the returned error estimate).
+
+    ``x`` are the nodes of ``q`` (their flow kept in ``w[_UX]``, ``w[_UY]`` by :func:`_load`),
+    ``x*`` those of the Euler predictor ``q + dt rate`` (same noise); ``K``, ``J`` and the
+    factors of ``P`` in ``ab`` are those of ``q`` (frozen mobility). Adding ``out`` to the rate
+    averages the flow over the two ends of the step: second order in ``dt`` for a filament
+    carried through the flow's spatial gradient at a fixed mobility, where the Euler term errs
+    by ``dt^2 |grad u| |u| / 2`` per step; the mobility's own change over the step stays first
+    order. The returned displacement is the Euler step's local error estimate.
+    """
+    ds, c, dt, mu_bar = par[1], par[2], par[4], par[6]
+    ns = q.shape[0] - 2
+    n = ns + 1
+    tx, ty = w[_TX], w[_TY]
+    ka, kd = mhat_coef(c, -1.0)
+    px, py = q[0] + dt * rate[0], q[1] + dt * rate[1]
+    for i in range(n):
+        if i > 0:
+            th = q[1 + i] + dt * rate[1 + i]
+            px += ds * np.cos(th)
+            py += ds * np.sin(th)
+        ux, uy = velocity_at(fkind, data, px, py)
+        dux, duy = 0.5 * (ux - w[_UX, i]), 0.5 * (uy - w[_UY, i])
+        wr = weight(i, n, ds) / ds
+        ttx, tty = tx[i], ty[i]
+        kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
+        rhs[3 * i] = wr * mu_bar * (kxx * dux + kxy * duy)
+        rhs[3 * i + 1] = wr * mu_bar * (kxy * dux + kyy * duy)
+        if i < ns:
+            rhs[3 * i + 2] = 0.0
+    band_back(ab, rhs, BAND)  # nodal forces straight in: constraint forces absorb the rest
+    cs, sn = w[_CS], w[_SN]
+    out[0], out[1] = rhs[0], rhs[1]
+    err = 0.0
+    for i in range(n):
+        err = max(err, rhs[3 * i] * rhs[3 * i] + rhs[3 * i + 1] * rhs[3 * i + 1])
+        if i < ns:
+            dvx, dvy = rhs[3 * i + 3] - rhs[3 * i], rhs[3 * i + 4] - rhs[3 * i + 1]
+            out[2 + i] = (-sn[i] * dvx + cs[i] * dvy) / ds
+    return dt * np.sqrt(err)
+
+
+@njit(cache=True)
 def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
 
@@ -458,7 +509,9 @@ def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     drift on, ``s`` (:func:`_drift_force`) makes ``-kT (ell^4/ds) P^{-1} s`` the exact Ito drift
     ``kT div P^{-1}`` at ``q``, from the in-band entries of ``P``'s saddle-point inverse
     (:func:`selected_inverse`): one factorisation and one back-substitution per step.
-    ``gw``: work, shape (4, N + 1).
+    ``gw``: work, shape (4, N + 1). With ``flags[3] = FLOW_TRAPEZOID`` (and flow) the rate
+    takes the trapezoidal flow correction (:func:`flow_correction`); returns its error estimate
+    (largest nodal displacement of the correction, units of ``a``; 0 for the Euler term).
     """
     ns = q.shape[0] - 2
     ell, ds, kT = par[0], par[1], par[3]
@@ -487,8 +540,15 @@ def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
         _solve_rate(q, gb, par, w, ab, rhs, rate, False)
     else:
         _solve_rate(q, gb, par, w, ab, rhs, rate, True)
+    err = 0.0
+    if has_flow and flags.shape[0] > 3 and flags[3] == FLOW_TRAPEZOID:
+        corr = gw[1]
+        err = flow_correction(q, rate, par, fkind, data, w, ab, rhs, corr)
+        for k in range(ns + 2):
+            rate[k] += corr[k]
     for k in range(ns + 2):
         q[k] += dt * rate[k]
+    return err
 
 
 @njit(cache=True, parallel=True)

@@ -106,8 +106,16 @@ def _step(q, z, par, flags, fkind, data):
     drift = np.zeros(n + 1)
     if flags[1] and flags[2]:
         drift = kT * divergence_reference(theta, ell, ds, c, alpha * dt)
-    qdot = np.linalg.solve(J.T @ K @ J + Afull, J.T @ F + extra)
-    return q + dt * (qdot + drift)
+    P = J.T @ K @ J + Afull
+    qdot = np.linalg.solve(P, J.T @ F + extra)
+    q_new = q + dt * (qdot + drift)
+    if flags[0] and len(flags) > 3 and flags[3] == 1:  # trapezoidal flow term
+        th = q_new[2:]
+        seg = np.stack([np.cos(th), np.sin(th)], axis=1)
+        xs = q_new[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
+        us = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in xs]).ravel()
+        q_new = q_new + dt * np.linalg.solve(P, J.T @ K @ (us - u) / 2)
+    return q_new
 
 
 def advance_reference(q, members, seed, step0, n_steps, par, flags, fkind, data, status):

@@ -20,7 +20,8 @@ def stepper_for(scene: Scene) -> Stepper | ContactStepper:
     if ob is not None and ob.rule != "none":
         return contact_stepper_for(scene)
     flow = obstacle_flow(scene) if ob is not None else (fl.field() if fl.active else None)
-    return Stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness, i.ito_drift)
+    return Stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness, i.ito_drift,
+                   flow_term=i.flow_term)
 
 
 def scene_from_dict(d: dict) -> Scene:

@@ -162,6 +162,14 @@ class Integrator:
     implicitness: float | str = "auto"
     #: Include the exact Ito drift (turn off only to measure its effect).
     ito_drift: bool = True
+    #: Flow term: "euler" (explicit) or "trapezoid" (the flow velocity averaged over the step's
+    #: two ends; :func:`fiber.kernels.flow_correction`).
+    flow_term: str = "euler"
+    #: With obstacles: the largest nodal displacement (units of ``a``) the flow correction may
+    #: make in one step (the Euler step's error estimate); the step size follows it, at most
+    #: ``dt``. 0: a fixed step (shrunk only on contact rejections). Needs ``flow_term =
+    #: "trapezoid"``.
+    flow_tolerance: float = 0.0
 
     def __post_init__(self):
         check_run_times(self)
@@ -171,6 +179,15 @@ class Integrator:
         _check(self.implicitness == "auto" or (not isinstance(self.implicitness, (str, bool))
                                                and 0.5 <= self.implicitness <= 1.0),
                "integrator.implicitness", "'auto' or a number in [0.5, 1]", self.implicitness)
+        _check(self.flow_term in ("euler", "trapezoid"), "integrator.flow_term",
+               "'euler' or 'trapezoid'", self.flow_term)
+        _check(not isinstance(self.flow_tolerance, bool) and isinstance(self.flow_tolerance,
+                                                                        (int, float))
+               and 0.0 <= self.flow_tolerance < 1.0, "integrator.flow_tolerance",
+               "a number in [0, 1) (units of a; 0: fixed step)", self.flow_tolerance)
+        _check(self.flow_tolerance == 0.0 or self.flow_term == "trapezoid",
+               "integrator.flow_tolerance", "0 unless integrator.flow_term = 'trapezoid' (the "
+               "error estimate is the trapezoidal correction)", self.flow_tolerance)
 
     @property
     def n_steps(self) -> int:

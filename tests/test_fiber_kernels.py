@@ -154,3 +154,44 @@ def test_selected_inverse_matches_dense_inverse():
     x = rhs.copy()
     kernels.band_back(ab, x, b)  # the factors survive the selected inversion
     assert np.allclose(dense @ x, rhs, atol=1e-10 * np.abs(rhs).max())
+
+@pytest.mark.parametrize("lp, flow, mu, tol", [
+    (np.inf, Extension(1.0), 300.0, 1e-12),
+    (1.0, Shear(1.0), 300.0, 1e-8),
+    (0.5, Extension(-1.0), 1e3, 1e-8),
+])
+def test_trapezoidal_flow_term_matches_numpy_reference(lp, flow, mu, tol):
+    f = Filament(nodes=12, lp_over_L=lp, c=4.0)
+    st = Stepper(f, 1e-4, flow, mu, seed=5, flow_term="trapezoid")
+    q = _states(12, np.random.default_rng(1))
+    q1, q2, s = q.copy(), q.copy(), np.empty(2, np.int64)
+    members = np.array([3, 7])
+    kernels.advance(q1, members, 5, 10, 20, st.par, st.flags, st.fkind, st.data, s)
+    advance_reference(q2, members, 5, 10, 20, st.par, st.flags, st.fkind, st.data, s)
+    q3, s3 = q.copy(), np.empty(2, np.int64)
+    euler = Stepper(f, 1e-4, flow, mu, seed=5)
+    kernels.advance(q3, members, 5, 10, 20, euler.par, euler.flags, euler.fkind, euler.data, s3)
+    assert np.abs(q1 - q3).max() > 1e3 * tol  # the correction did something
+    assert np.abs(q1 - q2).max() < tol * max(1.0, np.abs(q).max())
+
+
+def test_trapezoidal_flow_term_is_second_order_where_the_mobility_is_fixed():
+    """A straight rod on the stretching axis of a planar extension translates rigidly,
+    ``dx_com/dt = rate x_com`` (its drag is tangential and uniform, its tangent never turns):
+    Euler converges at order 1 and the trapezoidal flow term at order 2."""
+    f = Filament(L_over_a=1.0, nodes=10, lp_over_L=np.inf, c=4.0)
+    q0 = np.zeros((1, 11))
+    q0[0, 0] = 0.5  # rod along x from 0.5 to 1.5: x_com = 1
+    rate, t_end = 1.0, 2e-3
+    exact = 1.0 * np.exp(rate * 1e3 * t_end)
+    orders = {}
+    for term in ("euler", "trapezoid"):
+        errs = []
+        for n in (32, 64, 128):
+            st = Stepper(f, t_end / n, Extension(rate), 1e3, flow_term=term)
+            q, s = q0.copy(), np.empty(1, np.int64)
+            kernels.advance(q, np.arange(1), 0, 0, n, st.par, st.flags, st.fkind, st.data, s)
+            errs.append(abs(q[0, 0] + 0.5 - exact))  # first node at x_com - L/2
+        orders[term] = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(orders["euler"] - 1.0) < 0.1), orders
+    assert np.all(np.abs(orders["trapezoid"] - 2.0) < 0.1), orders

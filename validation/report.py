@@ -71,9 +71,7 @@ def run_section(name: str, quick: bool, outdir: Path) -> Section:
 
 def run_benchmark(name: str, quick: bool, outdir: Path) -> Section:
     """Run benchmark ``name`` (:mod:`validation.benchmarks`) in this process, so the kernels the
-    validations compiled are reused: kernels that take a flow or shape function compile per
-    process (numba cannot cache them), about 40 s per scene kind. numba's thread count is
-    restored after it; a failure (an exception or a non-zero exit) is reported in the section."""
+    validations compiled are reused. numba's thread count is restored after it; a failure (an exception or a non-zero exit) is reported in the section."""
     import contextlib
     import io
 

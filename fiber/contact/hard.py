@@ -285,29 +285,30 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
     """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
     ``p``: nodes, gaps, normals of ``keep``).
 
-    Returns ``(gmin, rows, active, repairs, lcp, held)``: the smallest gap of the result (nodes
+    Returns ``(gmin, rows, active, repairs, lcp, held, err)``: the smallest gap of the result (nodes
     ``xn``, gaps ``gn``, normals ``pn``; ``nan`` if not finite), the contact rows used, those
     with ``lam > 0``, the repair passes, and ``LCP_OK``/``LCP_FAILED``. ``lam[:rows]`` holds
     the multipliers (scaled force units); ``held``: the step was held (``hold``, see
-    :func:`_hold_verdict`; ``q`` is then ``keep``). Row work (``R = ROWS_PER_NODE * N``):
+    :func:`_hold_verdict`; ``q`` is then ``keep``); ``err``: the flow term's error estimate
+    (:func:`fiber.kernels.step`; 0 for the Euler term). Row work (``R = ROWS_PER_NODE * N``):
     ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``, ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``,
     ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least ``(6, N + 1)``.
     """
     ds, dt = par[1], par[4]
     n = x.shape[0]
-    fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
+    err = fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     cs, sn = w[fk._CS], w[fk._SN]
     if hold:
         verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach,
                                 w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn)
         if verdict == TRIAL_ADMISSIBLE:
-            return gn.min(), 0, 0, 0, LCP_OK, False
+            return gn.min(), 0, 0, 0, LCP_OK, False, err
         if verdict == HOLD:
             q[:] = keep
             xn[:, :] = x
             gn[:] = g
             pn[:, :] = p
-            return g.min(), 0, 0, 0, LCP_OK, True
+            return g.min(), 0, 0, 0, LCP_OK, True, err
     vx, vy = rate[0], rate[1]  # nodal velocities of the unconstrained step, V0 = J rate
     for i in range(n):
         if i > 0:
@@ -334,7 +335,7 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
                         M[r, s] = dt * W[r, s]
                 status = solve_lcp(M, b, k, lam, 50 + 10 * k)
                 if status != LCP_OK:
-                    return np.nan, k, 0, repairs, status, False
+                    return np.nan, k, 0, repairs, status, False, err
             k_new = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 1.0, ri, rp,
                                   rh, rt, ab, rhs, n, W, True)
             if k_new == k:
@@ -351,7 +352,7 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
             solved = True
         for j in range(q.shape[0]):
             if not math.isfinite(q[j]):
-                return np.nan, k, 0, repairs, status, False
+                return np.nan, k, 0, repairs, status, False, err
         node_positions(q, ds, xn)
         gmin = node_gaps(okind, oparams, spacing, reach, xn, gn, pn)
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
@@ -381,4 +382,4 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
         for r in range(k):
             if lam[r] > 0.0:
                 active += 1
-    return gmin, k, active, repairs, status, False
+    return gmin, k, active, repairs, status, False, err

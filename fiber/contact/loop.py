@@ -39,9 +39,11 @@ S_ACCEPTED, S_REJECTED, S_REJ_IMPLICIT, S_TIME, S_MIN_GAP, S_PENETRATING, S_IN_C
 #: ``S_HELD``: accepted steps held by the ``hold`` scheme
 #: (:func:`fiber.contact.hard._hold_verdict`).
 #: ``S_REJ_INSIDE``: attempts rejected with a node still inside after the repairs.
+#: ``S_REJ_FLOW``: attempts rejected for a flow error estimate above ``REJECT_FLOW`` times the
+#: tolerance (``flow_tolerance > 0``).
 S_REPAIRS, S_REPAIRED, S_ACTIVE, S_ACTIVE_STEPS, S_REJ_LCP, S_MAX_ROWS, S_HELD, \
-    S_REJ_INSIDE = range(15, 23)
-N_STATS = 23
+    S_REJ_INSIDE, S_REJ_FLOW = range(15, 24)
+N_STATS = 24
 #: Contact-episode durations: bins of log10(duration / tau) from EP_LO to EP_HI.
 EP_LO, EP_HI, N_EP_BINS = -9.0, 0.0, 54
 #: Per-accepted-step minimum gap histogram: bins of log10(g / a) from GAP_LO to GAP_HI.
@@ -50,8 +52,13 @@ GAP_LO, GAP_HI, N_GAP_BINS = -8.0, 0.0, 64
 N_DT_BINS = 48
 #: Entries of the control array ``ctl``.
 C_EPS, C_M, C_DT_MAX, C_SHRINK, C_GROW, C_DT_MIN, C_PUSH, C_RULE, C_DELTA, C_RADIUS, \
-    C_REFLECT, C_HOLD = range(12)
-N_CTL = 12
+    C_REFLECT, C_HOLD, C_FLOW_TOL = range(13)
+N_CTL = 13
+#: Flow-error step control (``ctl[C_FLOW_TOL] > 0``): the next step is ``dt * SAFETY *
+#: sqrt(tol / err)`` (the estimate is the Euler step's local error, ``O(dt^2)``), within
+#: ``[FLOW_SHRINK_MIN, grow]`` times ``dt`` and at most ``dt_max``; an attempt whose estimate
+#: exceeds ``REJECT_FLOW`` times the tolerance is rejected and retried at that smaller step.
+SAFETY, FLOW_SHRINK_MIN, REJECT_FLOW = 0.9, 0.2, 3.0
 #: Values of ``ctl[C_RULE]``.
 RULE_EVANS, RULE_HARD = 0, 1
 
@@ -122,6 +129,15 @@ def _reject_cause(st, gmin, push, close, push_max):
 
 
 @njit(cache=True)
+def _flow_factor(err, tol, grow):
+    """Next step over this one: ``grow`` without a flow tolerance (``tol = 0``) or error, else
+    ``SAFETY sqrt(tol / err)`` within ``[FLOW_SHRINK_MIN, grow]``."""
+    if tol <= 0.0 or err <= 0.0:
+        return grow
+    return min(grow, max(FLOW_SHRINK_MIN, SAFETY * math.sqrt(tol / err)))
+
+
+@njit(cache=True)
 def _trace(trace, trace_n, m, qm):
     """Store accepted state ``qm`` of member ``m`` (when the trace has room) and count it."""
     k = trace_n[m]
@@ -160,6 +176,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
     is_hard = ctl[C_RULE] == RULE_HARD
     delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
     reflect, hold = ctl[C_REFLECT] != 0.0, ctl[C_HOLD] != 0.0
+    tol = ctl[C_FLOW_TOL]
     cap = hard.ROWS_PER_NODE * n
     for mm in prange(m_count):
         w = np.zeros((fk.N_WORK_ROWS, ns + 2))
@@ -197,12 +214,15 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
             counters[mm] += 1
             b = min(int(math.log2(dt_max / dt) + 1e-9), N_DT_BINS - 1)
             att_hist[mm, b] += 1
+            err, flow_reject = 0.0, False
             if is_hard:
-                gmin, rows, active, repairs, lcp, held = hard.hard_step(
+                gmin, rows, active, repairs, lcp, held, err = hard.hard_step(
                     q[mm], keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, delta,
                     radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
                     bb, lam, F, Fc, reflect, hold)
                 accept = gmin > 0.0
+                flow_reject = accept and tol > 0.0 and err > REJECT_FLOW * tol
+                accept = accept and not flow_reject
                 _record_hard(st, rows, active, repairs, accept, held)
                 close, push = False, 0.0
             else:
@@ -219,13 +239,15 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
                 _trace(trace, trace_n, mm, q[mm])
                 t = t_span if ends else t + dt
                 if not clipped:
-                    dts[mm] = min(dt * grow, dt_max)
+                    dts[mm] = min(dt * _flow_factor(err, tol, grow), dt_max)
                 continue
             q[mm] = keep
             rej_hist[mm, b] += 1
             st[S_REJECTED] += 1
             if is_hard:
-                if lcp != hard.LCP_OK:
+                if flow_reject:
+                    st[S_REJ_FLOW] += 1
+                elif lcp != hard.LCP_OK:
                     st[S_REJ_LCP] += 1
                 elif math.isnan(gmin):
                     st[S_REJ_NONFINITE] += 1
@@ -235,7 +257,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
                     keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, w, ab0, rhs0,
                     par0, gw[7:], x, g, p, eps_c, mexp, F, Fc, gn, pn):
                 st[S_REJ_IMPLICIT] += 1
-            dts[mm] = dt * shrink
+            dts[mm] = dt * (_flow_factor(err, tol, grow) if flow_reject else shrink)
             if dts[mm] < dt_min:
                 status[mm] = 1
                 break

@@ -52,11 +52,17 @@ class ContactStepper:
 
     def __init__(self, filament: Filament, dt: float, obstacles: ObstacleParams,
                  flow: VelocityField | None = None, mu_bar: float = 1.0, seed: int = 0,
-                 implicitness: float | str | None = "auto", ito_drift: bool = True):
+                 implicitness: float | str | None = "auto", ito_drift: bool = True,
+                 flow_term: str = "euler", flow_tolerance: float = 0.0):
         if obstacles.rule not in ("hard", "evans"):
             raise ValueError(f"obstacles.rule = {obstacles.rule!r}: a contact stepper needs "
                              "'hard' or 'evans' ('none' runs the plain stepper)")
-        base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
+        if flow_tolerance > 0 and (flow_term != "trapezoid" or obstacles.rule != "hard"):
+            raise ValueError(f"flow_tolerance = {flow_tolerance!r} needs flow_term = "
+                             "'trapezoid' and obstacles.rule = 'hard' (got "
+                             f"{flow_term!r}, {obstacles.rule!r})")
+        base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift,
+                       flow_term=flow_term)
         self.filament, self.dt, self.seed = filament, base.dt, base.seed
         self.par, self.flags, self.fkind, self.data = base.par, base.flags, base.fkind, base.data
         self.obstacles = ObstacleLattice(obstacles, filament.L_over_a)
@@ -66,7 +72,8 @@ class ContactStepper:
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
                              float(obstacles.delta), float(obstacles.search_radius),
                              float(obstacles.reflects()),
-                             float(obstacles.holds(filament.kT > 0, bool(self.flags[0])))])
+                             float(obstacles.holds(filament.kT > 0, bool(self.flags[0]))),
+                             float(flow_tolerance) if self.flags[0] else 0.0])
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
         #: Independent re-check of every accepted state (:mod:`fiber.contact.audit`); ``None``
@@ -163,7 +170,8 @@ class ContactStepper:
         cand_h_lin = g[cand] + p[cand, 0] * vx[cand] + p[cand, 1] * vy[cand]
         return {"q": qn, "gmin": out[0], "rows": k, "active": out[2], "repairs": out[3],
                 "candidates": cand, "cand_h_lin": cand_h_lin,
-                "lcp": out[4], "held": out[5], "node": ri[:k].copy(), "normal": rp[:k].copy(),
+                "lcp": out[4], "held": out[5], "flow_error": out[6], "node": ri[:k].copy(),
+                "normal": rp[:k].copy(),
                 "gap": rh[:k].copy(), "target": rt[:k].copy(), "lam": lam[:k].copy(),
                 "h_lin": h_lin, "x": x, "x_new": xn.copy(), "gaps_new": gn.copy()}
 
@@ -189,7 +197,7 @@ class ContactStepper:
         ``in_contact``, ``mean_dt``, ``min_dt``, ``time_in_contact``, ``episodes``,
         ``episode_time``: completed contact episodes and their summed duration; hard rule:
         ``repairs``, ``repaired_steps``, ``active_contacts``, ``active_steps``,
-        ``rejected_lcp``, ``rejected_inside``, ``max_rows``, ``held``, see
+        ``rejected_lcp``, ``rejected_inside``, ``rejected_flow``, ``max_rows``, ``held``, see
         :mod:`fiber.contact.loop`) and the
         histograms ``gap_hist`` (edges :func:`gap_edges`), ``att_hist``, ``rej_hist`` (edges
         :func:`dt_edges`), ``ep_hist`` (episode durations, edges :func:`episode_edges`)."""
@@ -206,7 +214,7 @@ class ContactStepper:
                  "repaired_steps": cs.S_REPAIRED, "active_contacts": cs.S_ACTIVE,
                  "active_steps": cs.S_ACTIVE_STEPS, "rejected_lcp": cs.S_REJ_LCP,
                  "max_rows": cs.S_MAX_ROWS, "held": cs.S_HELD,
-                 "rejected_inside": cs.S_REJ_INSIDE}
+                 "rejected_inside": cs.S_REJ_INSIDE, "rejected_flow": cs.S_REJ_FLOW}
         out = {k: st[:, i].copy() for k, i in names.items()}
         out["mean_dt"] = out["time"] / np.maximum(out["accepted"], 1)
         for k in ("gap_hist", "att_hist", "rej_hist", "ep_hist"):
@@ -245,7 +253,8 @@ def contact_stepper_for(scene: Scene) -> ContactStepper:
         raise ValueError("scene has no [obstacles] section")
     i = scene.integrator
     return ContactStepper(scene.filament, i.dt, scene.obstacles, obstacle_flow(scene),
-                          scene.flow.mu_bar, i.seed, i.implicitness, i.ito_drift)
+                          scene.flow.mu_bar, i.seed, i.implicitness, i.ito_drift,
+                          i.flow_term, i.flow_tolerance)
 
 
 def write_stats(stepper: ContactStepper, path) -> None:

@@ -61,7 +61,8 @@ def cell_time(spacing: float, mu_bar: float) -> float:
 def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR,
                  spacing: float = SPACING, ell: float = ELL, nodes: int = NODES,
                  dt_factor: float = 1.0, table_grid: int = 256, rule: str = "hard",
-                 members: int | None = None, cells: float | None = None) -> dict:
+                 members: int | None = None, cells: float | None = None,
+                 flow_term: str = "euler", flow_tolerance: float = 0.0) -> dict:
     """The TOML tables of one lattice scene (module docstring for the choices)."""
     s = SETTINGS[quick]
     dt = DT_MU / mu_bar * dt_factor
@@ -79,6 +80,10 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
     }
     if rule != "hard":
         tables["obstacles"] = {"spacing": spacing, "rule": rule}
+    if flow_term != "euler":  # only what differs from the default, so run hashes stay
+        tables["integrator"]["flow_term"] = flow_term
+    if flow_tolerance:
+        tables["integrator"]["flow_tolerance"] = flow_tolerance
     return tables
 
 

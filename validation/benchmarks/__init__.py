@@ -3,9 +3,7 @@ run (a module each; ``benchmarks/NAME.py`` in a checkout is a thin entry point t
 
 A benchmark module has ``main(argv)`` taking ``--out DIR [--quick]`` and writes
 ``DIR/result.json`` = ``{"title", "description", "table": [{...}], "figures": [{"path",
-"caption"}]}`` through :func:`write_result`; :func:`run` calls it in this process, so the kernels
-the validations compiled are reused (kernels that take a flow or shape function as an argument
-are compiled once per process: numba cannot cache them).
+"caption"}]}`` through :func:`write_result`; :func:`run` calls it in this process.
 """
 from __future__ import annotations
 
@@ -20,7 +18,7 @@ from ..registry import Figure
 
 #: The benchmarks, in report order (module names under this package).
 BENCHMARKS = ("fem_work_precision", "flow_work_precision", "filament_speed",
-              "filament_work_precision", "contact_speed", "transport_speed")
+              "filament_work_precision", "contact_speed", "transport_speed", "lattice_step")
 
 
 def parse_args(doc: str, name: str, argv: list[str] | None = None,

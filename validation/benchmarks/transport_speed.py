@@ -67,7 +67,7 @@ def filament_rate(t_span: float, repeat: int, members: int, dt: float) -> dict:
                              "integrator": {**PAPER["integrator"], "dt": dt}})
     q0 = initial_states(scene)
     m = np.arange(members)
-    stepper_for(scene).advance(q0.copy(), m, 0, 1)  # compile (not cached: function arguments)
+    stepper_for(scene).advance(q0.copy(), m, 0, 1)  # load or compile the kernels
     n = round(t_span / scene.integrator.dt)
     rates, cells = [], []
     for _ in range(repeat):
