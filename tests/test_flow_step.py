@@ -10,8 +10,8 @@ from fiber.contact import loop
 from fiber.contact.params import ObstacleParams
 from fiber.contact.stepper import ContactStepper
 from fiber.initial import initial_states
-from fiber.rng import normals_reference
 from fiber.kernels import normals_per_step
+from fiber.rng import normals_reference
 from fiber.scene import Ensemble, Filament, Integrator, Scene
 from flow.field import Extension, NoFlow
 
