@@ -18,15 +18,15 @@ flow term and step:
 Each run gives the mean velocity (``|U|``, ``u_inf``), ``D_max`` over the window's last two
 thirds (``a u_inf``, from the ensemble covariance: :func:`window_d_max`), the trapping share
 of encounter time, the gliding share of encounters and the contact-time fraction, with 95 %
-intervals (over members). The reference is the ``dt -> 0`` extrapolation of the
-``euler`` series (weighted straight line in ``dt`` through its three smallest steps; the scheme
-is first order). A setting *agrees* when every statistic lies within the combined interval of
+intervals (over members). The reference is the ``dt -> 0`` extrapolation (intercept of the
+weighted straight line in ``dt``, both fixed-step schemes being first order) through every
+fixed-step run up to the studies' step: a decade of steps, so the intercept is not set by the
+scatter of the smallest steps alone. A setting *agrees* when every statistic lies within the combined interval of
 it and the reference, familywise 95 % over the five (Bonferroni: each at 99 %); the largest agreeing step of a scheme is the largest below which every step
 agrees. Cost: core-seconds per filament per ``tau`` (run wall time x threads / members /
 simulated time, numba threads as set; the runs of one invocation share the machine's load),
 then the cost of each scheme at its largest agreeing step, the speed-up over ``euler`` there
-and over the paper's explicit setting (``euler`` at ``dt = 1e-7``, cost scaled from the
-measured ``f = 1`` run by the step ratio), and the projected wall time of the Fig 9b sweep
+and over the paper's explicit setting (``euler`` at ``dt = 1e-7``, run beside the others), and the projected wall time of the Fig 9b sweep
 (4 angles x 150 filaments x 700 cells on 2 cores) from the paper point's cost.
 
 Runs are kept under ``OUT/runs`` (a killed benchmark resumes; finished runs are reused).
@@ -43,6 +43,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from fiber import kernels as fk
+from fiber.contact.geometry import node_gaps
+from fiber.rng import fill_normals
+from flow.field import velocity_at
+from transport.studies.lattice import DT_MU
 from validation.benchmarks import parse_args, write_result
 
 POINTS = {"paper": {"ell": 0.7, "mu_bar": 8e3}, "trapping": {"ell": 1.7, "mu_bar": 4e3}}
@@ -53,6 +58,9 @@ FACTORS = {False: (0.1, 0.3, 1.0, 3.0, 10.0), True: (0.3, 1.0, 3.0)}
 TOLERANCES = {False: (1e-4, 3e-4, 1e-3, 3e-3, 1e-2), True: (1e-3,)}
 #: Largest step of the adaptive runs, over the studies' step.
 ADAPTIVE_DT_MAX = 10.0
+#: The reference line is fitted through the fixed-step runs up to this step over the
+#: studies' (one decade of steps, both flow terms).
+DT_FIT = 1.0
 #: The paper's explicit step (tau).
 DT_PAPER = 1e-7
 SETTINGS = {True: {"members": 8, "cells": 10}, False: {"members": 64, "cells": 40}}
@@ -170,10 +178,12 @@ class _quiet:
             os.environ["HDF5_USE_FILE_LOCKING"] = self._old
 
 
-def reference(rows: list[dict], stat: str) -> tuple[float, float]:
+def reference(rows: list[dict], stat: str, dt_fit: float) -> tuple[float, float]:
     """``dt -> 0`` value of ``stat`` and its 95 % half-width: the weighted straight line in
-    ``dt`` through the three smallest steps of the ``euler`` series."""
-    pts = sorted((r for r in rows if r["scheme"] == "euler"), key=lambda r: r["dt_max_tau"])[:3]
+    ``dt`` through the fixed-step runs (``euler`` and ``trapezoid``, both first order) with
+    ``dt <= dt_fit``."""
+    pts = [r for r in rows if r["scheme"] in ("euler", "trapezoid")
+           and r["dt_max_tau"] <= dt_fit * (1 + 1e-9)]
     x = np.array([r["dt_max_tau"] for r in pts])
     y = np.array([r[stat] for r in pts])
     s = np.array([r[stat + "_ci95"] for r in pts]) / 1.96
@@ -189,9 +199,9 @@ def reference(rows: list[dict], stat: str) -> tuple[float, float]:
     return float(coef[0]), float(1.96 * math.sqrt(cov[0, 0]))
 
 
-def agreement(rows: list[dict]) -> dict[str, tuple[float, float]]:
+def agreement(rows: list[dict], dt_fit: float) -> dict[str, tuple[float, float]]:
     """Mark each row's agreement with the reference; returns the references."""
-    refs = {stat: reference(rows, stat) for stat in STATS}
+    refs = {stat: reference(rows, stat, dt_fit) for stat in STATS}
     for r in rows:
         ok = True
         for stat, (v, h) in refs.items():
@@ -220,16 +230,12 @@ def largest_agreeing(rows: list[dict], scheme: str) -> dict | None:
 
 @numba.njit(cache=True)
 def _t_normals(key, z, reps):
-    from fiber.rng import fill_normals
-
     for k in range(reps):
         fill_normals(key, np.uint64(k), z)
 
 
 @numba.njit(cache=True)
 def _t_step(q, z, par, flags, fkind, data, reps):
-    from fiber import kernels as fk
-
     ns = q.shape[0] - 2
     nr = 3 * (ns + 1) - 1
     w = np.zeros((fk.N_WORK_ROWS, ns + 2))
@@ -243,8 +249,6 @@ def _t_step(q, z, par, flags, fkind, data, reps):
 
 @numba.njit(cache=True)
 def _t_lookup(x, fkind, data, reps):
-    from flow.field import velocity_at
-
     s = 0.0
     for _ in range(reps):
         for i in range(x.shape[0]):
@@ -254,8 +258,6 @@ def _t_lookup(x, fkind, data, reps):
 
 @numba.njit(cache=True)
 def _t_gaps(x, okind, op, sp, reach, reps):
-    from fiber.contact.geometry import node_gaps
-
     n = x.shape[0]
     g, p, s = np.empty(n), np.empty((n, 2)), 0.0
     for _ in range(reps):
@@ -363,7 +365,9 @@ def main(argv: list[str] | None = None) -> None:
     rows, refs, summary = [], {}, []
     for point in POINTS:
         fs, ts = FACTORS[args.quick], TOLERANCES[args.quick]
-        settings = ([("euler", f) for f in fs] + [("trapezoid", f) for f in fs]
+        f_paper = DT_PAPER * POINTS[point]["mu_bar"] / DT_MU
+        settings = ([("euler", f) for f in sorted({*fs, f_paper})]
+                    + [("trapezoid", f) for f in fs]
                     + [("adaptive", t) for t in ts])
         pr = []
         for scheme, value in settings:
@@ -375,11 +379,11 @@ def main(argv: list[str] | None = None) -> None:
                   f"glide {r['gliding']:.3f}±{r['gliding_ci95']:.3f} "
                   f"contact {r['contact']:.3f}±{r['contact_ci95']:.3f} "
                   f"{r['s_per_filament_tau']:.1f} s/fil/tau", flush=True)
-        refs[point] = agreement(pr)
+        refs[point] = agreement(pr, DT_FIT * DT_MU / POINTS[point]["mu_bar"])
         rows += pr
         base = largest_agreeing(pr, "euler")
-        at_1 = next(r for r in pr if r["scheme"] == "euler" and r["setting"] == 1.0)
-        paper_cost = at_1["s_per_filament_tau"] * at_1["dt_max_tau"] / DT_PAPER
+        paper_cost = next(r for r in pr if r["scheme"] == "euler"
+                          and r["setting"] == f_paper)["s_per_filament_tau"]
         for scheme in ("euler", "trapezoid", "adaptive"):
             best = largest_agreeing(pr, scheme)
             row = {"point": point, "scheme": scheme, "case": "largest agreeing step"}
@@ -411,7 +415,9 @@ def main(argv: list[str] | None = None) -> None:
                       **{f"{k}_ci95": h for k, (_, h) in ref.items()}})
     write_result(
         args.out, "Benchmark: lattice step size and step cost (dt accuracy)",
-        __doc__.split("\n\n")[1].replace("\n", " ") + " " + json.dumps(SETTINGS[args.quick]),
+        __doc__.split("\n\n")[1].replace("\n", " ") + f" This run: {SETTINGS[args.quick]}"
+        + (" (quick: a smoke run of the pipeline; 8 members resolve no dt effect, see the "
+           "README for the measured table)" if args.quick else ""),
         table, [Figure(fig, "Statistics of the short window against the step (mean step for the "
                              "adaptive runs), with 95 % intervals; grey: the dt -> 0 "
                              "extrapolation of the Euler series. Look for the step where a "
