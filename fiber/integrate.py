@@ -80,7 +80,7 @@ class Trajectory:
 
 #: ``[integrator] flow_term`` values, in the order of :data:`fiber.kernels.FLOW_EULER`,
 #: :data:`~fiber.kernels.FLOW_TRAPEZOID`.
-FLOW_TERMS = ("euler", "trapezoid")
+FLOW_TERMS = ("euler", "trapezoid", "heun")
 
 
 class Stepper:

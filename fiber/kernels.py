@@ -44,7 +44,8 @@ and ``dtheta/dt = D v``.
 
 ``par = (ell, ds, c, kT, dt, alpha, mu_bar, reserved)``; ``flags = (has_flow, noise, drift[,
 flow_term])``: the flow term is explicit Euler (``FLOW_EULER``, the default) or trapezoidal in
-the flow velocity (``FLOW_TRAPEZOID``, :func:`flow_correction`).
+the flow velocity (``FLOW_TRAPEZOID``, :func:`flow_correction`) or Heun in the flow term with
+its mobility (``FLOW_HEUN``, :func:`flow_heun`).
 Each step draws ``3N - 1`` standard normals (:mod:`fiber.rng`): ``W`` (2N), ``W'`` (N - 2), then
 one that only the Metropolis-adjusted step uses (:func:`normals_per_step`).
 """
@@ -68,7 +69,7 @@ _OFF = (0, 1, 3, 4, 6, 7)
 _TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY = range(8)
 N_WORK_ROWS = 8
 #: ``flags[3]``: the flow term (:func:`step`); absent means Euler.
-FLOW_EULER, FLOW_TRAPEZOID = 0, 1
+FLOW_EULER, FLOW_TRAPEZOID, FLOW_HEUN = 0, 1, 2
 
 
 @njit(cache=True)
@@ -501,6 +502,71 @@ def flow_correction(q, rate, par, fkind, data, w, ab, rhs, out):
 
 
 @njit(cache=True)
+def _nodal_rate(w, ab, rhs, ns, ds, out):
+    """``out`` = the generalised rate of the nodal forces ``w[_FX], w[_FY]`` (factors of ``P``
+    in ``ab``, frames in ``w``); the nodal velocities are left in ``rhs[3 i], rhs[3 i + 1]``."""
+    for i in range(ns + 1):
+        rhs[3 * i], rhs[3 * i + 1] = w[_FX, i], w[_FY, i]
+        if i < ns:
+            rhs[3 * i + 2] = 0.0
+    band_back(ab, rhs, BAND)
+    cs, sn = w[_CS], w[_SN]
+    out[0], out[1] = rhs[0], rhs[1]
+    for j in range(ns):
+        dvx, dvy = rhs[3 * j + 3] - rhs[3 * j], rhs[3 * j + 4] - rhs[3 * j + 1]
+        out[2 + j] = (-sn[j] * dvx + cs[j] * dvy) / ds
+
+
+@njit(cache=True)
+def flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw):
+    """Heun in the flow term: ``rate += (r(q*) - r(q)) / 2`` with ``r(s) = P(s)^{-1} J(s)^T
+    K(s) mu_bar u(x(s))`` (frames, drag and the factors of ``P`` at ``s``) and ``q* = q + dt
+    rate`` the Euler predictor (same noise). Unlike :func:`flow_correction` the mobility is
+    that of each end, so the turning of the drag and of the frames over the step is averaged
+    too; bending, tension, noise and the Ito drift stay as in :func:`step` (the theta-method
+    at ``q``, noise at the step's start: Ito). The frames and factors of ``q`` are restored
+    for the caller (contact). Returns the largest nodal displacement of the correction (units
+    of ``a``)."""
+    ds, c, dt, mu_bar = par[1], par[2], par[4], par[6]
+    ns = q.shape[0] - 2
+    n = ns + 1
+    qs, r0, r1 = gw[0], gw[1], gw[2]
+    u0 = np.empty((n, 2))
+    for i in range(n):
+        u0[i, 0], u0[i, 1] = w[_UX, i], w[_UY, i]  # u(x) at the start (kept by _load)
+    ka, kd = mhat_coef(c, -1.0)
+    for i in range(n):  # K(q) mu_bar u(x): the start's flow force, nodal
+        wr = weight(i, n, ds) / ds
+        ttx, tty = w[_TX, i], w[_TY, i]
+        kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
+        w[_FX, i] = wr * mu_bar * (kxx * u0[i, 0] + kxy * u0[i, 1])
+        w[_FY, i] = wr * mu_bar * (kxy * u0[i, 0] + kyy * u0[i, 1])
+    _nodal_rate(w, ab, rhs, ns, ds, r0)
+    v0 = np.empty((n, 2))
+    for i in range(n):
+        v0[i, 0], v0[i, 1] = rhs[3 * i], rhs[3 * i + 1]
+    for k in range(ns + 2):
+        qs[k] = q[k] + dt * rate[k]
+    frames, factors = w[:4].copy(), ab[:, :BAND + 1].copy()  # q's, restored below
+    node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
+    _assemble(par, w, ab, ns)
+    band_factor(ab, BAND)
+    _load(qs, rhs[:1], par, np.zeros(3, np.int64), fkind, data, w, r1, True, False)
+    _nodal_rate(w, ab, rhs, ns, ds, r1)
+    err = 0.0
+    for i in range(n):
+        dx, dy = rhs[3 * i] - v0[i, 0], rhs[3 * i + 1] - v0[i, 1]
+        err = max(err, dx * dx + dy * dy)
+    w[:4] = frames
+    ab[:, :BAND + 1] = factors
+    for i in range(n):
+        w[_UX, i], w[_UY, i] = u0[i, 0], u0[i, 1]
+    for k in range(ns + 2):
+        rate[k] += 0.5 * (r1[k] - r0[k])
+    return 0.5 * dt * np.sqrt(err)
+
+
+@njit(cache=True)
 def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     """Advance one filament's ``q`` by one step in place (``z``: this step's normals).
 
@@ -541,6 +607,8 @@ def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     else:
         _solve_rate(q, gb, par, w, ab, rhs, rate, True)
     err = 0.0
+    if has_flow and flags.shape[0] > 3 and flags[3] == FLOW_HEUN:
+        err = flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw)
     if has_flow and flags.shape[0] > 3 and flags[3] == FLOW_TRAPEZOID:
         corr = gw[1]
         err = flow_correction(q, rate, par, fkind, data, w, ab, rhs, corr)

@@ -115,6 +115,15 @@ def _step(q, z, par, flags, fkind, data):
         xs = q_new[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
         us = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in xs]).ravel()
         q_new = q_new + dt * np.linalg.solve(P, J.T @ K @ (us - u) / 2)
+    elif flags[0] and len(flags) > 3 and flags[3] == 2:  # Heun in the flow term
+        th = q_new[2:]
+        seg = np.stack([np.cos(th), np.sin(th)], axis=1)
+        xs = q_new[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
+        us = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in xs]).ravel()
+        Js, Ks, _, _, _ = _matrices(th, ell, ds, c)
+        Ps = Js.T @ Ks @ Js + Afull
+        q_new = q_new + dt * (np.linalg.solve(Ps, Js.T @ Ks @ us)
+                              - np.linalg.solve(P, J.T @ K @ u)) / 2
     return q_new
 
 

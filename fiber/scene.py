@@ -179,15 +179,15 @@ class Integrator:
         _check(self.implicitness == "auto" or (not isinstance(self.implicitness, (str, bool))
                                                and 0.5 <= self.implicitness <= 1.0),
                "integrator.implicitness", "'auto' or a number in [0.5, 1]", self.implicitness)
-        _check(self.flow_term in ("euler", "trapezoid"), "integrator.flow_term",
-               "'euler' or 'trapezoid'", self.flow_term)
+        _check(self.flow_term in ("euler", "trapezoid", "heun"), "integrator.flow_term",
+               "'euler', 'trapezoid' or 'heun'", self.flow_term)
         _check(not isinstance(self.flow_tolerance, bool) and isinstance(self.flow_tolerance,
                                                                         (int, float))
                and 0.0 <= self.flow_tolerance < 1.0, "integrator.flow_tolerance",
                "a number in [0, 1) (units of a; 0: fixed step)", self.flow_tolerance)
-        _check(self.flow_tolerance == 0.0 or self.flow_term == "trapezoid",
-               "integrator.flow_tolerance", "0 unless integrator.flow_term = 'trapezoid' (the "
-               "error estimate is the trapezoidal correction)", self.flow_tolerance)
+        _check(self.flow_tolerance == 0.0 or self.flow_term != "euler",
+               "integrator.flow_tolerance", "0 unless integrator.flow_term is 'trapezoid' or "
+               "'heun' (the error estimate is their correction)", self.flow_tolerance)
 
     @property
     def n_steps(self) -> int:

@@ -155,14 +155,15 @@ def test_selected_inverse_matches_dense_inverse():
     kernels.band_back(ab, x, b)  # the factors survive the selected inversion
     assert np.allclose(dense @ x, rhs, atol=1e-10 * np.abs(rhs).max())
 
+@pytest.mark.parametrize("term", ["trapezoid", "heun"])
 @pytest.mark.parametrize("lp, flow, mu, tol", [
     (np.inf, Extension(1.0), 300.0, 1e-12),
     (1.0, Shear(1.0), 300.0, 1e-8),
     (0.5, Extension(-1.0), 1e3, 1e-8),
 ])
-def test_trapezoidal_flow_term_matches_numpy_reference(lp, flow, mu, tol):
+def test_corrected_flow_terms_match_numpy_reference(lp, flow, mu, tol, term):
     f = Filament(nodes=12, lp_over_L=lp, c=4.0)
-    st = Stepper(f, 1e-4, flow, mu, seed=5, flow_term="trapezoid")
+    st = Stepper(f, 1e-4, flow, mu, seed=5, flow_term=term)
     q = _states(12, np.random.default_rng(1))
     q1, q2, s = q.copy(), q.copy(), np.empty(2, np.int64)
     members = np.array([3, 7])
@@ -175,17 +176,17 @@ def test_trapezoidal_flow_term_matches_numpy_reference(lp, flow, mu, tol):
     assert np.abs(q1 - q2).max() < tol * max(1.0, np.abs(q).max())
 
 
-def test_trapezoidal_flow_term_is_second_order_where_the_mobility_is_fixed():
+def test_corrected_flow_terms_are_second_order_where_the_mobility_is_fixed():
     """A straight rod on the stretching axis of a planar extension translates rigidly,
     ``dx_com/dt = rate x_com`` (its drag is tangential and uniform, its tangent never turns):
-    Euler converges at order 1 and the trapezoidal flow term at order 2."""
+    Euler converges at order 1, the trapezoidal and Heun flow terms at order 2."""
     f = Filament(L_over_a=1.0, nodes=10, lp_over_L=np.inf, c=4.0)
     q0 = np.zeros((1, 11))
     q0[0, 0] = 0.5  # rod along x from 0.5 to 1.5: x_com = 1
     rate, t_end = 1.0, 2e-3
     exact = 1.0 * np.exp(rate * 1e3 * t_end)
     orders = {}
-    for term in ("euler", "trapezoid"):
+    for term in ("euler", "trapezoid", "heun"):
         errs = []
         for n in (32, 64, 128):
             st = Stepper(f, t_end / n, Extension(rate), 1e3, flow_term=term)
@@ -195,3 +196,30 @@ def test_trapezoidal_flow_term_is_second_order_where_the_mobility_is_fixed():
         orders[term] = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(orders["euler"] - 1.0) < 0.1), orders
     assert np.all(np.abs(orders["trapezoid"] - 2.0) < 0.1), orders
+    assert np.all(np.abs(orders["heun"] - 2.0) < 0.1), orders
+
+
+def test_heun_flow_term_is_second_order_where_the_rod_turns():
+    """A straight rod centred in simple shear turns rigidly, ``dtheta/dt = -rate sin^2 theta``
+    (``cot theta = cot theta_0 + rate t``), whatever its drag anisotropy. Its drag turns with
+    it: the trapezoidal term, whose mobility is the step's start, stays first order; Heun in the
+    flow term, with the mobility of each end, is second order."""
+    f = Filament(L_over_a=1.0, nodes=10, lp_over_L=np.inf, c=4.0)
+    th0, rate, mu, t_end = 2.0, 1.0, 1e3, 1e-3
+    q0 = np.zeros((1, 11))
+    q0[0, :2] = -0.5 * np.cos(th0), -0.5 * np.sin(th0)
+    q0[0, 2:] = th0
+    cot = 1.0 / np.tan(th0) + rate * mu * t_end
+    exact = np.arctan2(1.0, cot)
+    orders = {}
+    for term in ("euler", "trapezoid", "heun"):
+        errs = []
+        for n in (32, 64, 128):
+            st = Stepper(f, t_end / n, Shear(rate), mu, flow_term=term)
+            q, s = q0.copy(), np.empty(1, np.int64)
+            kernels.advance(q, np.arange(1), 0, 0, n, st.par, st.flags, st.fkind, st.data, s)
+            errs.append(abs(q[0, 2] - exact))
+        orders[term] = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(orders["euler"] - 1.0) < 0.15), orders
+    assert np.all(orders["trapezoid"] < 1.2), orders    # measured 0.76, 0.90 (towards 1)
+    assert np.all(np.abs(orders["heun"] - 2.0) < 0.1), orders

@@ -25,8 +25,11 @@ def _stepper(flow, term="trapezoid", tol=0.0, dt=2e-5, mu_bar=3e3, lp=20.0):
     return st, q
 
 
-def test_flow_error_estimate_is_the_correction_and_vanishes_without_flow():
-    st, q = _stepper(Extension(1.0), dt=2e-6)
+# heun's estimate differences the nodal velocities of the two ends, each in its own frames,
+# rather than mapping the rate difference through the start's frames: a few % apart
+@pytest.mark.parametrize("term, rel", [("trapezoid", 0.02), ("heun", 0.05)])
+def test_flow_error_estimate_is_the_correction_and_vanishes_without_flow(term, rel):
+    st, q = _stepper(Extension(1.0), term=term, dt=2e-6)
     z = normals_reference(4, 0, 0, normals_per_step(16))
     out = st.hard_step_once(q[0], z)
     euler, _ = _stepper(Extension(1.0), term="euler", dt=2e-6)
@@ -36,8 +39,8 @@ def test_flow_error_estimate_is_the_correction_and_vanishes_without_flow():
     # linearised at the step's start: exact to first order in the step's rotation
     assert out["rows"] == 0 and out_e["rows"] == 0
     diff = np.hypot(*(out["x_new"] - out_e["x_new"]).T).max()
-    assert out["flow_error"] == pytest.approx(diff, rel=0.02)
-    still, _ = _stepper(NoFlow())
+    assert out["flow_error"] == pytest.approx(diff, rel=rel)
+    still, _ = _stepper(NoFlow(), term=term)
     assert still.hard_step_once(q[0], z)["flow_error"] == 0
 
 
@@ -60,8 +63,9 @@ def test_step_follows_the_flow_tolerance():
     assert np.all(loose.stats["rejected_flow"] == 0)
 
 
-def test_flow_tolerance_changes_nothing_without_flow():
-    a, q = _stepper(NoFlow(), tol=1e-6)
+@pytest.mark.parametrize("term", ["trapezoid", "heun"])
+def test_flow_tolerance_changes_nothing_without_flow(term):
+    a, q = _stepper(NoFlow(), term=term, tol=1e-6)
     b, _ = _stepper(NoFlow(), term="euler")
     qa, qb = q.copy(), q.copy()
     a.advance(qa, np.arange(3), 0, 40)

@@ -57,9 +57,9 @@ class ContactStepper:
         if obstacles.rule not in ("hard", "evans"):
             raise ValueError(f"obstacles.rule = {obstacles.rule!r}: a contact stepper needs "
                              "'hard' or 'evans' ('none' runs the plain stepper)")
-        if flow_tolerance > 0 and (flow_term != "trapezoid" or obstacles.rule != "hard"):
+        if flow_tolerance > 0 and (flow_term == "euler" or obstacles.rule != "hard"):
             raise ValueError(f"flow_tolerance = {flow_tolerance!r} needs flow_term = "
-                             "'trapezoid' and obstacles.rule = 'hard' (got "
+                             "'trapezoid' or 'heun' and obstacles.rule = 'hard' (got "
                              f"{flow_term!r}, {obstacles.rule!r})")
         base = Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift,
                        flow_term=flow_term)

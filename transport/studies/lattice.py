@@ -6,9 +6,13 @@ Every study runs filaments at or around the paper's point (physics.md section 5)
 contact (physics.md section 4a), each member started from the Gibbs measure restricted to the
 fluid (centre of mass uniform over a cell). Choices stated once here:
 
-- ``dt = DT_MU / mu_bar`` (``2.5e-7 tau`` at ``mu_bar = 8e3``): the same flow strain per step
-  at every ``mu_bar``, so a cell costs the same number of steps at every flow strength; the
-  uncertainty study measures what halving it changes;
+- ``dt = DT_MU / mu_bar`` (``6.25e-7 tau`` at ``mu_bar = 8e3``) with the Heun flow term
+  (``FLOW_TERM``, :func:`fiber.kernels.flow_heun`): the same flow strain per step at every
+  ``mu_bar``, so a cell costs the same number of steps at every flow strength. The step is
+  chosen by ``benchmarks/lattice_step.py``: at the paper's point Heun agrees with the ``dt ->
+  0`` statistics up to 7.4e-7 tau, where the Euler flow term needs 1e-7 (at 2.5e-7, the
+  studies' earlier step, Euler's contact-time fraction was 4 % low); the uncertainty study
+  measures what halving it changes;
 - run length in cells: ``t_end = cells lambda eps / mu_bar``, the time the mean interstitial
   flow (``u_inf / eps``) takes to cross ``cells`` lattice spacings (the paper: 700 cells;
   filaments lag or lead the fluid, the summary gives the cells they crossed);
@@ -36,9 +40,13 @@ from typing import Any
 import numpy as np
 
 ELL, LP_OVER_L, MU_BAR, SPACING, NODES = 0.7, 20.0, 8e3, 1.2, 32
-#: ``dt * mu_bar``: the step's flow strain scale (``dt = 2.5e-7 tau`` at ``mu_bar = 8e3``).
-DT_MU = 2e-3
-SAVE_EVERY, SHAPE_EVERY = 10, 20
+#: ``dt * mu_bar``: the step's flow strain scale (``dt = 6.25e-7 tau`` at ``mu_bar = 8e3``).
+DT_MU = 5e-3
+#: The studies' flow term (``[integrator] flow_term``).
+FLOW_TERM = "heun"
+#: Frames every ``SAVE_EVERY`` steps (2.5e-6 tau at ``mu_bar = 8e3``), shapes every
+#: ``SHAPE_EVERY`` frames.
+SAVE_EVERY, SHAPE_EVERY = 4, 20
 THETAS = (0.0, math.pi / 8, math.pi / 6, math.pi / 4)
 PAPER_THETA = math.pi / 6
 SETTINGS = {
@@ -62,7 +70,7 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
                  spacing: float = SPACING, ell: float = ELL, nodes: int = NODES,
                  dt_factor: float = 1.0, table_grid: int = 256, rule: str = "hard",
                  members: int | None = None, cells: float | None = None,
-                 flow_term: str = "euler", flow_tolerance: float = 0.0) -> dict:
+                 flow_term: str = FLOW_TERM, flow_tolerance: float = 0.0) -> dict:
     """The TOML tables of one lattice scene (module docstring for the choices)."""
     s = SETTINGS[quick]
     dt = DT_MU / mu_bar * dt_factor
@@ -80,7 +88,7 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
     }
     if rule != "hard":
         tables["obstacles"] = {"spacing": spacing, "rule": rule}
-    if flow_term != "euler":  # only what differs from the default, so run hashes stay
+    if flow_term != "euler":  # the scene default is euler
         tables["integrator"]["flow_term"] = flow_term
     if flow_tolerance:
         tables["integrator"]["flow_tolerance"] = flow_tolerance

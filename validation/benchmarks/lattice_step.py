@@ -7,27 +7,31 @@ short window (``--quick``: 8 members x 10 cells, three steps; default 64 x 40 ce
 flow term and step:
 
 - ``euler``: the explicit flow term, fixed ``dt = f * 2e-3 / mu_bar`` for ``f`` in
-  :data:`FACTORS` (``f = 1`` is the studies' step, 2.5e-7 tau at ``mu_bar = 8e3``; a contact
-  rejection still halves a member's step for a while);
-- ``trapezoid``: the flow velocity averaged over the step's ends
+  :data:`FACTORS` (``f = 1``: 2.5e-7 tau at ``mu_bar = 8e3``, the studies' step before this
+  benchmark; a contact rejection still halves a member's step for a while);
+- ``trapezoid``: the flow velocity averaged over the step's ends at the start's mobility
   (:func:`fiber.kernels.flow_correction`), the same steps;
-- ``adaptive``: ``trapezoid`` with the step chosen from its error estimate
+- ``heun``: the flow term averaged over the step's ends with the mobility of each end
+  (:func:`fiber.kernels.flow_heun`), the same steps;
+- ``heun-adaptive``: ``heun`` with the step chosen from its error estimate
   (``[integrator] flow_tolerance``, :data:`TOLERANCES`, units of ``a``), at most
-  :data:`ADAPTIVE_DT_MAX` times the studies' step.
+  :data:`ADAPTIVE_DT_MAX` times the unit step (``f = 1``).
 
 Each run gives the mean velocity (``|U|``, ``u_inf``), ``D_max`` over the window's last two
 thirds (``a u_inf``, from the ensemble covariance: :func:`window_d_max`), the trapping share
 of encounter time, the gliding share of encounters and the contact-time fraction, with 95 %
-intervals (over members). The reference is the ``dt -> 0`` extrapolation (intercept of the
-weighted straight line in ``dt``, both fixed-step schemes being first order) through every
-fixed-step run up to the studies' step: a decade of steps, so the intercept is not set by the
-scatter of the smallest steps alone. A setting *agrees* when every statistic lies within the combined interval of
-it and the reference, familywise 95 % over the five (Bonferroni: each at 99 %); the largest agreeing step of a scheme is the largest below which every step
-agrees. Cost: core-seconds per filament per ``tau`` (run wall time x threads / members /
-simulated time, numba threads as set; the runs of one invocation share the machine's load),
-then the cost of each scheme at its largest agreeing step, the speed-up over ``euler`` there
-and over the paper's explicit setting (``euler`` at ``dt = 1e-7``, run beside the others), and the projected wall time of the Fig 9b sweep
-(4 angles x 150 filaments x 700 cells on 2 cores) from the paper point's cost.
+intervals (over members). The reference is the ``dt -> 0`` extrapolation: the intercept of
+the weighted straight line in ``dt`` (with noise every scheme is first order) through every
+fixed-step run up to the unit step (``f = 1``), a decade of steps, so that the intercept is not
+set by the scatter of the smallest steps alone. A setting *agrees* when every statistic lies
+within the combined interval of it and the reference, familywise 95 % over the five
+(Bonferroni: each at 99 %); the largest agreeing step of a scheme is the largest below which
+every step agrees. Cost: core-seconds per filament per ``tau`` (run wall time x threads /
+members / simulated time, numba threads as set; the runs of one invocation share the
+machine's load), then the cost of each scheme at its largest agreeing step, the speed-up over
+``euler`` there and over the paper's explicit setting (``euler`` at ``dt = 1e-7``, run beside
+the others), and the projected wall time of the Fig 9b sweep (4 angles x 150 filaments x 700
+cells on 2 cores) from the paper point's cost.
 
 Runs are kept under ``OUT/runs`` (a killed benchmark resumes; finished runs are reused).
 Writes ``OUT/result.json`` and ``OUT/lattice_step.png``. Usage:
@@ -47,16 +51,20 @@ from fiber import kernels as fk
 from fiber.contact.geometry import node_gaps
 from fiber.rng import fill_normals
 from flow.field import velocity_at
-from transport.studies.lattice import DT_MU
 from validation.benchmarks import parse_args, write_result
 
 POINTS = {"paper": {"ell": 0.7, "mu_bar": 8e3}, "trapping": {"ell": 1.7, "mu_bar": 4e3}}
 THETA = math.pi / 6
-#: Steps over the studies' ``2e-3 / mu_bar`` (two decades; ``--quick``: one).
+#: The benchmark's unit step is ``BASE_DT_MU / mu_bar`` (2.5e-7 tau at ``mu_bar = 8e3``: the
+#: studies' step before the lattice-speed issue); settings are multiples of it.
+BASE_DT_MU = 2e-3
+#: Steps over ``BASE_DT_MU / mu_bar`` (two decades; ``--quick``: one).
 FACTORS = {False: (0.1, 0.3, 1.0, 3.0, 10.0), True: (0.3, 1.0, 3.0)}
 #: Flow tolerances of the adaptive runs (units of ``a``).
 TOLERANCES = {False: (1e-4, 3e-4, 1e-3, 3e-3, 1e-2), True: (1e-3,)}
-#: Largest step of the adaptive runs, over the studies' step.
+#: Fixed-step schemes (``[integrator] flow_term``).
+FIXED = ("euler", "trapezoid", "heun")
+#: Largest step of the adaptive runs, over the unit step.
 ADAPTIVE_DT_MAX = 10.0
 #: The reference line is fitted through the fixed-step runs up to this step over the
 #: studies' (one decade of steps, both flow terms).
@@ -76,14 +84,15 @@ LABELS = {"speed": "|U| [u_inf]", "d_max": "D_max [a u_inf]",
 
 
 def _tables(point: str, quick: bool, scheme: str, value: float) -> dict:
-    from transport.studies.lattice import scene_tables
+    from transport.studies.lattice import DT_MU, scene_tables
 
     s = SETTINGS[quick]
     kw = dict(POINTS[point], theta=THETA, members=s["members"], cells=s["cells"])
-    if scheme == "adaptive":
-        return scene_tables(True, dt_factor=ADAPTIVE_DT_MAX, flow_term="trapezoid",
+    unit = BASE_DT_MU / DT_MU  # the same scenes whatever step the studies take
+    if scheme == "heun-adaptive":
+        return scene_tables(True, dt_factor=ADAPTIVE_DT_MAX * unit, flow_term="heun",
                             flow_tolerance=value, **kw)
-    return scene_tables(True, dt_factor=value, flow_term=scheme, **kw)
+    return scene_tables(True, dt_factor=value * unit, flow_term=scheme, **kw)
 
 
 def _warm(scene) -> None:
@@ -156,7 +165,8 @@ def _run(point: str, quick: bool, scheme: str, value: float, runs: Path) -> dict
         "trapping_ci95": 0.5 * (fr["time_ci95"][1] - fr["time_ci95"][0]),
         "gliding": gl["fraction"], "gliding_ci95": 0.5 * (gl["ci95"][1] - gl["ci95"][0]),
         "contact": float(per_member.mean()),
-        "contact_ci95": 1.96 * float(per_member.std(ddof=1) / math.sqrt(mc)) if mc > 1 else math.nan,
+        "contact_ci95": (1.96 * float(per_member.std(ddof=1) / math.sqrt(mc)) if mc > 1
+                         else math.nan),
         "wall_s": cost["wall_s"], "threads": cost["threads"],
         "s_per_filament_tau": cost["wall_s"] * cost["threads"] / (a["members"] * t_sim),
     }
@@ -180,10 +190,9 @@ class _quiet:
 
 def reference(rows: list[dict], stat: str, dt_fit: float) -> tuple[float, float]:
     """``dt -> 0`` value of ``stat`` and its 95 % half-width: the weighted straight line in
-    ``dt`` through the fixed-step runs (``euler`` and ``trapezoid``, both first order) with
+    ``dt`` through the fixed-step runs (:data:`FIXED`; with noise all are first order) with
     ``dt <= dt_fit``."""
-    pts = [r for r in rows if r["scheme"] in ("euler", "trapezoid")
-           and r["dt_max_tau"] <= dt_fit * (1 + 1e-9)]
+    pts = [r for r in rows if r["scheme"] in FIXED and r["dt_max_tau"] <= dt_fit * (1 + 1e-9)]
     x = np.array([r["dt_max_tau"] for r in pts])
     y = np.array([r[stat] for r in pts])
     s = np.array([r[stat + "_ci95"] for r in pts]) / 1.96
@@ -219,7 +228,7 @@ def agreement(rows: list[dict], dt_fit: float) -> dict[str, tuple[float, float]]
 
 def largest_agreeing(rows: list[dict], scheme: str) -> dict | None:
     """The row of ``scheme`` with the largest (mean) step below which every step agrees."""
-    key = "mean_dt_tau" if scheme == "adaptive" else "dt_max_tau"
+    key = "dt_max_tau" if scheme in FIXED else "mean_dt_tau"
     best = None
     for r in sorted((r for r in rows if r["scheme"] == scheme), key=lambda r: r[key]):
         if not r["agrees"]:
@@ -277,7 +286,7 @@ def profile(reps: int, repeat: int = 5) -> list[dict]:
 
     numba.set_num_threads(1)
     out = []
-    for term in ("euler", "trapezoid"):
+    for term in FIXED:
         scene = scene_from_dict(_tables("paper", True, term, 1.0))
         st = stepper_for(scene)
         q0 = initial_states(scene)[:1]
@@ -327,7 +336,8 @@ def _plot(rows, refs, out: Path):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(POINTS), len(STATS), figsize=(16, 6.2), squeeze=False)
-    style = {"euler": ("C0", "o"), "trapezoid": ("C1", "s"), "adaptive": ("C2", "^")}
+    style = {"euler": ("C0", "o"), "trapezoid": ("C1", "s"), "heun": ("C3", "D"),
+             "heun-adaptive": ("C2", "^")}
     for i, point in enumerate(POINTS):
         for j, stat in enumerate(STATS):
             ax = axes[i, j]
@@ -337,13 +347,13 @@ def _plot(rows, refs, out: Path):
                 ax.axhline(v, color="0.4", lw=1)
             for scheme, (c, m) in style.items():
                 rs = [r for r in rows if r["point"] == point and r["scheme"] == scheme]
-                key = "mean_dt_tau" if scheme == "adaptive" else "dt_max_tau"
+                key = "dt_max_tau" if scheme in FIXED else "mean_dt_tau"
                 x = np.array([r[key] for r in rs])
                 order = np.argsort(x)
                 ax.errorbar(x[order], np.array([r[stat] for r in rs])[order],
                             yerr=np.array([r[stat + "_ci95"] for r in rs])[order], color=c,
                             marker=m, ms=4, capsize=2, lw=1,
-                            label=scheme + (" (mean dt)" if scheme == "adaptive" else ""))
+                            label=scheme + ("" if scheme in FIXED else " (mean dt)"))
             ax.set_xscale("log")
             ax.set_title(f"{point}: {LABELS[stat]}", fontsize=9)
             if i == len(POINTS) - 1:
@@ -365,10 +375,10 @@ def main(argv: list[str] | None = None) -> None:
     rows, refs, summary = [], {}, []
     for point in POINTS:
         fs, ts = FACTORS[args.quick], TOLERANCES[args.quick]
-        f_paper = DT_PAPER * POINTS[point]["mu_bar"] / DT_MU
+        f_paper = DT_PAPER * POINTS[point]["mu_bar"] / BASE_DT_MU
         settings = ([("euler", f) for f in sorted({*fs, f_paper})]
-                    + [("trapezoid", f) for f in fs]
-                    + [("adaptive", t) for t in ts])
+                    + [("trapezoid", f) for f in fs] + [("heun", f) for f in fs]
+                    + [("heun-adaptive", t) for t in ts])
         pr = []
         for scheme, value in settings:
             r = _run(point, args.quick, scheme, value, runs)
@@ -379,12 +389,12 @@ def main(argv: list[str] | None = None) -> None:
                   f"glide {r['gliding']:.3f}±{r['gliding_ci95']:.3f} "
                   f"contact {r['contact']:.3f}±{r['contact_ci95']:.3f} "
                   f"{r['s_per_filament_tau']:.1f} s/fil/tau", flush=True)
-        refs[point] = agreement(pr, DT_FIT * DT_MU / POINTS[point]["mu_bar"])
+        refs[point] = agreement(pr, DT_FIT * BASE_DT_MU / POINTS[point]["mu_bar"])
         rows += pr
         base = largest_agreeing(pr, "euler")
         paper_cost = next(r for r in pr if r["scheme"] == "euler"
                           and r["setting"] == f_paper)["s_per_filament_tau"]
-        for scheme in ("euler", "trapezoid", "adaptive"):
+        for scheme in (*FIXED, "heun-adaptive"):
             best = largest_agreeing(pr, scheme)
             row = {"point": point, "scheme": scheme, "case": "largest agreeing step"}
             if best is None:
