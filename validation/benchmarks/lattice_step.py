@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from pathlib import Path
 
@@ -416,22 +417,34 @@ def main(argv: list[str] | None = None) -> None:
     for s in summary + prof:
         print(json.dumps(s))
     fig = _plot(rows, refs, args.out)
-    table = summary + prof + [{"point": r["point"], "scheme": r["scheme"], "case": "run",
-                        **{k: v for k, v in r.items() if k not in ("point", "scheme")}}
-                       for r in rows]
-    for point, ref in refs.items():
-        table.append({"point": point, "case": "dt -> 0 reference",
-                      **{f"{k}": v for k, (v, _) in ref.items()},
-                      **{f"{k}_ci95": h for k, (_, h) in ref.items()}})
+    # the report's table: one row per point and scheme, the same columns; every run, the
+    # references and the profile go to OUT/details.json (the figure shows the runs)
+    cols = ("point", "scheme", "agrees", "dt_max_tau", "mean_dt_tau", "s_per_filament_tau",
+            "speedup_over_euler", "speedup_over_paper_dt", "fig9b_projected_min_on_2_cores")
+    table = [{c: s.get(c, math.nan if c not in ("point", "scheme") else s[c]) for c in cols}
+             for s in summary]
+    details = {"runs": rows, "references": {p: {k: {"value": v, "ci95": h}
+                                                for k, (v, h) in ref.items()}
+                                            for p, ref in refs.items()},
+               "profile": prof, "settings": SETTINGS[args.quick]}
+    (args.out / "details.json").write_text(json.dumps(details, indent=1, default=float) + "\n")
+    profile_text = "; ".join(f"{p['part']} {p['us']:.1f}" for p in prof)
+    doc = re.sub(r":\w+:`([^`]+)`", r"\1", __doc__.split("\n\n")[1].replace("\n", " "))
+    doc = doc.replace("``", "")
     write_result(
         args.out, "Benchmark: lattice step size and step cost (dt accuracy)",
-        __doc__.split("\n\n")[1].replace("\n", " ") + f" This run: {SETTINGS[args.quick]}"
-        + (" (quick: a smoke run of the pipeline; 8 members resolve no dt effect, see the "
-           "README for the measured table)" if args.quick else ""),
+        doc + f" This run: {SETTINGS[args.quick]['members']} filaments x "
+        f"{SETTINGS[args.quick]['cells']} cells per setting"
+        + (" (quick: a smoke run of the pipeline; 8 filaments resolve no dt effect, the "
+           "README has the measured table)" if args.quick else "")
+        + ". Table: per point and scheme, the largest step below which every step agrees "
+        "(NaN: none agrees), its cost (core-seconds per filament per tau) and speed-ups; every "
+        "run and the references are in details.json. Step profile at the paper's point (us, "
+        f"one core, N = 32): {profile_text}.",
         table, [Figure(fig, "Statistics of the short window against the step (mean step for the "
                              "adaptive runs), with 95 % intervals; grey: the dt -> 0 "
-                             "extrapolation of the Euler series. Look for the step where a "
-                             "scheme leaves the grey band.")])
+                             "extrapolation (fixed-step runs up to the unit step). Look for the "
+                             "step where a scheme leaves the grey band.")])
 
 
 if __name__ == "__main__":
