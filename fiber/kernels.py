@@ -457,48 +457,17 @@ def add_bending_noise(z, par, ns, g):
 
 
 @njit(cache=True)
-def flow_correction(q, rate, par, fkind, data, w, ab, rhs, out):
-    """Trapezoidal flow term: ``out = P^{-1} J^T K mu_bar (u(x*) - u(x)) / 2`` and the largest
-    nodal displacement ``dt |J out|`` it makes (units of ``a``; the returned error estimate).
-
-    ``x`` are the nodes of ``q`` (their flow kept in ``w[_UX]``, ``w[_UY]`` by :func:`_load`),
-    ``x*`` those of the Euler predictor ``q + dt rate`` (same noise); ``K``, ``J`` and the
-    factors of ``P`` in ``ab`` are those of ``q`` (frozen mobility). Adding ``out`` to the rate
-    averages the flow over the two ends of the step: second order in ``dt`` for a filament
-    carried through the flow's spatial gradient at a fixed mobility, where the Euler term errs
-    by ``dt^2 |grad u| |u| / 2`` per step; the mobility's own change over the step stays first
-    order. The returned displacement is the Euler step's local error estimate.
-    """
-    ds, c, dt, mu_bar = par[1], par[2], par[4], par[6]
-    ns = q.shape[0] - 2
-    n = ns + 1
-    tx, ty = w[_TX], w[_TY]
+def _drag(w, ux, uy, n, ds, c, mu_bar):
+    """``w[_FX], w[_FY]`` = the scaled nodal drag ``K_i mu_bar (ux_i, uy_i)`` at the tangents
+    in ``w`` (``ux``, ``uy`` may be those rows: each node is read before it is written)."""
     ka, kd = mhat_coef(c, -1.0)
-    px, py = q[0] + dt * rate[0], q[1] + dt * rate[1]
     for i in range(n):
-        if i > 0:
-            th = q[1 + i] + dt * rate[1 + i]
-            px += ds * np.cos(th)
-            py += ds * np.sin(th)
-        ux, uy = velocity_at(fkind, data, px, py)
-        dux, duy = 0.5 * (ux - w[_UX, i]), 0.5 * (uy - w[_UY, i])
         wr = weight(i, n, ds) / ds
-        ttx, tty = tx[i], ty[i]
+        ttx, tty = w[_TX, i], w[_TY, i]
         kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
-        rhs[3 * i] = wr * mu_bar * (kxx * dux + kxy * duy)
-        rhs[3 * i + 1] = wr * mu_bar * (kxy * dux + kyy * duy)
-        if i < ns:
-            rhs[3 * i + 2] = 0.0
-    band_back(ab, rhs, BAND)  # nodal forces straight in: constraint forces absorb the rest
-    cs, sn = w[_CS], w[_SN]
-    out[0], out[1] = rhs[0], rhs[1]
-    err = 0.0
-    for i in range(n):
-        err = max(err, rhs[3 * i] * rhs[3 * i] + rhs[3 * i + 1] * rhs[3 * i + 1])
-        if i < ns:
-            dvx, dvy = rhs[3 * i + 3] - rhs[3 * i], rhs[3 * i + 4] - rhs[3 * i + 1]
-            out[2 + i] = (-sn[i] * dvx + cs[i] * dvy) / ds
-    return dt * np.sqrt(err)
+        vx, vy = ux[i], uy[i]
+        w[_FX, i] = wr * mu_bar * (kxx * vx + kxy * vy)
+        w[_FY, i] = wr * mu_bar * (kxy * vx + kyy * vy)
 
 
 @njit(cache=True)
@@ -518,7 +487,39 @@ def _nodal_rate(w, ab, rhs, ns, ds, out):
 
 
 @njit(cache=True)
-def flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw):
+def flow_correction(q, rate, par, fkind, data, w, ab, rhs, out):
+    """Trapezoidal flow term: ``out = P^{-1} J^T K mu_bar (u(x*) - u(x)) / 2`` and the largest
+    nodal displacement ``dt |J out|`` it makes (units of ``a``; the returned error estimate).
+
+    ``x`` are the nodes of ``q`` (their flow kept in ``w[_UX]``, ``w[_UY]`` by :func:`_load`),
+    ``x*`` those of the Euler predictor ``q + dt rate`` (same noise); ``K``, ``J`` and the
+    factors of ``P`` in ``ab`` are those of ``q`` (frozen mobility). Adding ``out`` to the rate
+    averages the flow over the two ends of the step: second order in ``dt`` for a filament
+    carried through the flow's spatial gradient at a fixed mobility, where the Euler term errs
+    by ``dt^2 |grad u| |u| / 2`` per step; the mobility's own change over the step stays first
+    order. The returned displacement is the Euler step's local error estimate.
+    """
+    ds, c, dt, mu_bar = par[1], par[2], par[4], par[6]
+    ns = q.shape[0] - 2
+    n = ns + 1
+    px, py = q[0] + dt * rate[0], q[1] + dt * rate[1]
+    for i in range(n):  # half the flow's change over the step, into the force rows
+        if i > 0:
+            th = q[1 + i] + dt * rate[1 + i]
+            px += ds * np.cos(th)
+            py += ds * np.sin(th)
+        ux, uy = velocity_at(fkind, data, px, py)
+        w[_FX, i], w[_FY, i] = 0.5 * (ux - w[_UX, i]), 0.5 * (uy - w[_UY, i])
+    _drag(w, w[_FX], w[_FY], n, ds, c, mu_bar)
+    _nodal_rate(w, ab, rhs, ns, ds, out)
+    err = 0.0
+    for i in range(n):
+        err = max(err, rhs[3 * i] * rhs[3 * i] + rhs[3 * i + 1] * rhs[3 * i + 1])
+    return dt * np.sqrt(err)
+
+
+@njit(cache=True)
+def flow_heun(q, rate, par, flags, fkind, data, w, ab, rhs, gw):
     """Heun in the flow term: ``rate += (r(q*) - r(q)) / 2`` with ``r(s) = P(s)^{-1} J(s)^T
     K(s) mu_bar u(x(s))`` (frames, drag and the factors of ``P`` at ``s``) and ``q* = q + dt
     rate`` the Euler predictor (same noise). Unlike :func:`flow_correction` the mobility is
@@ -534,13 +535,7 @@ def flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw):
     u0 = np.empty((n, 2))
     for i in range(n):
         u0[i, 0], u0[i, 1] = w[_UX, i], w[_UY, i]  # u(x) at the start (kept by _load)
-    ka, kd = mhat_coef(c, -1.0)
-    for i in range(n):  # K(q) mu_bar u(x): the start's flow force, nodal
-        wr = weight(i, n, ds) / ds
-        ttx, tty = w[_TX, i], w[_TY, i]
-        kxx, kxy, kyy = ka + kd * ttx * ttx, kd * ttx * tty, ka + kd * tty * tty
-        w[_FX, i] = wr * mu_bar * (kxx * u0[i, 0] + kxy * u0[i, 1])
-        w[_FY, i] = wr * mu_bar * (kxy * u0[i, 0] + kyy * u0[i, 1])
+    _drag(w, w[_UX], w[_UY], n, ds, c, mu_bar)   # the start's flow force, nodal
     _nodal_rate(w, ab, rhs, ns, ds, r0)
     v0 = np.empty((n, 2))
     for i in range(n):
@@ -551,7 +546,7 @@ def flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw):
     node_frames(qs[2:], w[_CS], w[_SN], w[_TX], w[_TY])
     _assemble(par, w, ab, ns)
     band_factor(ab, BAND)
-    _load(qs, rhs[:1], par, np.zeros(3, np.int64), fkind, data, w, r1, True, False)
+    _load(qs, rhs[:1], par, flags, fkind, data, w, r1, True, False)  # flow only
     _nodal_rate(w, ab, rhs, ns, ds, r1)
     err = 0.0
     for i in range(n):
@@ -575,9 +570,10 @@ def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     drift on, ``s`` (:func:`_drift_force`) makes ``-kT (ell^4/ds) P^{-1} s`` the exact Ito drift
     ``kT div P^{-1}`` at ``q``, from the in-band entries of ``P``'s saddle-point inverse
     (:func:`selected_inverse`): one factorisation and one back-substitution per step.
-    ``gw``: work, shape (4, N + 1). With ``flags[3] = FLOW_TRAPEZOID`` (and flow) the rate
-    takes the trapezoidal flow correction (:func:`flow_correction`); returns its error estimate
-    (largest nodal displacement of the correction, units of ``a``; 0 for the Euler term).
+    ``gw``: work, shape (4, N + 1). With ``flags[3] = FLOW_TRAPEZOID`` or ``FLOW_HEUN`` (and
+    flow) the rate takes the flow correction (:func:`flow_correction`, :func:`flow_heun`);
+    returns its error estimate (largest nodal displacement of the correction, units of ``a``;
+    0 for the Euler term).
     """
     ns = q.shape[0] - 2
     ell, ds, kT = par[0], par[1], par[3]
@@ -607,9 +603,10 @@ def step(q, z, par, flags, fkind, data, w, ab, rhs, gw, rate):
     else:
         _solve_rate(q, gb, par, w, ab, rhs, rate, True)
     err = 0.0
-    if has_flow and flags.shape[0] > 3 and flags[3] == FLOW_HEUN:
-        err = flow_heun(q, rate, par, fkind, data, w, ab, rhs, gw)
-    if has_flow and flags.shape[0] > 3 and flags[3] == FLOW_TRAPEZOID:
+    term = flags[3] if has_flow and flags.shape[0] > 3 else FLOW_EULER
+    if term == FLOW_HEUN:
+        err = flow_heun(q, rate, par, flags, fkind, data, w, ab, rhs, gw)
+    elif term == FLOW_TRAPEZOID:
         corr = gw[1]
         err = flow_correction(q, rate, par, fkind, data, w, ab, rhs, corr)
         for k in range(ns + 2):

@@ -316,13 +316,10 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
             vy += ds * rate[1 + i] * cs[i - 1]
         v0[i, 0], v0[i, 1] = vx, vy
     # candidates: nodes within the search radius; a candidate is made a row only when the
-    # step would violate it (now, or once the other rows' forces act: _add_violated)
+    # step would violate it: the first pass of _add_violated (no rows, lam = 0) takes those
+    # the unconstrained step violates, later passes those the rows' forces leave violated
     crow = np.full(n, -1, dtype=np.int64)
     k = 0
-    for i in range(n):
-        if g[i] < radius and g[i] + dt * (p[i, 0] * v0[i, 0] + p[i, 1] * v0[i, 1]) < delta:
-            k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W)
-            crow[i] = k - 1
     repairs, status, solved = 0, LCP_OK, False
     lam[:] = 0.0
     while True:

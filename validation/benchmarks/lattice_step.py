@@ -125,8 +125,11 @@ def window_d_max(com: np.ndarray, time_: np.ndarray, boot: int = 400,
 
 def _run(point: str, quick: bool, scheme: str, value: float, runs: Path) -> dict:
     """Run (or reuse) one setting; its statistics with 95 % half-widths and its cost."""
+    import h5netcdf
+
     from fiber.output import run_to_file
     from fiber.run import scene_from_dict
+    from transport.modes import Criteria
     from transport.studies.lattice import analyse
 
     scene = scene_from_dict(_tables(point, quick, scheme, value))
@@ -144,17 +147,12 @@ def _run(point: str, quick: bool, scheme: str, value: float, runs: Path) -> dict
     u, ue = np.array(a["mean_velocity"]), np.array(a["mean_velocity_ci95"])
     speed = float(np.hypot(*u))
     speed_ci = float(np.hypot(*(u * ue)) / speed) if speed > 0 else math.nan
-    from transport.modes import Criteria
-
     per_member = np.mean(frames.gap < Criteria().contact_gap, axis=1)
     mc = len(per_member)
     d_max, d_ci = window_d_max(frames.com, frames.time)
-    with _quiet():
-        import h5netcdf
-
-        with h5netcdf.File(path, "r") as f:
-            mean_dt = float(f.attrs.get("contact_mean_accepted_dt", math.nan))
-            rej = float(f.attrs.get("contact_rejection_rate", math.nan))
+    with h5netcdf.File(path, "r") as f:  # written and closed by this process
+        mean_dt = float(f.attrs.get("contact_mean_accepted_dt", math.nan))
+        rej = float(f.attrs.get("contact_rejection_rate", math.nan))
     t_sim = scene.integrator.n_steps * scene.integrator.dt
     return {
         "point": point, "scheme": scheme, "setting": value,
@@ -171,22 +169,6 @@ def _run(point: str, quick: bool, scheme: str, value: float, runs: Path) -> dict
         "wall_s": cost["wall_s"], "threads": cost["threads"],
         "s_per_filament_tau": cost["wall_s"] * cost["threads"] / (a["members"] * t_sim),
     }
-
-
-class _quiet:
-    def __enter__(self):
-        import os
-
-        self._old = os.environ.get("HDF5_USE_FILE_LOCKING")
-        os.environ["HDF5_USE_FILE_LOCKING"] = "FALSE"
-
-    def __exit__(self, *exc):
-        import os
-
-        if self._old is None:
-            os.environ.pop("HDF5_USE_FILE_LOCKING", None)
-        else:
-            os.environ["HDF5_USE_FILE_LOCKING"] = self._old
 
 
 def reference(rows: list[dict], stat: str, dt_fit: float) -> tuple[float, float]:
@@ -285,6 +267,7 @@ def profile(reps: int, repeat: int = 5) -> list[dict]:
     from fiber.rng import stream_key
     from fiber.run import scene_from_dict, stepper_for
 
+    threads = numba.get_num_threads()
     numba.set_num_threads(1)
     out = []
     for term in FIXED:
@@ -326,7 +309,7 @@ def profile(reps: int, repeat: int = 5) -> list[dict]:
         for k, v in parts.items():
             out.append({"case": "step profile", "part": k, "us": v, "nodes": 32,
                         "threads": 1})
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(threads)
     return out
 
 
