@@ -144,3 +144,49 @@ def test_report_only_selects_validations_and_benchmarks(fake_validations, toy_be
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["code_version"] and [s["name"] for s in summary["sections"]] == [
         "test-ok", "toy"]
+
+
+@pytest.mark.parametrize("mode, value, ref, tol, margin", [
+    ("rel", 1.0 + 5e-6, 1.0, 1e-5, 0.5),
+    ("rel", 1.0 + 2e-5, 1.0, 1e-5, 2.0),
+    ("upper", 0.25, 1.0, 0.0, 0.25),     # a bound with no tolerance: value over bound
+    ("lower", 4.0, 1.0, 0.0, 0.25),      # bound over value
+    ("lower", 0.5, 1.0, 0.0, 2.0),
+    ("abs", 0.0, 0.0, 0.0, 0.0),         # an exact count
+    ("abs", 1.0, 0.0, 0.0, math.inf),
+])
+def test_check_margin_is_at_most_one_exactly_when_the_check_passes(mode, value, ref, tol,
+                                                                    margin):
+    from validation.overview import check_margin
+
+    c = compare("x", "q", value, ref, "s", tol, 0.0, mode=mode).to_json()
+    assert check_margin(c) == pytest.approx(margin, rel=1e-6)
+    assert (check_margin(c) <= 1.0) is c["passed"]
+    assert check_margin(compare("x", "q", math.nan, 1.0, "s", 1.0, 0.0).to_json()) is None
+
+
+def test_overview_lists_every_section_failures_first_with_the_reason(fake_validations,
+                                                                     toy_benchmark, tmp_path):
+    def worse(quick):
+        return Outcome([compare("w.fine", "q", 1.0, 1.0, "s", 1e-9, 0.0),
+                        compare("w.off", "ratio", 1.2, 1.0, "src", 0.1, 0.0),
+                        compare("w.way_off", "ratio", 1.5, 1.0, "src", 0.1, 0.0)])
+
+    reg.register("test-fails", "Failing validation")(worse)
+    build_report(tmp_path, only=["test-ok", "test-raises", "test-fails", "toy"],
+                 progress=lambda s: None)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = summary["overview"]
+    assert [r["name"] for r in rows] == ["test-raises", "test-fails", "test-ok", "toy"]
+    assert sorted(r["name"] for r in rows) == sorted(s["name"] for s in summary["sections"])
+    raised, fails, ok, toy = rows
+    assert raised["reason"] == "raised: RuntimeError: boom" and not raised["passed"]
+    assert (fails["checks"], fails["failed"], fails["worst_check"]) == (3, 2, "w.way_off")
+    assert fails["worst_margin"] == pytest.approx(5.0)
+    assert fails["reason"].startswith("w.way_off: ratio = 1.5, reference 1; error 0.5 > "
+                                      "tolerance 0.1") and "1 more" in fails["reason"]
+    assert ok["passed"] and ok["reason"] == "" and ok["worst_margin"] == 0.0
+    assert (toy["kind"], toy["checks"], toy["worst_check"]) == ("benchmark", 0, None)
+    page = (tmp_path / "index.html").read_text()
+    assert page.index("id='overview'") < page.index("<h2 id='test-ok'>")
+    assert "w.way_off: ratio = 1.5" in page.split("<h2 id='test-fails'>")[1]

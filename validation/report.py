@@ -14,6 +14,7 @@ from __future__ import annotations
 import html
 import json
 import logging
+import math
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from typing import Any
 from flow.version import code_version
 
 from .check import _jsonable
+from .overview import overview
 from .registry import Figure, Outcome, run_validation, validations
 
 log = logging.getLogger(__name__)
@@ -206,28 +208,35 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
         sec = sections[-1]
         progress(f"    {'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
     wall = time.perf_counter() - t0
+    records = [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
+                "error": s.error, "checks": s.checks, "table": s.table,
+                "figures": [str(f.path.relative_to(outdir)) for f in s.figures],
+                "kind": s.kind}
+               for s in sections]
+    rows = overview(_jsonable(records))
     summary = {
         "passed": all(s.passed for s in sections),
         "quick": quick,
         "code_version": code_version(),
         "wall_s": wall,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "sections": [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
-                      "error": s.error, "checks": s.checks, "table": s.table,
-                      "figures": [str(f.path.relative_to(outdir)) for f in s.figures],
-                      "kind": s.kind}
-                     for s in sections],
+        "sections": records,
+        "overview": rows,
     }
     (outdir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-    (outdir / "index.html").write_text(_html(sections, outdir, wall, quick))
+    (outdir / "index.html").write_text(_html(sections, rows, outdir, wall, quick))
     return sections
 
 
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:3px 6px}
-.pass{color:#070}.fail{color:#b00;font-weight:bold}img{max-width:100%}
-figure{display:inline-block;max-width:48%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}
-figure.wide{display:block;max-width:100%}figcaption{font-size:90%;color:#444}"""
+.pass{color:#070}.fail{color:#b00;font-weight:bold}img{width:100%}
+figure{display:inline-block;max-width:100%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}
+figcaption{font-size:90%;color:#444}
+#overview td.reason{max-width:420px;font-size:90%}#overview tr.fail{background:#fdecea}
+td.margin{min-width:70px}.bar{background:#eee;height:4px;margin-top:2px}
+.bar div{background:#4a4;height:4px}td.fail .bar div{background:#c33}
+.note{font-size:85%;color:#555}"""
 
 
 def _fmt(v: Any) -> str:
@@ -240,26 +249,84 @@ def _fmt(v: Any) -> str:
     return html.escape(str(v))
 
 
-def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> str:
-    ok = all(s.passed for s in sections)
+def _png_width(path: Path) -> int | None:
+    """Pixel width of a PNG from its header (``None`` for another format or a missing file):
+    a figure is shown at its own width, so its caption wraps under it, not across the page."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(24)
+    except OSError:
+        return None
+    if head[:8] != b"\x89PNG\r\n\x1a\n":
+        return None
+    return int.from_bytes(head[16:20], "big")
+
+
+def _margin_cell(m: float | None) -> str:
+    """A margin (:func:`validation.overview.check_margin`) as a number over a bar, full at
+    the tolerance."""
+    if m is None:
+        return "<td class='fail'>not finite</td>"
+    cls = "pass" if m <= 1.0 else "fail"
+    width = 100.0 * min(m, 1.0) if math.isfinite(m) else 100.0
+    text = f"{m:.3g}" if math.isfinite(m) else "∞"
+    return (f"<td class='margin {cls}' title='fraction of the tolerance used'>{text}"
+            f"<div class='bar'><div style='width:{width:.0f}%'></div></div></td>")
+
+
+def _overview_html(rows: list[dict[str, Any]], wall: float, quick: bool) -> list[str]:
+    """The overview table (:func:`validation.overview.overview`) and a line above it."""
+    n_checks = sum(r["checks"] for r in rows)
+    n_failed = sum(r["failed"] for r in rows)
+    bad = [r for r in rows if not r["passed"]]
+    kinds = {k: sum(r["kind"] == k for r in rows) for k in ("validation", "benchmark", "study")}
+    ok = not bad
+    head = (f"<p class='{'pass' if ok else 'fail'}'>"
+            f"{'All sections passed' if ok else f'{len(bad)} of {len(rows)} sections FAILED'}"
+            "</p>"
+            f"<p>{kinds['validation']} validations ({n_checks} checks, {n_failed} failed), "
+            f"{kinds['benchmark']} benchmarks, {kinds['study']} lattice studies; "
+            f"{'quick' if quick else 'full'} run, {wall / 60:.1f} min, postarray "
+            f"{html.escape(code_version())}.</p>")
+    parts = [head, ("<table id='overview'><tr><th></th><th>section</th><th>kind</th>"
+                    "<th>checks passed</th><th>worst check</th><th>margin</th>"
+                    "<th>wall time</th><th>reason</th></tr>")]
+    for r in rows:
+        cls = "pass" if r["passed"] else "fail"
+        checks = f"{r['checks'] - r['failed']} / {r['checks']}" if r["checks"] else "–"
+        margin = _margin_cell(r["worst_margin"]) if r["checks"] else "<td>–</td>"
+        parts.append(
+            f"<tr class='{cls}'><td class='{cls}'>{'pass' if r['passed'] else 'FAIL'}</td>"
+            f"<td><a href='{r['anchor']}'>{html.escape(r['title'])}</a></td>"
+            f"<td>{r['kind']}</td><td>{checks}</td>"
+            f"<td><code>{html.escape(r['worst_check'] or '–')}</code></td>{margin}"
+            f"<td>{r['wall_s']:.1f} s</td><td class='reason'>{html.escape(r['reason'])}</td>"
+            "</tr>")
+    parts.append("</table><p class='note'>Margin: the fraction of its tolerance the worst check "
+                 "uses (rel_error / tolerance; for a bound, value over bound); above 1 fails. "
+                 "Failures first, then validations, benchmarks and studies in report order.</p>")
+    return parts
+
+
+def _html(sections: list[Section], rows: list[dict[str, Any]], outdir: Path, wall: float,
+          quick: bool) -> str:
     parts = [("<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
               f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>"),
-             (f"<p>{'quick' if quick else 'full'} run, {wall:.1f} s, postarray "
-              f"{html.escape(code_version())}, "
-              f"<span class='{'pass' if ok else 'fail'}'>{'all passed' if ok else 'FAILURES'}"
-              "</span></p><ul>")]
-    parts += [f"<li><a href='#{s.name}'>{html.escape(s.title)}</a> "
-              f"<span class='{'pass' if s.passed else 'fail'}'>{'pass' if s.passed else 'FAIL'}"
-              f"</span></li>" for s in sections]
-    parts.append("</ul>")
+             *_overview_html(rows, wall, quick)]
+    by_name = {r["name"]: r for r in rows}
     headings = {"benchmark": "Benchmarks", "study": f"Lattice studies ({'quick' if quick else 'full'})"}
     kind = "validation"
     for s in sections:
         if s.kind != kind and s.kind in headings:
             parts.append(f"<h1>{headings[s.kind]}</h1>")
         kind = s.kind
-        parts.append(f"<h2 id='{s.name}'>{html.escape(s.title)}</h2><p>{html.escape(s.description)}"
-                     f"</p><p>wall time {s.wall_s:.1f} s</p>")
+        row = by_name[s.name]
+        status = ("<span class='pass'>passed</span>" if s.passed else
+                  f"<span class='fail'>FAILED</span>: {html.escape(row['reason'])}")
+        parts.append(f"<h2 id='{s.name}'>{html.escape(s.title)}</h2>"
+                     f"<p>{status} · wall time {s.wall_s:.1f} s · "
+                     "<a href='#overview'>overview</a></p>"
+                     f"<p>{html.escape(s.description)}</p>")
         if s.error:
             parts.append(f"<pre class='fail'>{html.escape(s.error)}</pre>")
         if s.checks:
@@ -280,8 +347,9 @@ def _html(sections: list[Section], outdir: Path, wall: float, quick: bool) -> st
             parts.append("</table>")
         for f in s.figures:
             rel = f.path.relative_to(outdir)
-            wide = " class='wide'" if s.kind == "study" else ""
-            parts.append(f"<figure{wide}><img src='{rel}'><figcaption>{html.escape(f.caption)}"
-                         f"</figcaption></figure>")
+            width = _png_width(f.path)
+            size = f" style='width:{width}px'" if width else ""
+            parts.append(f"<figure{size}><img src='{rel}' alt='{html.escape(f.path.name)}'>"
+                         f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
