@@ -38,6 +38,7 @@ from typing import Any
 import h5netcdf
 import numpy as np
 
+from .figstyle import readable_log_ticks
 from .tensors import d_max
 
 #: Bootstrap replicates and the generator seed of their resampling.
@@ -470,6 +471,7 @@ def plot_msd(track: Track, path, fits: tuple[DispersionFit, DispersionFit] | Non
         ax.legend(fontsize=8, loc="upper left")
     fig.suptitle(title or f"{track.com.shape[0]} members; bands: 95 % bootstrap over members; "
                  "dashed: fit on the grey window", fontsize=9)
+    readable_log_ticks(fig)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -149,9 +149,10 @@ def _snapshots(data: dict, outdir: Path) -> Figure:
         label = f"gamma t = {snap['strain'][k]:.2f}, max dev {peak:.1e} L"
         ax1.plot(shown[:, 0], shown[:, 1], label=label)
         ax2.plot(s, dev / peak)
-    ax1.set(aspect="equal", title=f"shear, 5 eta_c, start {np.degrees(snap['start']):.0f} deg "
-            "(deflection shown as 0.15 L)",
+    ax1.set(aspect="equal", title=f"shear, 5 eta_c, start {np.degrees(snap['start']):.0f} deg\n"
+            "(deflection drawn as 0.15 L)",
             xlabel="x / L", ylabel="y / L")
+    ax1.title.set_fontsize(10)
     ax1.legend(fontsize=6, loc="lower left")
     ax2.set(xlabel="s / L", ylabel="deflection from chord / max", title="C shape")
     hist = data["simulation"]["extension_history"]["c_default"]

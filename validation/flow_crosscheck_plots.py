@@ -73,7 +73,8 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
     plt = pyplot()
 
     names = list(d["geometries"])
-    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3.8), sharey=True)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.6), sharey=True,
+                             sharex=True)
     for ax, name in zip(np.atleast_1d(axes), names):
         rows = d["geometries"][name]["table"]
         for interp, ls in (("bicubic-band", "-"), ("bilinear", "--")):
@@ -81,7 +82,7 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
             for region, mk in (("bulk", "o"), ("near", "s"), ("gap", "^")):
                 ax.loglog([r["n"] for r in rr], [max(r[region], 1e-16) for r in rr], mk + ls,
                           label=f"{interp}, {region}", ms=4)
-        ax.axhline(d["tolerances"]["table"], color="gray", lw=0.8)
+        ax.axhline(d["tolerances"]["table"], color="gray", lw=0.8, label="tolerance")
         ax.set(title=name, xlabel="grid intervals per quadrant side")
     np.atleast_1d(axes)[0].set_ylabel("max |u_table - u_BEM| / U")
     np.atleast_1d(axes)[0].legend(fontsize=6)
@@ -89,7 +90,9 @@ def _table_grids(d: dict, outdir: Path) -> Figure:
     return save_figure(fig, p,
                        "Table interpolation error against direct BEM in the bulk, within 0.02 a of "
                        "the pillar and in the narrowest gap; the grey line is the tolerance "
-                       f"({d['tolerances']['table']:g}) checked at the default grid.")
+                       f"({d['tolerances']['table']:g}) checked at the default grid (only that "
+                       "grid for the other geometries). The bicubic-band table (solid) must sit "
+                       "below it; bilinear (dashed) is shown for contrast.")
 
 
 def _close(d: dict, outdir: Path) -> Figure:

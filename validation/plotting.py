@@ -18,6 +18,9 @@ def pyplot():
 
 def save_figure(fig, path: Path, caption: str, dpi: int = 120) -> Figure:
     """Lay out, write and close ``fig``; return it as a report :class:`Figure`."""
+    from transport.figstyle import readable_log_ticks
+
+    readable_log_ticks(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..figstyle import readable_log_ticks
 from . import Study, register
 from . import lattice as lat
 from .lattice import Group
@@ -163,6 +164,7 @@ def mode_outputs(out: Path, name: str, points: list[dict], labels: list[str]) ->
     b.set_title("CCDF: encounter durations (solid), trapping hold-up (dashed)", fontsize=9)
     b.legend(fontsize=6)
     fig.text(0.01, 0.01, criteria_text(), fontsize=6.5)
+    readable_log_ticks(fig)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(out / f"{name}_modes.png", dpi=110)
     plt.close(fig)
@@ -226,6 +228,7 @@ def _finish(fig, out: Path, name: str, quick: bool, root: Path, points: list[dic
             labels: list[str], extra=()) -> dict[str, Any]:
     """Save and close a study's main figure ``NAME.png``, write its mode outputs
     (:func:`mode_outputs`) and return its summary; ``extra``: further figures' names."""
+    readable_log_ticks(fig)
     fig.tight_layout()
     fig.savefig(out / f"{name}.png", dpi=100)
     _plt().close(fig)
@@ -814,13 +817,18 @@ def _plot_uncertainty(path: Path, rows: list[dict]) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     y = np.arange(len(done))
     names = [r["variant"] for r in done]
-    axes[0].errorbar([r["d_max_a_uinf"] for r in done], y,
-                     xerr=[r["d_max_a_uinf_ci95"] for r in done], fmt="o", capsize=3)
+    dm = [r["d_max_a_uinf"] for r in done]
+    dme = [r["d_max_a_uinf_ci95"] for r in done]
+    axes[0].errorbar(dm, y, xerr=dme, fmt="o", capsize=3)
     axes[0].set_xlabel("D_max [a u_inf], 95 % CI")
     sp = [float(np.hypot(*r["mean_velocity"])) for r in done]
     spe = [float(np.hypot(*r["mean_velocity_ci95"])) for r in done]
     axes[1].errorbar(sp, y, xerr=spe, fmt="o", capsize=3)
     axes[1].set_xlabel("|U| [u_inf], 95 % CI")
+    if done:  # the reference (first row): its value as a line, its CI as a band
+        for ax, v, e in ((axes[0], dm[0], dme[0]), (axes[1], sp[0], spe[0])):
+            ax.axvline(v, color="0.3", lw=0.8)
+            ax.axvspan(v - e, v + e, color="0.9", zorder=0)
     for j, m in enumerate(MODES):
         f = np.array([r["modes"][m]["fraction"] for r in done])
         lo = np.array([r["modes"][m]["ci95"][0] for r in done])
@@ -834,8 +842,9 @@ def _plot_uncertainty(path: Path, rows: list[dict]) -> Path:
         ax.invert_yaxis()
     failed = [r["variant"] for r in rows if not r["completed"]]
     fig.suptitle("Numerical uncertainty at the paper's point (Θ = 30°): each change against the "
-                 "statistical error" + (f"; did not complete: {', '.join(failed)}"
+                 "reference's value (line) and 95 % CI (band)" + (f"; did not complete: {', '.join(failed)}"
                                         if failed else ""), fontsize=9)
+    readable_log_ticks(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

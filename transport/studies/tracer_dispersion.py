@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..figstyle import readable_log_ticks
 from . import Study, register
 
 NAME = "tracer-dispersion"
@@ -104,6 +105,7 @@ def plot(ds, path: Path) -> Path:
     b.set_title("mean velocity along the flow (0 expected), 95 % CI")
     for ax in (a, b):
         ax.legend()
+    readable_log_ticks(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

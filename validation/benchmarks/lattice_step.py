@@ -52,6 +52,7 @@ from fiber import kernels as fk
 from fiber.contact.geometry import node_gaps
 from fiber.rng import fill_normals
 from flow.field import velocity_at
+from transport.figstyle import readable_log_ticks
 from validation.benchmarks import parse_args, write_result
 
 POINTS = {"paper": {"ell": 0.7, "mu_bar": 8e3}, "trapping": {"ell": 1.7, "mu_bar": 4e3}}
@@ -343,6 +344,7 @@ def _plot(rows, refs, out: Path):
             if i == len(POINTS) - 1:
                 ax.set_xlabel("dt [tau]")
     axes[0, 0].legend(fontsize=7)
+    readable_log_ticks(fig)
     fig.tight_layout()
     path = out / "lattice_step.png"
     fig.savefig(path, dpi=110)
