@@ -44,7 +44,9 @@ def test_registry_has_flow_drag_and_refuses_duplicates():
 
 @pytest.fixture
 def fake_validations(monkeypatch):
-    table = dict(reg._REGISTRY)
+    # populate first: modules imported while the copy is in place would register into it
+    # alone and, once imported, never register again
+    table = dict(reg.validations())
     monkeypatch.setattr(reg, "_REGISTRY", table)
 
     def good(quick):
@@ -190,3 +192,17 @@ def test_overview_lists_every_section_failures_first_with_the_reason(fake_valida
     page = (tmp_path / "index.html").read_text()
     assert page.index("id='overview'") < page.index("<h2 id='test-ok'>")
     assert "w.way_off: ratio = 1.5" in page.split("<h2 id='test-fails'>")[1]
+
+
+def test_validations_side_by_side_keep_their_order_and_outcomes(tmp_path):
+    """Two real validations in two spawned workers: the sections come back in the order
+    asked (not the longest-first start order), passed, with their checks and figures."""
+    from validation.report import run_validations
+
+    lines = []
+    secs = run_validations(["relaxation", "flow-drag"], True, tmp_path, jobs=2,
+                           progress=lines.append)
+    assert [s.name for s in secs] == ["relaxation", "flow-drag"]
+    assert all(s.passed and s.checks and s.figures for s in secs), [s.error for s in secs]
+    assert all(f.path.exists() for s in secs for f in s.figures)
+    assert lines[0].startswith("2 validations, 2 at a time: flow-drag, relaxation")

@@ -130,7 +130,7 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
 
 
 @register("buckling", "Buckling threshold of a free filament in extension and shear",
-          __doc__.split("\n\n")[0], plot=plot)
+          __doc__.split("\n\n")[0], plot=plot, quick_s=25)
 def run(quick: bool) -> Outcome:
     data: dict = {"c_default": DEFAULT_C, "c_second": sim.SECOND_C}
     checks = _linear_extension_checks(data) + [_convergence_check(data)]

@@ -42,6 +42,11 @@ target, and every multiplier is non-negative, to round-off (``1e-9 delta``).
 the hard contact with noise against an exact rejection sampler of the restricted Gibbs measure
 (:mod:`validation.contact_equilibrium`).
 
+Quick mode runs every check and the paper's rule on the cases; the measurements that are no
+check -- the convergence study (:mod:`validation.contact_convergence`), the equilibrium cases'
+scheme and step variants and the paper's rule there -- run in full mode only (they were 175 s
+of this validation's 276 s in quick mode, 2 cores, warm cache; measured).
+
 Data (report): per case the retry rate and its causes (LCP failure, still inside after the
 repairs, non-finite), the repair passes, the steps with an active contact, mean and smallest
 accepted ``dt``, cost per unit simulated time; and the paper's rule on the same cases (its
@@ -192,7 +197,7 @@ def _complementarity() -> object:
 
 
 @register("contact", "Pillars as obstacles: hard contact never lets a filament in",
-          description=__doc__.split("\n\n")[0], plot=plot, cases=CASES)
+          description=__doc__.split("\n\n")[0], plot=plot, cases=CASES, quick_s=110)
 def run(quick: bool, cases: list[str] | None = None) -> Outcome:
     """Every case, the paper's rule beside them, the tangential, complementarity, equilibrium
     and convergence checks; with ``cases``, the hard-contact checks of those cases alone."""
@@ -213,8 +218,9 @@ def run(quick: bool, cases: list[str] | None = None) -> Outcome:
     checks.append(_complementarity())
     eq_checks, data["equilibrium"] = run_equilibrium(quick)
     checks += eq_checks
-    data["convergence"] = run_convergence(quick)
-    data["report_table"] = convergence_table(data["convergence"])
+    if not quick:  # a measurement, not a check: the full report's
+        data["convergence"] = run_convergence(quick)
+        data["report_table"] = convergence_table(data["convergence"])
     data["table"] = [_table_row(r) for r in data["cases"].values()]
     data["evans_table"] = [_table_row(r) for r in data["evans"].values()]
     return Outcome(checks, data, time.perf_counter() - t0)

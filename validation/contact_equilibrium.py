@@ -68,12 +68,14 @@ mode its ``<R^2>/L^2`` is low by a first-order-in-``dt`` bias: four independent 
 (seeds 42-45) give z = -3.0, -0.2, -0.9, -2.1 (pooled -3.1, i.e. -0.45 %) at ``dt = 2.5e-6`` and
 -1.3, +0.9, -1.0, -0.2 (pooled -0.8) at ``6.25e-7``; the free chain at ``2.5e-6`` is unbiased
 (z = -0.3), so the residue is the hold step's (its free step is reversible only up to the
-configuration dependence of the mobility). The checks run at ``DT = 6.25e-7``; ``data`` holds
+configuration dependence of the mobility). The checks run at ``DT = 6.25e-7``; in full mode ``data`` holds
 each case at ``4 DT`` and ``16 DT`` and with the other two schemes (``variants``).
 
 ``data["evans"]``: the same cases with the paper's rule (physics.md s.4b; ``eps_c = 0.005 L``),
 its departure from the reference (values and z-scores) -- a measurement, not a check; a run
-whose ``dt`` collapses (``RuntimeError``) is recorded as its failure string.
+whose ``dt`` collapses (``RuntimeError``) is recorded as its failure string. It and the
+variants run in full mode only: in quick mode they took 133 s of the 182 s of this part
+(2 cores, measured), for no check.
 """
 from __future__ import annotations
 
@@ -391,8 +393,9 @@ def run_equilibrium(quick: bool) -> tuple[list, dict]:
             "sim": sim["info"], "frames_used": int(use.sum()),
             "reference": {k: ref[k] for k in ("tries", "accepted", "acceptance", "wall_s")},
             **cmp, "start": {k: start[k] for k in QUANTITIES}}
-        data["evans"][name] = _evans(name, members, ref)
-        data["cases"][name]["variants"] = _variants(name, members, ref)
+        if not quick:  # measurements beside the checks (data only): the full report's
+            data["evans"][name] = _evans(name, members, ref)
+            data["cases"][name]["variants"] = _variants(name, members, ref)
     data["table"] = [{"case": n, "quantity": k, "sim": r[k]["sim"], "ref": r[k]["ref"],
                       "stderr": r[k]["stderr"], "z": r[k]["z"]}
                      for n, r in data["cases"].items() for k in QUANTITIES]

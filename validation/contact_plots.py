@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from transport.figstyle import readable_log_ticks
+
 from .contact_cases import COMPARED
 from .plotting import save_figure
 from .registry import Figure, Outcome
@@ -121,13 +123,14 @@ def _rule_comparison(data: dict, path: Path) -> Figure:
             scale = c[key]["hard"][0]  # each case relative to its hard-contact mean
             for j, rule in enumerate(("hard", "evans")):
                 m, e = c[key][rule]
-                ax.errorbar(k + 0.15 * (2 * j - 1), m / scale, yerr=e / scale, fmt="os"[j],
+                ax.errorbar(k + 0.15 * (2 * j - 1), m / scale, yerr=1.96 * e / scale, fmt="os"[j],
                             color=f"C{j}", label=rule if k == 0 else None)
             ax.annotate(f"z = {c[key]['z']:.1f}", (k, 1.0), xycoords=("data", "axes fraction"),
                         fontsize=7, ha="center", va="bottom")
-        ax.set_xticks(range(len(comp)), list(comp), fontsize=6, rotation=20)
+        ax.set_xticks(range(len(comp)), list(comp), fontsize=7, rotation=20)
         ax.set_ylabel(labels[key] + " / hard-contact mean", fontsize=8)
         ax.legend(fontsize=7)
+    readable_log_ticks(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -135,7 +138,7 @@ def _rule_comparison(data: dict, path: Path) -> Figure:
                       f"{c['mean_dt']['evans'] / c['mean_dt']['hard']:.2f}"
                       for n, c in comp.items())
     return Figure(path, "The paper's rule (evans, eps_c = 0.005 L) against the hard contact on "
-                        "the cases where both complete: ensemble means with standard errors, "
+                        "the cases where both complete: ensemble means with 95 % intervals, "
                         "z = difference in combined standard errors (|z| > 2: the statistics "
                         "differ; the paper's layer repels within eps_c). Chi-square homogeneity "
                         "p-value of the contact-episode duration histograms and the paper's "
@@ -182,7 +185,7 @@ def _equilibrium(eq: dict, path: Path) -> Figure:
     return save_figure(fig, path, "Equilibrium among pillars (no flow, lambda/a = 1.2): the hard "
                         "contact's stationary statistics against the exact rejection sampler "
                         "of the restricted Gibbs measure. Left: ratios with 95 % intervals "
-                        "(crosses: the projection scheme at the same dt, biased toward the "
+                        "(full report: crosses mark the projection scheme at the same dt, biased toward the "
                         "wall). Right: histogram of the smallest node gap (last bin = overflow "
                         "not drawn), chi-square p-value with the member covariance.")
 
@@ -229,9 +232,12 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     cases = outcome.data["cases"]
-    return [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
+    figs = [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
             _snapshots(cases, outdir / "contact_snapshots.png"),
             _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png"),
             _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png"),
-            _equilibrium(outcome.data["equilibrium"], outdir / "contact_equilibrium.png"),
-            _convergence(outcome.data["convergence"], outdir / "contact_convergence.png")]
+            _equilibrium(outcome.data["equilibrium"], outdir / "contact_equilibrium.png")]
+    if "convergence" in outcome.data:  # full mode only
+        figs.append(_convergence(outcome.data["convergence"],
+                                 outdir / "contact_convergence.png"))
+    return figs

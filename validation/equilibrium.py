@@ -120,29 +120,58 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
 
 
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
+    """What the checks test, on linear axes: the z of every quantity against the exact
+    discrete Gibbs value (band: the tolerance), and the relative deviations from it with
+    their 95 % CIs beside the continuum value's known O(ds^2) offset."""
     plt = pyplot()
 
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    for (lp, c), rows in outcome.data.items():
-        r = rows[:4]
-        ratio = [x["mean"] / x["continuum"] for x in r]
-        err = [x["stderr"] / x["continuum"] for x in r]
-        ax.errorbar(np.arange(1, 5) + 0.05 * len(ax.lines), ratio, yerr=err, fmt="o",
-                    label=f"l_p/L={lp:g}, c={c:g}")
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_xlabel("mode n")
-    ax.set_ylabel("<a_n^2> / (L^2 / (l_p n^2 pi^2))")
-    ax.legend(fontsize=8)
+    fig, (az, ar) = plt.subplots(1, 2, figsize=(10, 3.8))
+    cases = list(outcome.data.items())
+    names = [r["quantity"] for r in cases[0][1]] if cases else []
+    x = np.arange(len(names))
+    width = 0.8 / max(len(cases), 1)
+    for k, ((lp, c), rows) in enumerate(cases):
+        xs = x - 0.4 + width * (k + 0.5)
+        z = [(r["mean"] - r["exact_discrete"]) / r["stderr"] for r in rows]
+        az.plot(xs, z, "o", ms=5, label=f"l_p/L={lp:g}, c={c:g}")
+        rel, ci, cont = [], [], []
+        for r in rows:  # bounded quantities (R^2, t.t at most 1): their thermal parts, as checked
+            thermal = not r["quantity"].startswith("a")
+            m, e, cn = ((1 - r["mean"], 1 - r["exact_discrete"], 1 - r["continuum"]) if thermal
+                        else (r["mean"], r["exact_discrete"], r["continuum"]))
+            rel.append(100 * (m / e - 1))
+            ci.append(100 * 1.96 * r["stderr"] / abs(e))
+            cont.append(100 * (cn / e - 1))
+        color = az.lines[-1].get_color()
+        ar.errorbar(xs, rel, yerr=ci, fmt="o", ms=4, color=color, capsize=2)
+        ar.plot(xs, cont, "_", ms=10, mew=2, color=color, alpha=0.6)
+    az.axhspan(-Z_TOL, Z_TOL, color="0.9", zorder=0, label=f"|z| <= {Z_TOL:g} (passes)")
+    az.axhline(0, color="k", lw=0.8)
+    az.set_ylabel("(mean - exact discrete) / stderr")
+    az.set_ylim(-1.5 * Z_TOL, 1.5 * Z_TOL)
+    ar.axhline(0, color="k", lw=0.8, label="exact discrete Gibbs value")
+    ar.plot([], [], "_", ms=10, mew=2, color="0.4", label="continuum value (its O(ds²) offset)")
+    ar.set_ylabel("deviation from exact discrete [%]")
+    labels = [n.replace("^2", "²").replace("t.t(lag ", "t·t(") for n in names]
+    for a in (az, ar):
+        a.set_xticks(x, labels, fontsize=8)
+    az.legend(fontsize=7, loc="upper right", ncol=2)
+    ar.legend(fontsize=7, loc="upper left")
     path = outdir / "equilibrium_modes.png"
-    return [save_figure(fig, path, "Measured cosine-mode variances over the continuum value, with "
-                         "standard errors (N = 32, dt = 1e-4 tau, the plain dynamic step).")]
+    return [save_figure(fig, path, (
+        f"What the checks test (N = {NODES}, dt = {DT:g} tau, the plain dynamic step). Left: "
+        "z of each mean against the exact discrete Gibbs value; inside the grey band the "
+        "check passes. Right: the same deviations in percent with 95 % CIs (R² and t.t on "
+        "their thermal parts 1 - value, as checked); dashes mark the continuum value, below "
+        "the discrete one by the discretisation offset (1.4 % for mode 4 at N = 32) that the "
+        "continuum check allows (3 %). Look for points inside the band and CIs that cover 0."))]
 
 
 @register("equilibrium", "Filament equilibrium statistics (no flow)",
           "Mode variances <a_n^2>, <R^2> and the tangent correlation of Brownian filaments "
           "against the 2D worm-like-chain closed forms, l_p/L in {20, 1}, c in {4, 8.2103}, "
           "sampled by the plain dynamic step that flows use (exact Ito drift).",
-          plot=plot)
+          plot=plot, quick_s=14)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = []

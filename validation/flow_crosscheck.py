@@ -378,4 +378,4 @@ register("flow-crosscheck", "Flow: BEM vs references and FEM; flow table vs BEM"
          "against the high-precision drag table and against the Taylor-Hood FEM solve on the "
          "same geometries (lambda/a = 1.2, 1.5, 2.0 and an ellipse); the tabulated flow "
          "against direct BEM evaluation in the bulk, near the wall and in the narrowest gap; "
-         "flux through lines and the no-slip residual.", plot=_plot)(run)
+         "flux through lines and the no-slip residual.", plot=_plot, quick_s=47)(run)

@@ -167,7 +167,7 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
 
 
 @register("flow-drag", "Stokes drag of the square array (FEM)", __doc__.split("\n\n")[0],
-          plot=plot)
+          plot=plot, quick_s=15)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = _drag_checks(data) + [_order_check(quick, data)]

@@ -65,6 +65,9 @@ class Validation:
     description: str = ""
     #: Named cases that can run alone (``run(quick, cases=...)``); empty if none.
     cases: tuple[str, ...] = ()
+    #: Rough quick-mode wall time (s, 2 cores, warm kernel cache): the report starts the
+    #: longest first when it runs validations side by side (:func:`validation.report.build_report`).
+    quick_s: float = 0.0
 
 
 _REGISTRY: dict[str, Validation] = {}
@@ -72,14 +75,14 @@ _REGISTRY: dict[str, Validation] = {}
 
 def register(name: str, title: str, description: str = "",
              plot: Callable[[Outcome, Path], list[Figure]] | None = None,
-             cases: tuple[str, ...] = ()):
+             cases: tuple[str, ...] = (), quick_s: float = 0.0):
     """Decorator registering ``run(quick) -> Outcome`` under ``name`` (``run(quick, cases)``
-    when ``cases`` are given)."""
+    when ``cases`` are given); ``quick_s``: its rough quick-mode wall time (scheduling only)."""
 
     def deco(run: Callable[[bool], Outcome]) -> Callable[[bool], Outcome]:
         if name in _REGISTRY:
             raise ValueError(f"validation {name!r} registered twice")
-        _REGISTRY[name] = Validation(name, title, run, plot, description, tuple(cases))
+        _REGISTRY[name] = Validation(name, title, run, plot, description, tuple(cases), quick_s)
         return run
 
     return deco

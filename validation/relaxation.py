@@ -151,7 +151,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
           "Deterministic decay rates of free-free bending modes against (beta_n L)^4 (1+2/c), "
           "observed orders in N and dt, and the shape error in shear at the advertised dt "
           "against dt/64 (the length is exact by construction: tangent angles of "
-          "fixed-length segments).", plot=plot)
+          "fixed-length segments).", plot=plot, quick_s=1)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = (_rate_checks(quick, data) + _order_checks(quick, data)

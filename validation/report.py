@@ -183,22 +183,60 @@ def _point_row(p: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def run_validations(names: list[str], quick: bool, outdir: Path, jobs: int = 1,
+                    progress=print) -> list[Section]:
+    """The validations ``names`` as report sections, in that order.
+
+    ``jobs > 1``: up to ``jobs`` validations run side by side in worker processes (spawned:
+    numba's threads do not survive a fork), the longest first by the registry's ``quick_s``.
+    A validation is not all parallel work: kernel compilation on a fresh cache, the
+    finite-element solves, the NumPy reference samplers, file output and plotting run on one
+    core, so a second process fills the other. Checks' wall times then include the sharing.
+    A worker that dies is reported as that section's error."""
+    if jobs <= 1 or len(names) <= 1:
+        out = []
+        for i, name in enumerate(names, 1):
+            progress(f"[{i}/{len(names)}] validation {name} ...")
+            out.append(run_section(name, quick, outdir))
+            progress(f"    {'passed' if out[-1].passed else 'FAILED'} in {out[-1].wall_s:.1f}s")
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    table = validations()
+    order = sorted(names, key=lambda n: -table[n].quick_s)
+    progress(f"{len(names)} validations, {min(jobs, len(names))} at a time: {', '.join(order)}")
+    done: dict[str, Section] = {}
+    with ProcessPoolExecutor(max_workers=min(jobs, len(names)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(run_section, n, quick, outdir): n for n in order}
+        for fut in as_completed(futures):
+            name = futures[fut]
+            try:
+                done[name] = fut.result()
+            except Exception:  # noqa: BLE001 -- a worker that died: the section's error
+                val = table[name]
+                done[name] = Section(name, val.title, val.description,
+                                     error=f"worker process failed:\n{traceback.format_exc()}")
+            sec = done[name]
+            progress(f"[{len(done)}/{len(names)}] validation {name} "
+                     f"{'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+    return [done[n] for n in names]
+
+
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
-                 benchmarks: bool = True, progress=print, studies: bool = True) -> list[Section]:
+                 benchmarks: bool = True, progress=print, studies: bool = True,
+                 jobs: int = 1) -> list[Section]:
     """Run validations, benchmarks and lattice studies (:func:`select`) and write
-    ``index.html`` and ``summary.json``. The studies run in this process (``workers = 0``):
-    the kernels the validations compiled are reused (a kernel taking a flow or shape function
-    compiles per process, about two minutes for a lattice scene with contact: more than the
-    quick studies' runs take on a dask cluster)."""
+    ``index.html`` and ``summary.json``. With ``jobs > 1`` the validations run that many at
+    a time in worker processes (:func:`run_validations`); the benchmarks then run alone, so
+    their timings see an idle machine, and the studies run in this process (``workers =
+    0``), reusing the kernels compiled so far (the on-disk cache holds what the workers
+    compiled)."""
     names, bench, chosen = select(only, benchmarks, studies)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    sections = []
-    for i, name in enumerate(names, 1):
-        progress(f"[{i}/{len(names)}] validation {name} ...")
-        sections.append(run_section(name, quick, outdir))
-        sec = sections[-1]
-        progress(f"    {'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+    sections = run_validations(names, quick, outdir, jobs, progress)
     for name in bench:
         progress(f"benchmark {name} ...")
         sections.append(run_benchmark(name, quick, outdir))

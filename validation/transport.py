@@ -106,6 +106,11 @@ FILAMENT_Z = 3.0
 #: constant to the MSD at every lag; their coupling to the COM made the one-step MSD / 2 dt
 #: 1.1-1.6 % high (z = 4.5-6.3, 512 members x 400 steps, three seeds: measured).
 FILAMENT_LAGS = (5, 40)
+#: The reference averages the mobility over 21 frames of every 8th member (its standard
+#: error, from the spread of the member means, enters the tolerance in quadrature): each
+#: state costs about 1 ms in NumPy, and all 2048 members took 30 s for a reference whose
+#: spread is far below the measured value's (measured, quick).
+REF_MEMBER_STRIDE = 8
 
 
 def _spacing(c: float) -> float:
@@ -324,24 +329,29 @@ def _filament_check(quick: bool, tmp: Path, data: dict) -> list:
 
     dt, m, steps = FILAMENT_RUN[quick]
     d = {"filament": FILAMENT, "obstacles": {"spacing": FLOW_SPACING},
-         "integrator": {"dt": dt, "t_end": steps * dt, "save_every": 1, "shape_every": 0,
-                        "seed": SEED}, "ensemble": {"size": m}}
+         "integrator": {"dt": dt, "t_end": steps * dt, "save_every": 1,
+                        "shape_every": steps, "seed": SEED},  # node shapes: first, last
+         "ensemble": {"size": m}}
     fil = Filament(**{k: v for k, v in FILAMENT.items()})
     track, wall = _run(d, tmp, "filament")
     t0 = time.perf_counter()
     fit = fit_dispersion(track, window=(FILAMENT_LAGS[0] * dt, FILAMENT_LAGS[1] * dt))
     value, se = _isotropic(fit)
-    with h5netcdf.File(tmp / "filament.nc") as f:
-        qs = np.array(f["q"][:, ::max(1, steps // 20)])
+    with h5netcdf.File(tmp / "filament.nc") as f:  # every REF_MEMBER_STRIDE-th member
+        qs = np.array(f["q"][::REF_MEMBER_STRIDE, ::max(1, steps // 20)])
     mob = np.array([[np.trace(com_mobility_reference(q, fil.L_over_a, fil.c)) / 2
                      for q in member] for member in qs])
     ref = float(fil.kT * mob.mean())
+    ref_se = float(fil.kT * mob.mean(axis=1).std(ddof=1) / math.sqrt(len(mob)))
+    se_all = math.hypot(se, ref_se)
     return [compare("transport.filament.short_time_com", "short-time COM diffusivity "
                     "(a^2/tau) of a Brownian filament among pillars, no flow", value, ref,
                     "kT x the free filament's COM mobility C J (J^T K J)^-1 J^T C^T "
                     "(local slender-body drag, physics.md s.3), averaged over the states",
-                    FILAMENT_Z * se / ref, wall + time.perf_counter() - t0, stderr=se,
-                    z=(value - ref) / se, dt=dt, members=m, steps=steps, **FILAMENT,
+                    FILAMENT_Z * se_all / ref, wall + time.perf_counter() - t0,
+                    stderr=se_all, value_stderr=se, reference_stderr=ref_se,
+                    z=(value - ref) / se_all, dt=dt, members=m, steps=steps,
+                    reference_states=int(mob.size), **FILAMENT,
                     fit_window=fit.window, linearity_z=fit.linearity_z,
                     spacing=FLOW_SPACING)]
 
@@ -411,7 +421,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
 @register("transport", "Transport pipeline on point tracers",
           "Tracer D_eff among pillars against the references.md table and the bias order in "
           "dt; mean velocity with flow against the exact Pe e_Theta/eps; the dispersion tensor "
-          "against Brenner's cell problem solved by finite elements.", plot=plot)
+          "against Brenner's cell problem solved by finite elements.", plot=plot, quick_s=150)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     with tempfile.TemporaryDirectory(prefix="postarray-transport-") as tmp:

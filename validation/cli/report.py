@@ -18,15 +18,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run no benchmark")
     p.add_argument("--no-studies", dest="studies", action="store_false",
                    help="run no lattice study")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="validations run N at a time in worker processes (default: the "
+                        "number of cores, at most 2; 1: one after another in this process)")
     p.set_defaults(func=_report)
 
 
 def _report(args: argparse.Namespace) -> int:
     from validation.report import build_report
 
+    import os
+
     out = Path(args.out)
+    jobs = min(2, os.cpu_count() or 1) if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {jobs}")
     sections = build_report(out, quick=args.quick, only=args.only, benchmarks=args.benchmarks,
-                            studies=args.studies)
+                            studies=args.studies, jobs=jobs)
     failed = [s.name for s in sections if not s.passed]
     print(f"report written to {out / 'index.html'} ({len(sections) - len(failed)} sections "
           f"passed, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''})")
