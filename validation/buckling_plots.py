@@ -37,7 +37,8 @@ def _rates_extension(data: dict, outdir: Path) -> Figure:
     return save_figure(fig, path,
                        "Planar extension, filament on the compressional axis: growth rate of the "
                        "first three bending modes (Legendre-Galerkin) versus eta; symbols are "
-                       "rates measured with the suite's integrator.")
+                       "rates measured with the suite's integrator. Look for the symbols on the mode-1 curves "
+                       "and its zero crossing at the threshold eta_c.")
 
 
 def _shapes(data: dict, outdir: Path) -> Figure:
@@ -51,7 +52,8 @@ def _shapes(data: dict, outdir: Path) -> Figure:
     ax.legend(fontsize=8)
     path = outdir / "buckling_linear_shapes.png"
     return save_figure(fig, path,
-                       "Eigenfunctions of the linear problem at their thresholds (default c).")
+                       "Eigenfunctions of the linear problem at their thresholds (default c): the C, S and "
+                       "W shapes that name the modes.")
 
 
 def _convergence(data: dict, outdir: Path) -> Figure:
@@ -64,7 +66,7 @@ def _convergence(data: dict, outdir: Path) -> Figure:
     path = outdir / "buckling_convergence.png"
     return save_figure(fig, path,
                        "Spectral convergence of the mode-1 growth rate at eta = 500 in the number "
-                       "of Legendre modes.")
+                       "of Legendre modes: look for a straight fall on this log axis (spectral) to round-off.")
 
 
 def _rates_shear(data: dict, outdir: Path) -> Figure:
@@ -182,7 +184,11 @@ def _noise(data: dict, outdir: Path) -> Figure:
     f = np.array([r["factor"] for r in rows])
     n = np.array([r["n_flips"] for r in rows], dtype=float)
     p = np.array([r["fraction"] for r in rows])
-    err = np.sqrt(np.clip(p * (1 - p), 0.25 / np.maximum(n, 1), None) / np.maximum(n, 1))
+    from scipy.stats import binomtest
+
+    ci = np.array([binomtest(round(k), round(m)).proportion_ci(0.95, "wilson")[:]
+                   if m > 0 else (np.nan, np.nan) for k, m in zip(p * n, n)])
+    err = np.array([p - ci[:, 0], ci[:, 1] - p])  # Wilson 95 %: right at 0 and 1 as well
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
     ax1.errorbar(f, p, yerr=err, fmt="o-", capsize=3)
     ax1.axvline(1.0, color="gray", ls=":", lw=0.8, label="quasi-static threshold")
@@ -199,7 +205,7 @@ def _noise(data: dict, outdir: Path) -> Figure:
     path = outdir / "buckling_noise_fraction.png"
     return save_figure(fig, path,
                        "Thermal filaments (l_p/L = 20) in shear: fraction of flips that buckle "
-                       "(binomial error bars) and the peak C amplitude of every flip, versus eta. "
+                       "(95 % Wilson intervals) and the peak C amplitude of every flip, versus eta. "
                        "The transition is smoothed and lies above the quasi-static threshold: a "
                        "flip starts near alignment, where bending decays.")
 

@@ -107,7 +107,8 @@ def _rejection_vs_dt(cases: dict, path: Path) -> Figure:
     ax.legend(fontsize=7)
     return save_figure(fig, path, "Rejection rate versus attempted step size (bins with >= 20 attempts); "
                         "the controller halves dt after a rejection and grows it by 1.25 after "
-                        "an accepted step, up to dt_max.")
+                        "an accepted step, up to dt_max. Look for low rates everywhere: the step shrinks "
+                        "rarely, never collapses (checked: min dt >= dt_max / 100).")
 
 
 def _rule_comparison(data: dict, path: Path) -> Figure:

@@ -37,7 +37,9 @@ def _maps(d: dict, outdir: Path) -> Figure:
     return save_figure(fig, p,
                        "Speed of the BEM flow in the paper's dense lattice (left); difference of "
                        "the finest FEM solve from BEM (middle) and of the default flow table from "
-                       "direct BEM evaluation (right), normalised by the superficial velocity.")
+                       "direct BEM evaluation (right), normalised by the superficial velocity. Look for "
+                       "differences without structure at the wall or in the gaps (largest "
+                       "speed, top and bottom).")
 
 
 def _work_precision(d: dict, outdir: Path) -> Figure:
@@ -110,4 +112,5 @@ def _close(d: dict, outdir: Path) -> Figure:
     p = outdir / "flow_crosscheck_close_evaluation.png"
     return save_figure(fig, p,
                        "What plain trapezoid evaluation of the layer potential loses near the wall "
-                       "(against the upsampled close evaluation used everywhere else).")
+                       "(against the upsampled close evaluation used everywhere else): errors of order 1 "
+                       "within 0.01 a, which is why every near-wall value is upsampled.")

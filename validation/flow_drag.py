@@ -151,7 +151,8 @@ def plot(out: Outcome, outdir: Path) -> list[Figure]:
     ax2.set(xlabel="area fraction c", ylabel="relative difference")
     ax2.legend(fontsize=8)
     f1 = save_figure(fig, outdir / "flow_drag_vs_c.png", "Drag of the square array versus area "
-                     "fraction: FEM against the references (left); relative differences (right).")
+                     "fraction: FEM against the references (left); relative differences (right). Look "
+                     "for the FEM points below the grey tolerance at every c.")
     cv = d["convergence"]
     fig, ax = plt.subplots(figsize=(5, 4))
     h = np.array(cv["h"])

@@ -266,7 +266,7 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     return sections
 
 
-_CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
+_CSS = """body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:3px 6px}
 .pass{color:#070}.fail{color:#b00;font-weight:bold}img{width:100%}
 figure{display:inline-block;max-width:100%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}

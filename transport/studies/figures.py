@@ -199,14 +199,16 @@ CAPTIONS = {
 }
 MODES_CAPTION = ("Transport modes per pillar encounter (criteria below the panels): fractions "
                  "by count and by time with 95 % CIs over filaments; CCDF of encounter durations "
-                 "and of trapping hold-up times in L/u_inf.")
+                 "and of trapping hold-up times in L/u_inf. Look for the dominant mode per "
+                 "point and for trapping, rare by count but long by time (its hold-up tail).")
 GALLERY_CAPTION = ("One encounter per mode (of median duration among its mode's), shapes from "
                    "dark to yellow around its pillar; vaulting is looked for in a weak flow "
                    "(mu_bar = 120) as well: the paper sees it below buckling.")
 
 
 def _captions(name: str, figures: list[str], root: Path | None = None) -> dict[str, str]:
-    note = f" Numerical error: {_numerical_note(root)}." if root is not None else ""
+    note = (f" {_numerical_note(root)[0].upper()}{_numerical_note(root)[1:]}."
+            if root is not None else "")
     out = {}
     for f in figures:
         out[f] = (MODES_CAPTION if f.endswith("_modes.png") else

@@ -47,7 +47,9 @@ def plot(rows: list[dict], path: Path) -> Figure:
     ax.set(xscale="log", yscale="log", xlabel="wall time per solve [s] (mesh + assembly + LU)",
            ylabel="relative drag error")
     ax.legend()
-    return save_figure(fig, path, "FEM drag error versus wall time.")
+    return save_figure(fig, path, "FEM drag error versus wall time per solve (mesh, assembly, sparse LU) over the "
+                                  "mesh size, at two area fractions; the grey line is the "
+                                  "1e-5 accuracy the flow validation asks of FEM.")
 
 
 def main(argv: list[str] | None = None) -> None:

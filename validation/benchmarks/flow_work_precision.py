@@ -72,12 +72,14 @@ def plot(rows: list[dict], path: Path) -> Figure:
         for r in rr:
             a2.annotate(f"n={r['n']}, {r['lookup_ns']:.0f} ns", (r["build_s"], r["max_error"]),
                         fontsize=6)
-    a2.axhline(1e-4, color="gray", lw=0.8)
+    a2.axhline(1e-4, color="gray", lw=0.8, label="1e-4")
     a2.set(xlabel="table build time [s]", ylabel="max |u_table - u_BEM| / U",
            title="lambda/a = 1.2 (labels: grid, lookup cost)")
     a2.legend(fontsize=8)
     return save_figure(fig, path, "BEM drag error vs wall time (left); table max error vs "
-                                  "build time, labelled with grid and lookup cost (right).")
+                                  "build time, labelled with grid and lookup cost (right). Look for BEM reaching the "
+                                  "1e-8 target in well under a second and the bicubic table "
+                                  "below 1e-4 at the default grid (256).")
 
 
 def main(argv: list[str] | None = None) -> None:
