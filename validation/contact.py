@@ -42,9 +42,9 @@ target, and every multiplier is non-negative, to round-off (``1e-9 delta``).
 the hard contact with noise against an exact rejection sampler of the restricted Gibbs measure
 (:mod:`validation.contact_equilibrium`).
 
-Quick mode runs every check and the paper's rule on the cases; the measurements that are no
-check -- the convergence study (:mod:`validation.contact_convergence`), the equilibrium cases'
-scheme and step variants and the paper's rule there -- run in full mode only (they were 175 s
+Quick mode runs every check; the measurements that are no check -- the paper's rule on the
+cases, the convergence study (:mod:`validation.contact_convergence`), the equilibrium cases'
+scheme and step variants and the paper's rule there -- run in full mode only (they were 195 s
 of this validation's 276 s in quick mode, 2 cores, warm cache; measured).
 
 Data (report): per case the retry rate and its causes (LCP failure, still inside after the
@@ -210,10 +210,11 @@ def run(quick: bool, cases: list[str] | None = None) -> Outcome:
     if cases:
         data["table"] = [_table_row(r) for r in data["cases"].values()]
         return Outcome(checks, data, time.perf_counter() - t0)
-    _run_cases(quick, "evans", data)  # the paper's rule: a measurement beside the reference
-    for name, other in data["evans"].items():
-        if name in data["cases"]:
-            data["rule_comparison"][name] = compare_rules(data["cases"][name], other)
+    if not quick:  # the paper's rule: a measurement beside the reference (full report)
+        _run_cases(quick, "evans", data)
+        for name, other in data["evans"].items():
+            if name in data["cases"]:
+                data["rule_comparison"][name] = compare_rules(data["cases"][name], other)
     checks += _tangential(data)
     checks.append(_complementarity())
     eq_checks, data["equilibrium"] = run_equilibrium(quick)

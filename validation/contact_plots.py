@@ -236,8 +236,9 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     figs = [_gap_histograms(cases, outdir / "contact_gap_histograms.png"),
             _snapshots(cases, outdir / "contact_snapshots.png"),
             _rejection_vs_dt(cases, outdir / "contact_rejection_vs_dt.png"),
-            _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png"),
             _equilibrium(outcome.data["equilibrium"], outdir / "contact_equilibrium.png")]
+    if outcome.data.get("rule_comparison"):  # full mode only
+        figs.insert(3, _rule_comparison(outcome.data, outdir / "contact_rule_comparison.png"))
     if "convergence" in outcome.data:  # full mode only
         figs.append(_convergence(outcome.data["convergence"],
                                  outdir / "contact_convergence.png"))

@@ -60,8 +60,9 @@ THETA = math.pi / 6
 #: The benchmark's unit step is ``BASE_DT_MU / mu_bar`` (2.5e-7 tau at ``mu_bar = 8e3``: the
 #: studies' step before the lattice-speed issue); settings are multiples of it.
 BASE_DT_MU = 2e-3
-#: Steps over ``BASE_DT_MU / mu_bar`` (two decades; ``--quick``: one).
-FACTORS = {False: (0.1, 0.3, 1.0, 3.0, 10.0), True: (0.3, 1.0, 3.0)}
+#: Steps over ``BASE_DT_MU / mu_bar`` (two decades; ``--quick``, a smoke run of the pipeline:
+#: two, beside the paper's step; the run at 0.3 took 60 % of the quick benchmark).
+FACTORS = {False: (0.1, 0.3, 1.0, 3.0, 10.0), True: (1.0, 3.0)}
 #: Flow tolerances of the adaptive runs (units of ``a``).
 TOLERANCES = {False: (1e-4, 3e-4, 1e-3, 3e-3, 1e-2), True: (1e-3,)}
 #: Fixed-step schemes (``[integrator] flow_term``).
