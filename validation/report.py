@@ -271,7 +271,7 @@ table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding
 .pass{color:#070}.fail{color:#b00;font-weight:bold}img{width:100%}
 figure{display:inline-block;max-width:100%;margin:0.5em;vertical-align:top}pre{background:#f4f4f4}
 figcaption{font-size:90%;color:#444}
-#overview td.reason{max-width:420px;font-size:90%}#overview tr.fail{background:#fdecea}
+#overview td.reason{max-width:420px;font-size:90%}#overview tr.failed{background:#fdecea}
 td.margin{min-width:70px}.bar{background:#eee;height:4px;margin-top:2px}
 .bar div{background:#4a4;height:4px}td.fail .bar div{background:#c33}
 .note{font-size:85%;color:#555}"""
@@ -285,6 +285,27 @@ def _fmt(v: Any) -> str:
     if isinstance(v, dict):
         return ", ".join(f"{k}={_fmt(x)}" for k, x in v.items() if k != "mode")
     return html.escape(str(v))
+
+
+#: Characters of a check's parameters shown in its table row; the rest folds away.
+PARAMS_SHOWN = 160
+
+
+def _params(params: dict[str, Any]) -> str:
+    """A check's parameters for its table cell: short ones in full, long ones (lists of
+    values) cut at :data:`PARAMS_SHOWN` characters with the whole in a fold."""
+    text = _fmt(params)
+    if len(text) <= PARAMS_SHOWN:
+        return text
+    cut = text[:PARAMS_SHOWN].rsplit(", ", 1)[0]
+    return f"<details><summary>{cut}, …</summary>{text}</details>"
+
+
+def _prose(text: str) -> str:
+    """A description as HTML: escaped, reST ``literals`` (from module docstrings) as code."""
+    import re
+
+    return re.sub(r"``(.+?)``", r"<code>\1</code>", html.escape(text))
 
 
 def _png_width(path: Path) -> int | None:
@@ -334,7 +355,8 @@ def _overview_html(rows: list[dict[str, Any]], wall: float, quick: bool) -> list
         checks = f"{r['checks'] - r['failed']} / {r['checks']}" if r["checks"] else "–"
         margin = _margin_cell(r["worst_margin"]) if r["checks"] else "<td>–</td>"
         parts.append(
-            f"<tr class='{cls}'><td class='{cls}'>{'pass' if r['passed'] else 'FAIL'}</td>"
+            f"<tr{'' if r['passed'] else ' class=failed'}><td class='{cls}'>"
+            f"{'pass' if r['passed'] else 'FAIL'}</td>"
             f"<td><a href='{r['anchor']}'>{html.escape(r['title'])}</a></td>"
             f"<td>{r['kind']}</td><td>{checks}</td>"
             f"<td><code>{html.escape(r['worst_check'] or '–')}</code></td>{margin}"
@@ -364,7 +386,7 @@ def _html(sections: list[Section], rows: list[dict[str, Any]], outdir: Path, wal
         parts.append(f"<h2 id='{s.name}'>{html.escape(s.title)}</h2>"
                      f"<p>{status} · wall time {s.wall_s:.1f} s · "
                      "<a href='#overview'>overview</a></p>"
-                     f"<p>{html.escape(s.description)}</p>")
+                     f"<p>{_prose(s.description)}</p>")
         if s.error:
             parts.append(f"<pre class='fail'>{html.escape(s.error)}</pre>")
         if s.checks:
@@ -375,7 +397,8 @@ def _html(sections: list[Section], rows: list[dict[str, Any]], outdir: Path, wal
                 cls = "pass" if c["passed"] else "fail"
                 parts.append("<tr>" + "".join(
                     f"<td class='{cls}'>{'pass' if c['passed'] else 'FAIL'}</td>" if k == "passed"
-                    else f"<td>{_fmt(c[k])}</td>" for k in cols) + "</tr>")
+                    else f"<td>{_params(c[k]) if k == 'params' else _fmt(c[k])}</td>"
+                    for k in cols) + "</tr>")
             parts.append("</table>")
         if s.table:
             cols = list(dict.fromkeys(k for r in s.table for k in r))  # every row's keys

@@ -25,9 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from validation.report import build_report
-
     import os
+
+    from validation.report import build_report
 
     out = Path(args.out)
     jobs = min(2, os.cpu_count() or 1) if args.jobs is None else args.jobs
