@@ -1,7 +1,8 @@
 """A scene: what to simulate, as a frozen dataclass tree that round-trips to TOML.
 
 Sections ``[filament]``, ``[flow]``, ``[integrator]``, ``[ensemble]`` (one field of :class:`Scene`
-each) and ``[obstacles]`` (:class:`fiber.contact.params.ObstacleParams`). Without an
+each), ``[obstacles]`` (:class:`fiber.contact.params.ObstacleParams`) and ``[physical]``
+(:class:`fiber.physical.Physical`: laboratory units that set the dimensionless groups). Without an
 ``[obstacles]`` section a scene has no pillars and does no contact work, except a ``lattice`` flow: its own
 pillars are hard obstacles by default (circles at ``flow.spacing``); running through them
 without contact must be asked for (``[obstacles] rule = "none"``) and is written into the
@@ -20,6 +21,7 @@ from typing import Any
 from flow.field import Extension, NoFlow, Shear, Uniform, VelocityField
 
 from .contact.params import ObstacleParams
+from .physical import Physical, derived_tables
 
 FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
 #: ``[filament] initial``: the given shape, or a draw from the Gibbs measure (:mod:`fiber.initial`).
@@ -215,6 +217,9 @@ class Scene:
     ensemble: Ensemble = field(default_factory=Ensemble)
     #: Pillars as obstacles (``None``: none; a lattice flow gets its own pillars, hard).
     obstacles: ObstacleParams | None = None
+    #: The scene in laboratory units (:mod:`fiber.physical`), which set ``filament.L_over_a``,
+    #: ``filament.c``, ``filament.lp_over_L`` and ``flow.mu_bar``; ``None``: dimensionless only.
+    physical: Physical | None = None
 
     def __post_init__(self):
         if self.obstacles is None and self.flow.kind == "lattice":
@@ -226,12 +231,14 @@ class Scene:
         unknown = set(d) - set(sections)
         if unknown:
             raise ValueError(f"unknown section(s) {sorted(unknown)}; allowed {sorted(sections)}")
+        d, physical = derived_tables(d)  # [physical] sets the dimensionless groups
         obstacles = d.get("obstacles")
         if obstacles is not None and not isinstance(obstacles, dict):
             raise ValueError("[obstacles] must be a table")
         return cls(**{name: _section(f.default_factory, name, d.get(name, {}))
-                      for name, f in sections.items() if name != "obstacles"},
-                   obstacles=None if obstacles is None else ObstacleParams.from_dict(obstacles))
+                      for name, f in sections.items() if name not in _OPTIONAL},
+                   obstacles=None if obstacles is None else ObstacleParams.from_dict(obstacles),
+                   physical=physical)
 
     @classmethod
     def load(cls, path: str | Path) -> Scene:
@@ -241,9 +248,11 @@ class Scene:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         out = {f.name: {g.name: getattr(getattr(self, f.name), g.name)
                         for g in fields(getattr(self, f.name))}
-               for f in fields(self) if f.name != "obstacles"}
+               for f in fields(self) if f.name not in _OPTIONAL}
         if self.obstacles is not None:
             out["obstacles"] = self.obstacles.to_dict()
+        if self.physical is not None:  # both forms recorded; reloading checks they agree
+            out["physical"] = self.physical.to_dict()
         return out
 
     def to_toml(self) -> str:
@@ -253,6 +262,10 @@ class Scene:
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(self.to_toml())
+
+
+#: Sections that may be absent (``None``), not tables of defaults.
+_OPTIONAL = ("obstacles", "physical")
 
 
 def _section(cls, name: str, values: dict[str, Any]):
