@@ -19,17 +19,14 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from ._check import check
+
 #: Boltzmann's constant in pN um / K (1.380649e-23 J/K).
 K_B = 1.380649e-5
 #: ``c = -ln(alpha^2 e) > 0`` needs ``alpha = d/L`` below ``e^(-1/2)``.
 ALPHA_MAX = math.exp(-0.5)
 #: Relative disagreement a dimensionless value given beside ``[physical]`` may have.
 AGREE_RTOL = 1e-9
-
-
-def _check(ok: bool, key: str, rule: str, value: Any) -> None:
-    if not ok:
-        raise ValueError(f"physical.{key} must be {rule}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -54,8 +51,8 @@ class Physical:
     def __post_init__(self):
         for f in fields(self):
             v = getattr(self, f.name)
-            _check(isinstance(v, float | int) and not isinstance(v, bool)
-                   and 0 < v < math.inf, f.name, "> 0 and finite", v)
+            check(isinstance(v, float | int) and not isinstance(v, bool)
+                  and 0 < v < math.inf, f"physical.{f.name}", "> 0 and finite", v)
             object.__setattr__(self, f.name, float(v))
         alpha = self.alpha
         if not alpha < ALPHA_MAX:

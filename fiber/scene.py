@@ -20,17 +20,13 @@ from typing import Any
 
 from flow.field import Extension, NoFlow, Shear, Uniform, VelocityField
 
+from ._check import check as _check
 from .contact.params import ObstacleParams
 from .physical import Physical, derived_tables
 
 FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
 #: ``[filament] initial``: the given shape, or a draw from the Gibbs measure (:mod:`fiber.initial`).
 INITIAL_KINDS = ("shape", "equilibrium")
-
-
-def _check(ok: bool, key: str, rule: str, value: Any) -> None:
-    if not ok:
-        raise ValueError(f"{key} must be {rule}, got {value!r}")
 
 
 @dataclass(frozen=True)
