@@ -159,9 +159,10 @@ def _regular(track: Track) -> Track:
     return track
 
 
-def _boot_weights(m: int, n_boot: int = N_BOOT) -> np.ndarray:
-    """Bootstrap resampling weights ``(n_boot, m)`` (multinomial counts over ``m``)."""
-    rng = np.random.default_rng(BOOT_SEED)
+def _boot_weights(m: int, n_boot: int = N_BOOT, seed: int = BOOT_SEED) -> np.ndarray:
+    """Bootstrap resampling weights ``(n_boot, m)`` (multinomial counts over ``m``; the
+    resampling is reproducible for a given ``seed``)."""
+    rng = np.random.default_rng(seed)
     return rng.multinomial(m, np.full(m, 1.0 / m), size=n_boot).astype(float) / m
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .observables import N_BOOT, Track
+from .observables import N_BOOT, Track, _boot_weights
 
 #: Seeds of the two populations' bootstrap draws (independent populations, independent draws).
 BOOT_SEEDS = (20261220, 20261221)
@@ -32,15 +32,14 @@ class Separation:
     n_boot: int
 
 
-def _mean_path(track: Track, scale: float, grid: np.ndarray, weights: np.ndarray | None):
-    """Ensemble-mean COM on ``grid`` (common units); ``weights (B, M)`` gives ``B`` resampled
-    means instead."""
+def _on_grid(track: Track, scale: float, grid: np.ndarray) -> np.ndarray:
+    """Every member's COM displacement from its start, ``(M, G, 2)`` on ``grid`` (common
+    units): the populations start together, and the ensemble mean (or a resampled one) of
+    these is the mean path on the grid, interpolation being linear."""
     t = scale * (track.time - track.time[0])
-    com = track.com - track.com[:, :1]  # from each member's start: the populations start together
-    mean = com.mean(axis=0) if weights is None else np.einsum("bm,mtk->btk", weights, com)
-    axis = 0 if weights is None else 1
-    return np.stack([np.apply_along_axis(lambda y: np.interp(grid, t, y), axis, mean[..., k])
-                     for k in range(2)], axis=-1)
+    com = track.com - track.com[:, :1]
+    return np.stack([np.stack([np.interp(grid, t, member[:, k]) for k in range(2)], axis=-1)
+                     for member in com])
 
 
 def _running_mean(T: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -66,15 +65,11 @@ def separation(a: Track, b: Track, scale_a: float = 1.0, scale_b: float = 1.0,
     if not end > 0:
         raise ValueError("the tracks share no time span (each needs two frames or more)")
     grid = np.linspace(0.0, end, n_times)
-    d = np.linalg.norm(_mean_path(a, scale_a, grid, None) - _mean_path(b, scale_b, grid, None),
-                       axis=-1)
-    draws = []
-    for track, seed in zip((a, b), BOOT_SEEDS):
-        m = track.com.shape[0]
-        rng = np.random.default_rng(seed)
-        draws.append(rng.multinomial(m, np.full(m, 1.0 / m), size=n_boot).astype(float) / m)
-    db = np.linalg.norm(_mean_path(a, scale_a, grid, draws[0])
-                        - _mean_path(b, scale_b, grid, draws[1]), axis=-1)
+    paths = [_on_grid(a, scale_a, grid), _on_grid(b, scale_b, grid)]
+    d = np.linalg.norm(paths[0].mean(axis=0) - paths[1].mean(axis=0), axis=-1)
+    means = [np.einsum("bm,mgk->bgk", _boot_weights(p.shape[0], n_boot, seed), p)
+             for p, seed in zip(paths, BOOT_SEEDS)]
+    db = np.linalg.norm(means[0] - means[1], axis=-1)
     mean_d, boot = _running_mean(grid, d), _running_mean(grid, db)
     ci = np.percentile(boot, [2.5, 97.5], axis=0).T
     return Separation(grid, mean_d, ci, d, n_boot)
