@@ -84,17 +84,20 @@ def divergence_reference(theta, ell, ds, c, adt, h=1e-5):
                for j, e in enumerate(eye))
 
 
+def _nodal_flow(q, ds, mu_bar, fkind, data):
+    """``mu_bar u`` at the nodes of ``q``, flattened ``(ux_0, uy_0, ux_1, ...)``."""
+    seg = np.stack([np.cos(q[2:]), np.sin(q[2:])], axis=1)
+    x = q[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
+    return mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in x]).ravel()
+
+
 def _step(q, z, par, flags, fkind, data):
     ell, ds, c, kT, dt, alpha, mu_bar, _ = par
     ns = len(q) - 2
     n = ns + 1
     theta = q[2:]
     J, K, Kh, D, A = _matrices(theta, ell, ds, c)
-    seg = np.stack([np.cos(theta), np.sin(theta)], axis=1)
-    x = q[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
-    u = np.zeros(2 * n)
-    if flags[0]:
-        u = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in x]).ravel()
+    u = _nodal_flow(q, ds, mu_bar, fkind, data) if flags[0] else np.zeros(2 * n)
     F = -D.T @ (A @ theta) + K @ u
     if flags[1]:
         F += np.sqrt(2 * kT / dt) * Kh @ z[:2 * n]
@@ -109,18 +112,13 @@ def _step(q, z, par, flags, fkind, data):
     P = J.T @ K @ J + Afull
     qdot = np.linalg.solve(P, J.T @ F + extra)
     q_new = q + dt * (qdot + drift)
-    if flags[0] and len(flags) > 3 and flags[3] == 1:  # trapezoidal flow term
-        th = q_new[2:]
-        seg = np.stack([np.cos(th), np.sin(th)], axis=1)
-        xs = q_new[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
-        us = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in xs]).ravel()
+    term = flags[3] if flags[0] and len(flags) > 3 else 0
+    if term:  # the flow at the Euler predictor's nodes
+        us = _nodal_flow(q_new, ds, mu_bar, fkind, data)
+    if term == 1:  # trapezoidal flow term
         q_new = q_new + dt * np.linalg.solve(P, J.T @ K @ (us - u) / 2)
-    elif flags[0] and len(flags) > 3 and flags[3] == 2:  # Heun in the flow term
-        th = q_new[2:]
-        seg = np.stack([np.cos(th), np.sin(th)], axis=1)
-        xs = q_new[:2] + np.vstack([np.zeros(2), np.cumsum(ds * seg, axis=0)])
-        us = mu_bar * np.array([velocity_at(fkind, data, xi, yi) for xi, yi in xs]).ravel()
-        Js, Ks, _, _, _ = _matrices(th, ell, ds, c)
+    elif term == 2:  # Heun in the flow term
+        Js, Ks, _, _, _ = _matrices(q_new[2:], ell, ds, c)
         Ps = Js.T @ Ks @ Js + Afull
         q_new = q_new + dt * (np.linalg.solve(Ps, Js.T @ Ks @ us)
                               - np.linalg.solve(P, J.T @ K @ u)) / 2
