@@ -5,8 +5,6 @@ from pathlib import Path
 
 import numpy as np
 
-from transport.figstyle import readable_log_ticks
-
 from .contact_cases import COMPARED
 from .plotting import save_figure
 from .registry import Figure, Outcome
@@ -131,14 +129,10 @@ def _rule_comparison(data: dict, path: Path) -> Figure:
         ax.set_xticks(range(len(comp)), list(comp), fontsize=7, rotation=20)
         ax.set_ylabel(labels[key] + " / hard-contact mean", fontsize=8)
         ax.legend(fontsize=7)
-    readable_log_ticks(fig)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
     notes = "; ".join(f"{n}: p = {c['episode_p']:.2g}, mean dt x"
                       f"{c['mean_dt']['evans'] / c['mean_dt']['hard']:.2f}"
                       for n, c in comp.items())
-    return Figure(path, "The paper's rule (evans, eps_c = 0.005 L) against the hard contact on "
+    return save_figure(fig, path, "The paper's rule (evans, eps_c = 0.005 L) against the hard contact on "
                         "the cases where both complete: ensemble means with 95 % intervals, "
                         "z = difference in combined standard errors (|z| > 2: the statistics "
                         "differ; the paper's layer repels within eps_c). Chi-square homogeneity "

@@ -207,8 +207,10 @@ GALLERY_CAPTION = ("One encounter per mode (of median duration among its mode's)
 
 
 def _captions(name: str, figures: list[str], root: Path | None = None) -> dict[str, str]:
-    note = (f" {_numerical_note(root)[0].upper()}{_numerical_note(root)[1:]}."
-            if root is not None else "")
+    note = ""
+    if root is not None:  # one read of the uncertainty study's summary
+        text = _numerical_note(root)
+        note = f" {text[0].upper()}{text[1:]}."
     out = {}
     for f in figures:
         out[f] = (MODES_CAPTION if f.endswith("_modes.png") else
