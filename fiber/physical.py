@@ -59,7 +59,7 @@ class Physical:
             raise ValueError(
                 f"physical.diameter_nm = {self.diameter_nm:g} with physical.length_um = "
                 f"{self.length_um:g} gives alpha = d/L = {alpha:.3g} and c = -ln(alpha^2 e) = "
-                f"{-2 * math.log(alpha) - 1:.3g}: slender-body theory needs alpha < "
+                f"{self.c:.3g}: slender-body theory needs alpha < "
                 f"{ALPHA_MAX:.4f} (c > 0); a thinner or a longer filament")
 
     @property

@@ -179,6 +179,9 @@ def test_overview_lists_every_section_failures_first_with_the_reason(fake_valida
                  progress=lambda s: None)
     summary = json.loads((tmp_path / "summary.json").read_text())
     rows = summary["overview"]
+    from validation.overview import OVERVIEW_KEYS
+
+    assert all(tuple(r) == OVERVIEW_KEYS for r in rows)  # the schema tools outside read
     assert [r["name"] for r in rows] == ["test-raises", "test-fails", "test-ok", "toy"]
     assert sorted(r["name"] for r in rows) == sorted(s["name"] for s in summary["sections"])
     raised, fails, ok, toy = rows

@@ -309,16 +309,16 @@ def _prose(text: str) -> str:
 
 
 def _png_width(path: Path) -> int | None:
-    """Pixel width of a PNG from its header (``None`` for another format or a missing file):
-    a figure is shown at its own width, so its caption wraps under it, not across the page."""
+    """Pixel width of a figure (``None`` for a file that is missing or not an image): a figure
+    is shown at its own width, so its caption wraps under it, not across the page. Pillow
+    reads the header only."""
+    from PIL import Image
+
     try:
-        with open(path, "rb") as fh:
-            head = fh.read(24)
-    except OSError:
+        with Image.open(path) as im:
+            return im.size[0]
+    except OSError:  # missing, or not an image (UnidentifiedImageError is an OSError)
         return None
-    if head[:8] != b"\x89PNG\r\n\x1a\n":
-        return None
-    return int.from_bytes(head[16:20], "big")
 
 
 def _margin_cell(m: float | None) -> str:

@@ -3,7 +3,7 @@
 At two points, the paper's (``L/a = 0.7``, ``mu_bar = 8e3``) and the trapping point (``L/a =
 1.7``, ``mu_bar = 4e3``), both at ``l_p/L = 20``, ``Theta = pi/6``, ``lambda/a = 1.2``, 32 nodes,
 hard contact, Gibbs start (:func:`transport.studies.lattice.scene_tables`), an ensemble runs a
-short window (``--quick``: 8 members x 10 cells, three steps; default 64 x 40 cells) for each
+short window (``--quick``: 8 members x 10 cells, two steps and the paper's; default 64 x 40 cells) for each
 flow term and step:
 
 - ``euler``: the explicit flow term, fixed ``dt = f * 2e-3 / mu_bar`` for ``f`` in
