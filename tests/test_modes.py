@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from transport.modes import MODES, Criteria, Frames, ccdf, classify, fractions
+from transport.modes import MODES, Criteria, Frames, ccdf, classify, dominant, fractions
 
 ELL, MU, S = 0.7, 8e3, 1.2
 T_ADV = ELL / MU          # L / u_inf in tau
@@ -169,6 +169,39 @@ def test_fractions_with_intervals_over_members():
     assert f["gliding"]["time_fraction"] == pytest.approx(0.25)
     lo, hi = f["trapping"]["time_ci95"]
     assert lo <= 0.75 <= hi
+
+
+def test_dominant_mode_counts_each_members_first_encounters():
+    """Member 0 glides 5 times then is trapped 10 times; member 1 squeezes 4 times. Over all
+    encounters trapping leads (10 of 19); over each member's first 5, gliding does (5 of 9)."""
+    mem = np.array([0] * 15 + [1] * 4)
+    mode = np.array([3] * 5 + [0] * 10 + [2] * 4)
+    start = np.concatenate([np.arange(15.0), np.arange(4.0)])
+    order = np.random.default_rng(1).permutation(len(mem))     # the log's order is irrelevant
+    log = {"member": mem[order], "mode": mode[order], "start": start[order],
+           "censored": np.zeros(len(mem), bool)}
+    every = dominant(log, first=None)
+    assert (every["mode"], every["encounters"]) == ("trapping", 19)
+    assert every["fraction"] == pytest.approx(10 / 19)
+    early = dominant(log, first=5)
+    assert (early["mode"], early["runner_up"], early["encounters"]) == ("gliding", "squeezing", 9)
+    assert early["fraction"] == pytest.approx(5 / 9)
+    # two members: a resampling draws member 1 twice about a quarter of the time, and then
+    # squeezing leads; the probability says the call is not decided
+    assert 0.55 < early["probability"] < 0.95
+
+
+def test_dominant_mode_is_decided_by_many_members_and_absent_without_encounters():
+    rng = np.random.default_rng(2)
+    mem = np.repeat(np.arange(40), 10)
+    mode = np.where(rng.random(400) < 0.7, 3, 1)               # 70 % gliding, 30 % vaulting
+    log = {"member": mem, "mode": mode, "start": np.tile(np.arange(10.0), 40),
+           "censored": np.zeros(400, bool)}
+    d = dominant(log)
+    assert d["mode"] == "gliding" and d["probability"] == 1.0 and d["runner_up"] == "vaulting"
+    none = dominant({"member": np.array([0]), "mode": np.array([3]), "start": np.array([0.0]),
+                     "censored": np.array([True])})
+    assert none["mode"] is None and none["encounters"] == 0
 
 
 def test_ccdf():

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from transport.observables import Track
-from transport.sorting import separation
+from transport.sorting import asymptotic_resolution, resolution, separation
 
 
 def _track(t, velocity, members=1, noise=0.0, seed=0):
@@ -48,3 +48,44 @@ def test_the_interval_covers_the_drift_separation_at_its_level():
         lo, hi = s.ci95[-1]
         hits += lo <= truth <= hi
     assert 0.85 <= hits / 60 <= 0.99, hits  # too narrow or too wide both fail
+
+
+def test_resolution_of_two_drifting_bands_follows_dU_T_over_the_widths():
+    """Two populations drifting 1 a apart per unit time, each spreading with D = 1/2 (noise
+    amplitude 1): R(T) = T / (2 sqrt(T)) = sqrt(T) / 2, measured within its interval, and the
+    asymptotic formula gives exactly that."""
+    t = np.linspace(0.0, 16.0, 81)
+    a = _track(t, (1.0, 0.0), 400, noise=1.0, seed=3)
+    b = _track(t, (0.0, 0.0), 400, noise=1.0, seed=4)
+    r = resolution(a, b, n_times=81, n_boot=300)
+    assert r.direction == pytest.approx([-1.0, 0.0], abs=0.05)
+    truth = np.sqrt(r.T) / 2
+    late = r.T > 4
+    assert np.all(np.abs(r.R[late] / truth[late] - 1) < 0.1)          # 400 members: ~3 %
+    lo, hi = r.ci95[-1]
+    assert lo <= truth[-1] <= hi and hi - lo < 0.3 * truth[-1]
+    R, half = asymptotic_resolution(1.0, 0.0, 0.5, 0.0, 0.5, 0.0, r.T)
+    assert R == pytest.approx(truth, rel=1e-12) and np.all(half == 0)
+
+
+def test_resolution_of_unequal_bands_and_its_error():
+    """R = dU T / (sqrt(2 D_a T) + sqrt(2 D_b T)); the half-width propagates the standard
+    errors (checked against a sampled spread of R)."""
+    T = np.array([100.0])
+    R, half = asymptotic_resolution(0.3, 0.01, 0.5, 0.05, 2.0, 0.1, T)
+    assert R[0] == pytest.approx(0.3 * 100 / (np.sqrt(100.0) + np.sqrt(400.0)))
+    rng = np.random.default_rng(5)
+    du, da, db = rng.normal(0.3, 0.01, 200_000), rng.normal(0.5, 0.05, 200_000), \
+        rng.normal(2.0, 0.1, 200_000)
+    sampled = du * 100 / (np.sqrt(200 * da) + np.sqrt(200 * db))
+    assert half[0] == pytest.approx(1.96 * sampled.std(), rel=0.03)
+    with pytest.raises(ValueError, match="d_b must be > 0"):
+        asymptotic_resolution(0.3, 0.01, 0.5, 0.05, 0.0, 0.1, T)
+
+
+def test_resolution_needs_a_spread_and_a_direction():
+    t = np.linspace(0.0, 1.0, 5)
+    with pytest.raises(ValueError, match="population a needs >= 2 members"):
+        resolution(_track(t, (1.0, 0.0), 1), _track(t, (0.0, 0.0), 3))
+    with pytest.raises(ValueError, match="same mean position"):
+        resolution(_track(t, (1.0, 0.0), 3), _track(t, (1.0, 0.0), 3))

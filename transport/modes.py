@@ -234,16 +234,20 @@ def classify(frames: Frames, criteria: Criteria | None = None) -> dict[str, np.n
     return log
 
 
-def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
-              ) -> dict[str, dict[str, Any]]:
-    """Mode fractions over the uncensored encounters of ``log``: by count (``fraction``) and
-    by time (``time_fraction``, the share of the time spent in encounters: a few long traps
-    can outweigh many short glides), each with its 95 % bootstrap interval over members
-    (``members``: every member of the ensemble, including those without an encounter; default
-    those in the log). Also the encounter count and members (``encounters``)."""
+def _per_member(log: dict[str, np.ndarray], members: np.ndarray | None = None,
+                first: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``members`` and, per member and mode, the count of uncensored encounters and the time
+    spent in them; ``first``: only each member's first ``first`` of them (by start)."""
     keep = ~log["censored"]
     mem, mode = log["member"][keep], log["mode"][keep]
     dur = log["duration"][keep] if "duration" in log else np.ones(len(mem))
+    if first is not None:
+        start = log["start"][keep] if "start" in log else np.arange(len(mem), dtype=float)
+        order = np.lexsort((start, mem))
+        mem, mode, dur = mem[order], mode[order], dur[order]
+        rank = np.arange(len(mem)) - np.searchsorted(mem, mem)   # position within its member
+        sel = rank < first
+        mem, mode, dur = mem[sel], mode[sel], dur[sel]
     members = np.unique(log["member"]) if members is None else np.asarray(members)
     counts = np.zeros((len(members), len(MODES)))
     times = np.zeros_like(counts)
@@ -251,6 +255,17 @@ def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
     for m, k, d in zip(mem, mode, dur):
         counts[index[int(m)], k] += 1
         times[index[int(m)], k] += d
+    return members, counts, times
+
+
+def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
+              ) -> dict[str, dict[str, Any]]:
+    """Mode fractions over the uncensored encounters of ``log``: by count (``fraction``) and
+    by time (``time_fraction``, the share of the time spent in encounters: a few long traps
+    can outweigh many short glides), each with its 95 % bootstrap interval over members
+    (``members``: every member of the ensemble, including those without an encounter; default
+    those in the log). Also the encounter count and members (``encounters``)."""
+    members, counts, times = _per_member(log, members)
     n = len(members)
     out: dict[str, dict[str, Any]] = {}
     if n == 0 or counts.sum() == 0:
@@ -277,6 +292,31 @@ def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
                      "time_ci95": [float(v) for v in np.nanpercentile(tb[:, k], [2.5, 97.5])]}
     out["encounters"] = {"count": int(counts.sum()), "members": n}
     return out
+
+
+def dominant(log: dict[str, np.ndarray], members: np.ndarray | None = None,
+             first: int | None = 100) -> dict[str, Any]:
+    """The dominant mode of an ensemble (the paper's Fig 10b): the mode of most of the
+    encounters pooled over members, each member's first ``first`` uncensored encounters (the
+    paper: "the dominant events during the interaction of the polymer with one hundred
+    pillars"; ``None``: all). ``probability``: the share of bootstrap resamplings of the
+    members in which it is still the most frequent (near 1: decided; near 1/2: a tie with
+    ``runner_up``). ``mode`` is ``None`` without an encounter."""
+    members, counts, _ = _per_member(log, members, first)
+    total = counts.sum(axis=0)
+    out = {"encounters": int(total.sum()), "members": len(members), "first": first}
+    if total.sum() == 0:
+        return out | {"mode": None, "fraction": math.nan, "probability": math.nan,
+                      "runner_up": None, "runner_up_fraction": math.nan}
+    order = np.argsort(-total, kind="stable")
+    rng = np.random.default_rng(BOOT_SEED)
+    n = len(members)
+    boot = rng.multinomial(n, np.full(n, 1.0 / n), size=N_BOOT).astype(float) @ counts
+    top = np.argmax(boot, axis=1)           # a tie goes to the mode first in MODES
+    frac = total / total.sum()
+    return out | {"mode": MODES[order[0]], "fraction": float(frac[order[0]]),
+                  "probability": float(np.mean(top == order[0])),
+                  "runner_up": MODES[order[1]], "runner_up_fraction": float(frac[order[1]])}
 
 
 def ccdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -313,6 +353,6 @@ def criteria_text(criteria: Criteria | None = None) -> str:
             "the rest")
 
 
-__all__ = ["MODES", "Criteria", "Frames", "ccdf", "classify", "criteria_text", "fractions",
-           "load_frames", "log_dataset", "windowed_speed"]
+__all__ = ["MODES", "Criteria", "Frames", "ccdf", "classify", "criteria_text", "dominant",
+           "fractions", "load_frames", "log_dataset", "windowed_speed"]
 

@@ -70,15 +70,30 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
                  spacing: float = SPACING, ell: float = ELL, nodes: int = NODES,
                  dt_factor: float = 1.0, table_grid: int = 256, rule: str = "hard",
                  members: int | None = None, cells: float | None = None,
-                 flow_term: str = FLOW_TERM, flow_tolerance: float = 0.0) -> dict:
-    """The TOML tables of one lattice scene (module docstring for the choices)."""
+                 flow_term: str = FLOW_TERM, flow_tolerance: float = 0.0,
+                 lp_over_L: float = LP_OVER_L, physical: dict | None = None,
+                 dt_mu_floor: float = 0.0) -> dict:
+    """The TOML tables of one lattice scene (module docstring for the choices).
+
+    ``physical``: a ``[physical]`` table (:mod:`fiber.physical`); it sets ``ell``, ``c``,
+    ``lp_over_L`` and ``mu_bar`` (the values given for those are ignored) and the scene
+    records both forms. ``dt_mu_floor``: the step is ``DT_MU / max(mu_bar, dt_mu_floor)``, so
+    that in a weak flow it stays short against the bending relaxation (a length sweep at fixed
+    flow reaches small ``mu_bar``); 0 keeps ``DT_MU / mu_bar``."""
     s = SETTINGS[quick]
-    dt = DT_MU / mu_bar * dt_factor
+    c = None
+    if physical is not None:
+        from fiber.physical import Physical
+
+        groups = Physical.from_dict(physical).groups()
+        ell, c = groups["filament"]["L_over_a"], groups["filament"]["c"]
+        lp_over_L, mu_bar = groups["filament"]["lp_over_L"], groups["flow"]["mu_bar"]
+    dt = DT_MU / max(mu_bar, dt_mu_floor) * dt_factor
     save = max(1, round(SAVE_EVERY / dt_factor))
     cells = s["cells"] if cells is None else cells
     frames = max(8, round(cells * cell_time(spacing, mu_bar) / (save * dt)))
     tables: dict[str, dict[str, Any]] = {
-        "filament": {"L_over_a": ell, "lp_over_L": LP_OVER_L, "nodes": nodes,
+        "filament": {"L_over_a": ell, "lp_over_L": lp_over_L, "nodes": nodes,
                      "initial": "equilibrium"},
         "flow": {"kind": "lattice", "mu_bar": mu_bar, "theta": theta, "spacing": spacing,
                  "table_grid": table_grid},
@@ -86,6 +101,9 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
                        "shape_every": SHAPE_EVERY * save, "seed": SEED},
         "ensemble": {"size": members or s["members"]},
     }
+    if physical is not None:
+        tables["filament"]["c"] = c
+        tables["physical"] = dict(physical)
     if rule != "hard":
         tables["obstacles"] = {"spacing": spacing, "rule": rule}
     if flow_term != "euler":  # the scene default is euler
