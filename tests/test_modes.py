@@ -189,6 +189,13 @@ def test_dominant_mode_counts_each_members_first_encounters():
     # two members: a resampling draws member 1 twice about a quarter of the time, and then
     # squeezing leads; the probability says the call is not decided
     assert 0.55 < early["probability"] < 0.95
+    # by time: member 1's four squeezes last 10 each, the rest 1: squeezing holds 40 of 55
+    log["duration"] = np.where(log["mode"] == 2, 10.0, 1.0)
+    timed = dominant(log, first=None, by="time")
+    assert (timed["mode"], timed["by"]) == ("squeezing", "time")
+    assert timed["fraction"] == pytest.approx(40 / 55) and timed["encounters"] == 19
+    with pytest.raises(ValueError, match="by must be"):
+        dominant(log, by="length")
 
 
 def test_dominant_mode_is_decided_by_many_members_and_absent_without_encounters():

@@ -295,23 +295,27 @@ def fractions(log: dict[str, np.ndarray], members: np.ndarray | None = None
 
 
 def dominant(log: dict[str, np.ndarray], members: np.ndarray | None = None,
-             first: int | None = 100) -> dict[str, Any]:
+             first: int | None = 100, by: str = "count") -> dict[str, Any]:
     """The dominant mode of an ensemble (the paper's Fig 10b): the mode of most of the
-    encounters pooled over members, each member's first ``first`` uncensored encounters (the
-    paper: "the dominant events during the interaction of the polymer with one hundred
-    pillars"; ``None``: all). ``probability``: the share of bootstrap resamplings of the
-    members in which it is still the most frequent (near 1: decided; near 1/2: a tie with
-    ``runner_up``). ``mode`` is ``None`` without an encounter."""
-    members, counts, _ = _per_member(log, members, first)
-    total = counts.sum(axis=0)
-    out = {"encounters": int(total.sum()), "members": len(members), "first": first}
-    if total.sum() == 0:
+    encounters pooled over members (``by="count"``), or of most of the time spent in them
+    (``by="time"``: a few long traps can outweigh many short glides), each member's first
+    ``first`` uncensored encounters (the paper: "the dominant events during the interaction of
+    the polymer with one hundred pillars"; ``None``: all). ``probability``: the share of
+    bootstrap resamplings of the members in which it still leads (near 1: decided; near 1/2: a
+    tie with ``runner_up``). ``mode`` is ``None`` without an encounter."""
+    if by not in ("count", "time"):
+        raise ValueError(f"by must be 'count' or 'time', got {by!r}")
+    members, counts, times = _per_member(log, members, first)
+    weights = counts if by == "count" else times
+    out = {"encounters": int(counts.sum()), "members": len(members), "first": first, "by": by}
+    total = weights.sum(axis=0)
+    if not total.sum() > 0:
         return out | {"mode": None, "fraction": math.nan, "probability": math.nan,
                       "runner_up": None, "runner_up_fraction": math.nan}
     order = np.argsort(-total, kind="stable")
     rng = np.random.default_rng(BOOT_SEED)
     n = len(members)
-    boot = rng.multinomial(n, np.full(n, 1.0 / n), size=N_BOOT).astype(float) @ counts
+    boot = rng.multinomial(n, np.full(n, 1.0 / n), size=N_BOOT).astype(float) @ weights
     top = np.argmax(boot, axis=1)           # a tie goes to the mode first in MODES
     frac = total / total.sum()
     return out | {"mode": MODES[order[0]], "fraction": float(frac[order[0]]),

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from typing import Any
 
 #: Modules imported to populate the registry.
-STUDY_MODULES = ["transport.studies.tracer_dispersion", "transport.studies.figures"]
+STUDY_MODULES = ["transport.studies.tracer_dispersion", "transport.studies.figures",
+                 "transport.studies.sorting"]
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,69 @@
+"""The sorting studies (transport.studies.sorting): the paper's pair, the length sweep in
+physical units, and both studies end to end on a tiny ensemble."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from fiber.run import scene_from_dict
+from transport.studies import get, studies
+from transport.studies import lattice as lat
+from transport.studies import sorting as so
+
+
+def test_fig10_and_bandpass_are_registered():
+    assert {"fig10", "bandpass"} <= set(studies())
+
+
+@pytest.mark.parametrize("quick", [True, False])
+def test_fig10_runs_the_papers_pair_over_the_angles(quick):
+    scenes = get("fig10").scenes(quick)
+    thetas = so.FIG10_THETAS[quick]
+    pair = {(s.filament.L_over_a, s.flow.mu_bar) for s in scenes}
+    assert {(0.7, 120.0), (1.7, 4e3)} <= pair
+    assert len(scenes) == len({*so.PHASE_LENGTHS[quick], 0.7, 1.7}) * len(thetas)
+    for s in scenes:
+        assert s.filament.lp_over_L == 20.0 and s.flow.spacing == 1.2
+        assert s.integrator.dt * s.flow.mu_bar == pytest.approx(lat.DT_MU)
+    assert any(math.isclose(t, math.pi / 6) for t in thetas)
+    assert thetas[0] == 0.0 and thetas[-1] == pytest.approx(math.pi / 4)
+
+
+def test_phase_lengths_follow_the_pairs_power_law():
+    assert so.phase_mu_bar(0.7) == 120.0 and so.phase_mu_bar(1.7) == 4e3
+    p = math.log(4e3 / 120) / math.log(1.7 / 0.7)
+    assert p == pytest.approx(3.95, abs=0.01)
+    assert so.phase_mu_bar(1.0) == pytest.approx(120 * (1 / 0.7) ** p)
+    mus = [so.phase_mu_bar(e) for e in so.PHASE_LENGTHS[False]]
+    assert mus == sorted(mus)
+
+
+@pytest.fixture
+def tiny(monkeypatch):
+    """Two filaments over a few cells at two angles: the studies end to end in seconds."""
+    monkeypatch.setitem(lat.SETTINGS, True, {"members": 2, "cells": 6, "members_per_task": 2,
+                                             "min_start_cells": 0.2})
+    monkeypatch.setitem(so.FIG10_THETAS, True, (0.0, math.pi / 6))
+
+
+def test_fig10_end_to_end(tiny, tmp_path):
+    s = get("fig10").run(tmp_path / "fig10", True, 0, None, False, runs=tmp_path / "runs")
+    for f in s["figures"]:
+        assert (tmp_path / "fig10" / f).stat().st_size > 0
+    json.dumps(s)
+    assert [r["theta"] for r in s["separation"]] == [0.0, pytest.approx(math.pi / 6)]
+    for r in s["separation"]:
+        lo, hi = r["d_at_T_end_ci95"]
+        assert r["d_at_T_end"] >= 0 and lo <= hi
+    assert s["best_theta"] in [r["theta"] for r in s["separation"]]
+    assert len(s["phase"]) == 4 and len(s["points"]) == 4
+    for p in s["points"]:
+        assert set(p["dominant"]) == {"count", "time"}
+    ds = xr.open_dataset(tmp_path / "fig10" / "fig10.nc", engine="h5netcdf")
+    assert ds["dominant_mode"].shape == (2, 2, 2)               # by, length, theta
+    assert ds["separation"].sizes["theta"] == 2 and np.isfinite(ds["separation"]).all()
+    assert ds.attrs["lp_over_L"] == 20.0
