@@ -61,11 +61,18 @@ def test_resolution_of_two_drifting_bands_follows_dU_T_over_the_widths():
     assert r.direction == pytest.approx([-1.0, 0.0], abs=0.05)
     truth = np.sqrt(r.T) / 2
     late = r.T > 4
-    assert np.all(np.abs(r.R[late] / truth[late] - 1) < 0.1)          # 400 members: ~3 %
+    # 3 standard errors of the separation of the means, sqrt(2 T / M) over dU T (the spread's
+    # own error, sqrt(1 / 2M) relative, is smaller)
+    tol = 3 * np.sqrt(2 / (400 * r.T[late]))
+    assert np.all(np.abs(r.R[late] / truth[late] - 1) < tol)
     lo, hi = r.ci95[-1]
     assert lo <= truth[-1] <= hi and hi - lo < 0.3 * truth[-1]
     R, half = asymptotic_resolution(1.0, 0.0, 0.5, 0.0, 0.5, 0.0, r.T)
     assert R == pytest.approx(truth, rel=1e-12) and np.all(half == 0)
+    # read along a given direction at 60 degrees from the drift: half the separation
+    tilted = resolution(a, b, n_times=81, n_boot=0, direction=(0.5, np.sqrt(3) / 2))
+    assert tilted.direction == pytest.approx([0.5, np.sqrt(3) / 2])
+    assert np.all(np.abs(tilted.R[late] / (truth[late] / 2) - 1) < 2 * tol)  # dU T halved
 
 
 def test_resolution_of_unequal_bands_and_its_error():
@@ -89,3 +96,5 @@ def test_resolution_needs_a_spread_and_a_direction():
         resolution(_track(t, (1.0, 0.0), 1), _track(t, (0.0, 0.0), 3))
     with pytest.raises(ValueError, match="same mean position"):
         resolution(_track(t, (1.0, 0.0), 3), _track(t, (1.0, 0.0), 3))
+    with pytest.raises(ValueError, match="direction must be a non-zero"):
+        resolution(_track(t, (1.0, 0.0), 3), _track(t, (0.0, 0.0), 3), direction=(0, 0))

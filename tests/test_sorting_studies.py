@@ -67,3 +67,41 @@ def test_fig10_end_to_end(tiny, tmp_path):
     assert ds["dominant_mode"].shape == (2, 2, 2)               # by, length, theta
     assert ds["separation"].sizes["theta"] == 2 and np.isfinite(ds["separation"]).all()
     assert ds.attrs["lp_over_L"] == 20.0
+
+
+def test_the_device_makes_the_pairs_short_filament_and_scales_the_rest():
+    """At L/a = 0.7 the device is the pair's short filament; other lengths follow the
+    definitions: mu_bar ~ L^4 / c, c grows by 2 ln(L2/L1), l_p/L ~ 1/L; the scene records both
+    forms and keeps the step of mu_bar = 120 where the flow is weaker."""
+    scenes = {g.sweep.scenes[0].filament.L_over_a: g.sweep.scenes[0]
+              for g in so._bandpass_groups(True)}
+    assert len(scenes) >= 12 and {0.7, 1.7} <= set(scenes)
+    s7, s17, s5 = scenes[0.7], scenes[1.7], scenes[0.5]
+    assert s7.flow.mu_bar == pytest.approx(120.0, rel=1e-12)
+    assert s7.filament.lp_over_L == pytest.approx(20.0, rel=1e-12)
+    assert s17.filament.c - s7.filament.c == pytest.approx(2 * math.log(1.7 / 0.7))
+    assert s17.flow.mu_bar == pytest.approx(
+        120.0 * (1.7 / 0.7) ** 4 * s7.filament.c / s17.filament.c, rel=1e-12)
+    assert s17.filament.lp_over_L == pytest.approx(20.0 * 0.7 / 1.7)
+    assert s17.physical.length_um == pytest.approx(17.0) and s7.physical == s7.physical
+    assert s17.integrator.dt * s17.flow.mu_bar == pytest.approx(lat.DT_MU)
+    assert s5.flow.mu_bar < 120 and s5.integrator.dt == pytest.approx(lat.DT_MU / 120)
+    for s in scenes.values():
+        assert s.flow.theta == so.BEST_THETA
+        assert scene_from_dict(s.to_dict()).to_toml() == s.to_toml()   # both forms agree
+
+
+def test_bandpass_end_to_end(tiny, tmp_path, monkeypatch):
+    monkeypatch.setattr(so, "BANDPASS_LENGTHS", (0.5, 0.7, 1.7))
+    s = get("bandpass").run(tmp_path / "bp", True, 0, None, False, runs=tmp_path / "runs")
+    for f in s["figures"]:
+        assert (tmp_path / "bp" / f).stat().st_size > 0
+    json.dumps(s)
+    assert [p["L_over_a"] for p in s["points"]] == [0.5, 0.7, 1.7]
+    for p in s["points"]:
+        assert np.isfinite(p["u_along"]) and p["u_along"] > 0        # carried downstream
+    assert [r["name"] for r in s["resolution"]] == ["the paper's pair", "the device's 0.7 / 1.7"]
+    assert s["resolution"][0]["mu_bar"] == [120.0, 4e3]
+    assert len(s["neighbours"]) == 2
+    ds = xr.open_dataset(tmp_path / "bp" / "bandpass.nc", engine="h5netcdf")
+    assert list(ds["length"].values) == [0.5, 0.7, 1.7]

@@ -93,7 +93,7 @@ def separation(a: Track, b: Track, scale_a: float = 1.0, scale_b: float = 1.0,
 class Resolution:
     """The measured resolution ``R(T)`` of two bands (module docstring) on the grid ``T``
     (common units), with its 95 % bootstrap interval; ``direction``: the unit vector ``e``
-    (the mean displacements' difference at the last time, ``b`` minus ``a``); ``separation``
+    (given, or the mean displacements' difference at the last time, ``b`` minus ``a``); ``separation``
     and ``spread``: ``dx . e`` and ``(sigma_a, sigma_b)`` along ``e``."""
 
     T: np.ndarray
@@ -106,19 +106,24 @@ class Resolution:
 
 
 def resolution(a: Track, b: Track, scale_a: float = 1.0, scale_b: float = 1.0,
-               n_times: int = 200, n_boot: int = N_BOOT) -> Resolution:
+               n_times: int = 200, n_boot: int = N_BOOT, direction=None) -> Resolution:
     """``R(T) = |dx . e| / (sigma_a + sigma_b)`` of two populations started together (module
-    docstring); ``scale_*`` as in :func:`separation`. Each needs two members or more."""
+    docstring); ``scale_*`` as in :func:`separation`. Each needs two members or more.
+    ``direction``: ``e`` given (say the mean flow's, where a device reads its bands; a
+    direction taken from the data is biased toward the noise when the drifts differ little);
+    default the direction the mean displacements part in at the last time."""
     for name, t in (("a", a), ("b", b)):
         if t.com.shape[0] < 2:
             raise ValueError(f"population {name} needs >= 2 members for a spread, "
                              f"got {t.com.shape[0]}")
     grid, paths = _common_grid(a, b, scale_a, scale_b, n_times)
-    diff = paths[1].mean(axis=0)[-1] - paths[0].mean(axis=0)[-1]
+    diff = (paths[1].mean(axis=0)[-1] - paths[0].mean(axis=0)[-1] if direction is None
+            else np.asarray(direction, dtype=float))
     norm = float(np.hypot(*diff))
     if not norm > 0:
         raise ValueError("the populations end at the same mean position: no direction to "
-                         "measure a resolution along")
+                         "measure a resolution along" if direction is None else
+                         f"direction must be a non-zero 2-vector, got {direction!r}")
     e = diff / norm
     proj = [p @ e for p in paths]                                   # (M, G) each
 
@@ -139,7 +144,9 @@ def resolution(a: Track, b: Track, scale_a: float = 1.0, scale_b: float = 1.0,
         Rb = np.abs(mbb - mab) / (sab + sbb)
     ci = np.full((len(grid), 2), np.nan)                # R(0) = 0/0: no interval
     ok = np.isfinite(Rb).any(axis=0)
-    ci[ok] = np.nanpercentile(Rb[:, ok], [2.5, 97.5], axis=0).T
+    if ok.any():  # no interpolation: a resampling of one distinct member has R = inf
+        ci[ok, 0] = np.nanpercentile(Rb[:, ok], 2.5, axis=0, method="lower")
+        ci[ok, 1] = np.nanpercentile(Rb[:, ok], 97.5, axis=0, method="higher")
     return Resolution(grid, R, ci, e, mb - ma, np.stack([sa, sb], axis=-1), n_boot)
 
 

@@ -111,28 +111,34 @@ def run_benchmark(name: str, quick: bool, outdir: Path) -> Section:
 #: The lattice studies of the report, in order: the numerical uncertainty first, so that the
 #: figures' captions can say whether a numerical error exceeds the statistical one.
 REPORT_STUDIES = ("uncertainty", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9a", "fig9b")
+#: Studies the full report adds, and a quick one runs only when named (``--only``): the
+#: sorting studies, whose quick runs (2 and 3 min on 2 cores, 4 and 6 min in the report's one
+#: process) the quick report's 10 minutes do not hold.
+FULL_STUDIES = REPORT_STUDIES + ("fig10", "bandpass")
 #: The report's runs of the lattice studies, under its output folder.
 STUDY_RUNS = "lattice-runs"
 
 
-def select(only: list[str] | None, benchmarks: bool, studies: bool = True
+def select(only: list[str] | None, benchmarks: bool, studies: bool = True, quick: bool = True
            ) -> tuple[list[str], list[str], list[str]]:
     """The validations, benchmarks and lattice studies a report runs: every one (benchmarks
-    and studies unless ``benchmarks`` / ``studies`` is false), or those named in ``only``."""
+    and studies unless ``benchmarks`` / ``studies`` is false; the studies
+    :data:`REPORT_STUDIES`, or :data:`FULL_STUDIES` when not ``quick``), or those named in
+    ``only`` (any of :data:`FULL_STUDIES`)."""
     from .benchmarks import BENCHMARKS
 
     known = list(validations())
     if not only:
         return (known, list(BENCHMARKS) if benchmarks else [],
-                list(REPORT_STUDIES) if studies else [])
-    bad = [n for n in only if n not in known and n not in BENCHMARKS and n not in REPORT_STUDIES]
+                list(REPORT_STUDIES if quick else FULL_STUDIES) if studies else [])
+    bad = [n for n in only if n not in known and n not in BENCHMARKS and n not in FULL_STUDIES]
     if bad:
         raise ValueError(f"--only {', '.join(bad)}: not a validation ({', '.join(known)}), "
                          f"a benchmark ({', '.join(BENCHMARKS)}) or a study "
-                         f"({', '.join(REPORT_STUDIES)})")
+                         f"({', '.join(FULL_STUDIES)})")
     chosen = ([n for n in known if n in only],
               [n for n in BENCHMARKS if n in only] if benchmarks else [],
-              [n for n in REPORT_STUDIES if n in only] if studies else [])
+              [n for n in FULL_STUDIES if n in only] if studies else [])
     if not any(chosen):
         raise ValueError(f"--only {', '.join(only)} with --no-benchmarks/--no-studies selects "
                          "nothing")
@@ -233,7 +239,7 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     their timings see an idle machine, and the studies run in this process (``workers =
     0``), reusing the kernels compiled so far (the on-disk cache holds what the workers
     compiled)."""
-    names, bench, chosen = select(only, benchmarks, studies)
+    names, bench, chosen = select(only, benchmarks, studies, quick)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections = run_validations(names, quick, outdir, jobs, progress)

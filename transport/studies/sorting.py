@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -340,5 +341,273 @@ register(Study("fig10", "Fig 10: sorting two lengths (L/a = 0.7 and 1.7) over Θ
                lambda q: [s for g in _fig10_groups(q) for s in g.sweep.scenes], run_fig10))
 
 
+# ---------------------------------------------------------------- bandpass
+def device(ell: float) -> dict[str, float]:
+    """The ``[physical]`` table of the band-pass device for a filament of ``L/a = ell``: ``B``
+    gives ``l_p/L = 20`` and ``u_inf`` gives ``mu_bar = 120`` at the pair's short length
+    ``L/a = 0.7`` (module docstring)."""
+    from fiber.physical import K_B, Physical
+
+    short = PAIR[0][0] * PILLAR_UM
+    common = {"diameter_nm": FILAMENT_NM, "viscosity_mPa_s": VISCOSITY,
+              "pillar_diameter_um": PILLAR_UM, "temperature_K": TEMPERATURE,
+              "bending_rigidity_pN_um2": lat.LP_OVER_L * short * K_B * TEMPERATURE}
+    ref = Physical(length_um=short, flow_speed_um_s=1.0, **common)
+    u = PAIR[0][1] * PILLAR_UM / ref.tau_s
+    return Physical(length_um=round(ell * PILLAR_UM, 12), flow_speed_um_s=u, **common).to_dict()
+
+
+def _bandpass_groups(quick: bool) -> list[Group]:
+    return [Group(f"bandpass-ell{ell:g}",
+                  lat.sweep(quick, theta=BEST_THETA, physical=device(ell),
+                            dt_mu_floor=DT_MU_FLOOR))
+            for ell in BANDPASS_LENGTHS]
+
+
+def _pair_refs(quick: bool) -> list[tuple[Group, int]]:
+    """The paper's pair at :data:`BEST_THETA`: ``fig10``'s runs (shared at one runs root)."""
+    j = next(k for k, t in enumerate(FIG10_THETAS[quick]) if math.isclose(t, BEST_THETA))
+    short, long_ = _pair(_fig10_groups(quick))
+    return [(short, j), (long_, j)]
+
+
+def _rotated(track, angle: float):
+    """``track`` in the frame of ``e = (cos angle, sin angle)``: ``x`` along ``e``, ``y``
+    across."""
+    from transport.observables import Track
+
+    c, s = math.cos(angle), math.sin(angle)
+    com = np.stack([track.com[..., 0] * c + track.com[..., 1] * s,
+                    -track.com[..., 0] * s + track.com[..., 1] * c], axis=-1)
+    return Track(track.time, com, track.members, track.time_unit, track.length_unit, None,
+                 track.attrs)
+
+
+def _along(track, scene, angle: float, quick: bool) -> dict[str, float]:
+    """Mean velocity and ``D`` along ``e(angle)`` and across, in ``u_inf`` and ``a u_inf``,
+    with standard errors (the fit's bootstrap over filaments)."""
+    from transport.observables import fit_dispersion, mean_velocity
+
+    mu = scene.flow.mu_bar
+    rot = _rotated(track, angle)
+    u, ue = mean_velocity(rot)
+    min_start = lat.SETTINGS[quick]["min_start_cells"] * lat.cell_time(scene.flow.spacing, mu)
+    try:
+        fit = fit_dispersion(rot, min_start=min_start)
+        d, de = np.diag(fit.D) / mu, np.diag(fit.stderr) / mu
+    except ValueError:                         # too short a run for a fit window
+        d = de = np.full(2, math.nan)
+    return {"u_along": float(u[0] / mu), "u_along_se": float(ue[0] / mu),
+            "u_across": float(u[1] / mu), "u_across_se": float(ue[1] / mu),
+            "d_along": float(d[0]), "d_along_se": float(de[0]),
+            "d_across": float(d[1]), "d_across_se": float(de[1])}
+
+
+def _pair_resolution(ta, tb, sa, sb, quick: bool, name: str) -> dict[str, Any]:
+    """The measured ``R(T)`` of two runs (tracks ``ta``, ``tb``, scenes ``sa``, ``sb``) along
+    the mean flow ``e_Theta`` (where a device reads its bands) and its extrapolation from
+    ``dU`` and ``D`` along it, against the device length ``X = max_k U_k . e_Theta T`` (the
+    distance the faster band's centre has come)."""
+    from transport.sorting import asymptotic_resolution, resolution
+
+    mu_a, mu_b = sa.flow.mu_bar, sb.flow.mu_bar
+    r = resolution(ta, tb, mu_a, mu_b, direction=(math.cos(BEST_THETA), math.sin(BEST_THETA)))
+    ka, kb = _along(ta, sa, BEST_THETA, quick), _along(tb, sb, BEST_THETA, quick)
+    speed = max(ka["u_along"], kb["u_along"])
+    du = kb["u_along"] - ka["u_along"]
+    du_se = math.hypot(ka["u_along_se"], kb["u_along_se"])
+    X = np.geomspace(max(speed * r.T[1], 1.0), 1e4, 60)
+    R, half = (asymptotic_resolution(du, du_se, ka["d_along"], ka["d_along_se"],
+                                     kb["d_along"], kb["d_along_se"], X / speed)
+               if ka["d_along"] > 0 and kb["d_along"] > 0 else (np.full_like(X, np.nan),) * 2)
+    at = float(np.interp(READ_AT, X, R)), float(np.interp(READ_AT, X, half))
+    return {"name": name, "L_over_a": [sa.filament.L_over_a, sb.filament.L_over_a],
+            "mu_bar": [mu_a, mu_b], "direction": r.direction.tolist(), "speed": speed,
+            "du": du, "du_se": du_se, "d_along": [ka["d_along"], kb["d_along"]],
+            "d_along_se": [ka["d_along_se"], kb["d_along_se"]],
+            "R_at_run_end": float(r.R[-1]), "R_at_run_end_ci95": r.ci95[-1].tolist(),
+            "X_run_end": float(speed * r.T[-1]),
+            "R_extrapolated_at_run_end": float(asymptotic_resolution(
+                du, du_se, ka["d_along"], ka["d_along_se"], kb["d_along"], kb["d_along_se"],
+                r.T[-1])[0]) if ka["d_along"] > 0 and kb["d_along"] > 0 else math.nan,
+            "R_at_read": at[0], "R_at_read_ci95": at[1],
+            "_measured": (speed * r.T, r.R, r.ci95), "_asymptotic": (X, R, half)}
+
+
+def run_bandpass(out: Path, quick: bool, workers=None, attrs=None, progress=True, runs=None):
+    import xarray as xr
+
+    from transport.modes import MODES
+    from transport.observables import load_track
+
+    root = _root(out, runs)
+    groups, pair = _bandpass_groups(quick), _pair_refs(quick)
+    lat.run_groups([*groups, *pair], root, workers, attrs, progress)
+    points, rows, tracks = [], [], []
+    for g in groups:
+        paths, scene = g.point_paths(root, 0), g.sweep.scenes[0]
+        p = lat.analyse(paths, scene, quick)
+        track = load_track(paths)
+        tracks.append(track)
+        p |= _along(track, scene, BEST_THETA, quick)
+        p |= {"c": scene.filament.c, "lp_over_L": scene.filament.lp_over_L,
+              "length_um": scene.physical.length_um if scene.physical else math.nan}
+        points.append(p)
+        rows.append({"L/a": p["L_over_a"], "mu_bar": f"{p['mu_bar']:.4g}",
+                     "l_p/L": f"{p['lp_over_L']:.3g}", "c": f"{p['c']:.3g}",
+                     "U along [u_inf]": f"{p['u_along']:.3f} ± {1.96 * p['u_along_se']:.2g}",
+                     "U across [u_inf]": f"{p['u_across']:.3f} ± {1.96 * p['u_across_se']:.2g}",
+                     "D along [a u_inf]": f"{p['d_along']:.3g} ± {1.96 * p['d_along_se']:.2g}",
+                     "D_max [a u_inf]": f"{p['d_max_a_uinf']:.3g} ± "
+                                        f"{p['d_max_a_uinf_ci95']:.2g}",
+                     **{m: round(p["modes"][m]["time_fraction"], 3) for m in MODES}})
+    scenes = [g.sweep.scenes[0] for g in groups]
+    k7, k17 = BANDPASS_LENGTHS.index(PAIR[0][0]), BANDPASS_LENGTHS.index(PAIR[1][0])
+    pairs = [_pair_resolution(*(load_track(g.point_paths(root, j)) for g, j in pair),
+                              *(g.sweep.scenes[j] for g, j in pair), quick, "the paper's pair"),
+             _pair_resolution(tracks[k7], tracks[k17], scenes[k7], scenes[k17], quick,
+                              "the device's 0.7 / 1.7")]
+    neighbours = [_pair_resolution(tracks[k], tracks[k + 1], scenes[k], scenes[k + 1], quick,
+                                   f"{BANDPASS_LENGTHS[k]:g} / {BANDPASS_LENGTHS[k + 1]:g}")
+                  for k in range(len(groups) - 1)]
+    ell = np.array([p["L_over_a"] for p in points])
+    ds = xr.Dataset(
+        {k: (("length",), np.array([p[k] for p in points]), {"units": u})
+         for k, u in (("mu_bar", "1"), ("c", "1"), ("lp_over_L", "1"),
+                      ("u_along", "u_inf"), ("u_along_se", "u_inf"), ("u_across", "u_inf"),
+                      ("u_across_se", "u_inf"), ("d_along", "a u_inf"),
+                      ("d_along_se", "a u_inf"), ("d_max_a_uinf", "a u_inf"),
+                      ("d_max_a_uinf_ci95", "a u_inf"))}
+        | {f"time_fraction_{m}": (("length",), np.array([p["modes"][m]["time_fraction"]
+                                                         for p in points])) for m in MODES}
+        | {f"fraction_{m}": (("length",), np.array([p["modes"][m]["fraction"]
+                                                    for p in points])) for m in MODES},
+        {"length": ell}, {"theta": BEST_THETA, "physical": str(device(1.0))})
+    _write(ds, out / "bandpass.nc", groups + [g for g, _ in pair], root)
+    figs = [_plot_bandpass(out / "bandpass.png", points, quick),
+            _plot_resolution(out / "bandpass_resolution.png", pairs, neighbours)]
+    return {"study": "bandpass", "quick": quick, "data": "bandpass.nc",
+            "figures": [f.name for f in figs],
+            "captions": {figs[0].name: CAPTION_BANDPASS, figs[1].name: CAPTION_RESOLUTION},
+            "settings": dict(lat.SETTINGS[quick]), "theta": BEST_THETA,
+            "device": device(1.0) | {"length_um": None},
+            "units": {"length": "a", "time": "a/u_inf", "velocity": "u_inf",
+                      "dispersion": "a u_inf"},
+            "table": rows, "resolution": [_public(r) for r in pairs],
+            "neighbours": [_public(r) for r in neighbours],
+            "points": [lat.public(p) for p in points]}
+
+
+def _public(r: dict) -> dict:
+    return {k: v for k, v in r.items() if not k.startswith("_")}
+
+
+def _plot_bandpass(path: Path, points: list[dict], quick: bool) -> Path:
+    from transport.modes import MODES
+
+    plt = _plt()
+    ell = np.array([p["L_over_a"] for p in points])
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.4))
+    ax = axes[0]
+    for key, label, c in (("u_along", "along the flow", "C0"), ("u_across", "across", "C1")):
+        ax.errorbar(ell, [p[key] for p in points], [1.96 * p[f"{key}_se"] for p in points],
+                    marker="o", capsize=3, color=c, label=label)
+    ax.axhline(1 / lat.porosity(lat.SPACING), color="0.5", ls="--", lw=0.8,
+               label="fluid: u_inf / ε")
+    ax.axhline(0, color="0.7", lw=0.6)
+    ax.set_ylabel("mean velocity [u_inf]")
+    ax.set_title(f"(a) mean velocity at Θ = {_deg(BEST_THETA)}, 95 % CI", fontsize=9)
+    ax = axes[1]
+    ax.errorbar(ell, [p["d_along"] for p in points], [1.96 * p["d_along_se"] for p in points],
+                marker="o", capsize=3, label="D along the flow")
+    ax.errorbar(ell, [p["d_max_a_uinf"] for p in points],
+                [p["d_max_a_uinf_ci95"] for p in points], marker="s", capsize=3, label="D_max")
+    ax.set_yscale("log")
+    ax.set_ylabel("D [a u_inf]")
+    ax.set_title("(b) dispersion, 95 % CI", fontsize=9)
+    ax = axes[2]
+    for j, m in enumerate(MODES):
+        ax.plot(ell, [p["modes"][m]["time_fraction"] for p in points], "-o", color=f"C{j}",
+                ms=4, label=f"{m} (time)")
+        ax.plot(ell, [p["modes"][m]["fraction"] for p in points], ":", color=f"C{j}", lw=1)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("mode fraction")
+    ax.set_title("(c) modes by time in encounters (solid) and by count (dotted)", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("L/a")
+        ax.legend(fontsize=7)
+        top = ax.secondary_xaxis("top")
+        top.set_xticks(ell[::3], [f"{p['mu_bar']:.2g}" for p in points[::3]], fontsize=7)
+        top.set_xlabel("μ̄", fontsize=8)
+    d = device(1.0)
+    fig.suptitle(f"Band-pass: one device (B = {d['bending_rigidity_pN_um2']:.3g} pN µm², "
+                 f"u_inf = {d['flow_speed_um_s']:.3g} µm/s, a = {d['pillar_diameter_um']:g} µm, "
+                 f"d = {d['diameter_nm']:g} nm, μ = {d['viscosity_mPa_s']:g} mPa s), "
+                 f"lengths at Θ = {_deg(BEST_THETA)}; "
+                 f"{lat.SETTINGS[quick]['members']} filaments × "
+                 f"{lat.SETTINGS[quick]['cells']} cells each", fontsize=9)
+    readable_log_ticks(fig)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _plot_resolution(path: Path, pairs: list[dict], neighbours: list[dict]) -> Path:
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 4.4))
+    for k, r in enumerate(pairs):
+        X, R, ci = r["_measured"]
+        a.plot(X[1:], R[1:], color=f"C{k}", lw=1.5,
+               label=f"{r['name']} (μ̄ {r['mu_bar'][0]:.3g} / {r['mu_bar'][1]:.3g}): measured")
+        a.fill_between(X[1:], ci[1:, 0], ci[1:, 1], color=f"C{k}", alpha=0.2, lw=0)
+        X, R, half = r["_asymptotic"]
+        a.plot(X, R, "--", color=f"C{k}", lw=1, label="  from dU and D (extrapolated)")
+        a.fill_between(X, R - half, R + half, color=f"C{k}", alpha=0.1, lw=0)
+    a.axhline(1, color="0.4", ls=":", lw=0.8, label="R = 1: the bands touch at 1 σ each")
+    a.axvline(READ_AT, color="0.7", lw=0.6)
+    a.set_xscale("log")
+    a.set_yscale("log")
+    a.set_xlabel("device length X [a] (the faster band's distance along the flow)")
+    a.set_ylabel("R = |Δx| / (σ₁ + σ₂) along the flow")
+    a.legend(fontsize=7)
+    a.set_title("(a) resolution against device length, 95 % bands", fontsize=9)
+    mid = [0.5 * sum(r["L_over_a"]) for r in neighbours]
+    val = np.array([r["R_at_read"] for r in neighbours])
+    err = np.array([r["R_at_read_ci95"] for r in neighbours])
+    b.errorbar(mid, val, [np.clip(err, None, val), err], marker="o", capsize=3)  # R >= 0
+    b.axhline(1, color="0.4", ls=":", lw=0.8)
+    b.set_xlabel("mean L/a of two neighbouring lengths")
+    b.set_ylabel(f"R at X = {READ_AT:g} a")
+    b.set_title(f"(b) resolution of neighbouring lengths at X = {READ_AT:g} a (from dU and "
+                "D), 95 % CI cut at 0", fontsize=9)
+    readable_log_ticks(fig)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+CAPTION_BANDPASS = (
+    "One device, lengths from 0.5 to 2.4 pillar diameters at the best sorting angle: (a) mean "
+    "velocity along and across the flow, (b) dispersion along the flow and D_max, (c) mode "
+    "fractions; the top axis gives mu_bar, which grows about as L^4/c. Look for the length "
+    "where the speed drops (trapping sets in once mu_bar passes buckling): the band a device "
+    "separates best.")
+CAPTION_RESOLUTION = (
+    "(a) R = |dx| / (sigma_1 + sigma_2) of two bands against the device length, measured from "
+    "the ensembles within the run (solid, bootstrap band) and extrapolated from the drift "
+    "difference and the dispersion along it, R ~ sqrt(X) (dashed, propagated error); where "
+    "they overlap they should agree. (b) R of neighbouring lengths of the sweep at one device "
+    "length: which length differences a device resolves.")
+
+
+register(Study("bandpass", "Band-pass: transport against length in one device, and resolution",
+               "Beyond the paper: mean velocity, dispersion and modes against L/a at fixed "
+               "physical parameters, and the resolution of two lengths against device length.",
+               lambda q: [s for g in _bandpass_groups(q) for s in g.sweep.scenes]
+               + [g.sweep.scenes[j] for g, j in _pair_refs(q)], run_bandpass))
+
+
 __all__ = ["BANDPASS_LENGTHS", "BEST_THETA", "FIG10_THETAS", "PAIR", "PHASE_LENGTHS", "T_PAPER",
-           "phase_mu_bar", "run_fig10"]
+           "device", "phase_mu_bar", "run_bandpass", "run_fig10"]
