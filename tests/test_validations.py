@@ -30,6 +30,10 @@ REQUIRED = {
     "equilibrium": tuple(f"equilibrium.lp{lp}.c{c}.ess_min" for lp in ("20", "1")
                          for c in ("4", "8.2103")),
     "flow-drag": ("flow_drag.fem.order_h",),
+    "nonlocal": ("nonlocal.legendre.eigen", "nonlocal.legendre.spectral_rate",
+                 "nonlocal.chain.ritz_order", "nonlocal.rod.rotation",
+                 *(f"nonlocal.relaxation.mode{k}" for k in (1, 2, 3)),
+                 "nonlocal.positive.lp20", "nonlocal.positive.lp5"),
     "transport": ("transport.diffusion.c0.1", "transport.diffusion.c0.6",
                   "transport.diffusion.c0.1.ci", "transport.diffusion.c0.6.ci",
                   "transport.diffusion.order.reflection", "transport.cell.order_h",

@@ -26,6 +26,7 @@ VALIDATION_MODULES = [
     "validation.relaxation",
     "validation.contact",
     "validation.transport",
+    "validation.nonlocal_sbt",
 ]
 
 

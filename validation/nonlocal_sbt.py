@@ -1,0 +1,295 @@
+"""Validation ``nonlocal``: the non-local slender-body operator (physics.md section 7).
+
+References: on a straight filament ``L[P_n] = -2 H_n P_n`` (Götz 2000; Tornberg & Shelley
+2004; physics.md section 7), the free beam's ``beta_n``, and slender-body theory's rod
+mobilities. What is checked (:mod:`fiber.nonlocal_sbt` for the discretisations):
+
+- **Spectral collocation** of ``L``: ``L P_n`` against ``-2 H_n P_n`` for ``n <= 8`` at 24
+  nodes (to 1e-6; it is exact for polynomials below the node count), and spectral convergence
+  on ``g = sum rho^n P_n`` (``rho = 1/2``, reference the series): the error's decay factor per
+  node (fitted with its algebraic prefactor) against ``rho``.
+- **Spectral relaxation solver** (Legendre tau): without the non-local term the rates are the
+  free beam's ``(1 + 2/c) beta_n^4`` (to 1e-6), and with it they are converged in the degree
+  (48 against 32, to 1e-8).
+- **The chain's Galerkin operator**, straight: its eigenvalues against the consistent mass to
+  ``-2 H_n`` and their observed order in ``N`` (4 up to a logarithm: hat functions and an
+  operator of order 0, its symbol growing as ``2 ln n``).
+- **Rod mobilities** of the chain against slender-body theory: translation along and across
+  (the non-local term does not change them: ``L[1] = 0``) and rotation about the centre
+  (``1 / (12 ell)`` in the scene's units: the normal eigenvalue of ``P_1``,
+  ``1 + 2/c - 2/c = 1``).
+- **Bending relaxation** of the chain (linearised about straight: the rates of ``R^-1 A`` with
+  ``R = J^T M^-1 J``, the step's own matrices) against the spectral solve, modes 1-3, and the
+  observed order in ``N`` (2, the local model's).
+- **Positive definite mobility** (fluctuation-dissipation needs its square root): the chain's
+  least eigenvalue on straight chains up to 65 nodes and on 200 equilibrium shapes at
+  ``l_p/L = 20`` and 5 (``N = 32``, ``c = 8.2103``).
+
+Not yet here: equilibrium under non-local noise and the relaxation of the integrated filament
+(the non-local step, issue 14).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from numpy.polynomial import legendre as leg
+
+from fiber import nonlocal_sbt as nl
+
+from .check import compare
+from .plotting import pyplot, save_figure
+from .registry import Figure, Outcome, register
+
+C = 8.2103
+SRC_LEG = "physics.md s.7: L[P_n] = -2 H_n P_n (Goetz 2000; Tornberg & Shelley 2004)"
+SRC_BEAM = "references.md s.4: free beam (1 + 2/c) beta_n^4"
+SRC_SBT = "slender-body theory, physics.md s.2 and s.7 (straight rod)"
+#: The spectral rate: measured 0.5027 with an algebraic power -1.50 (8..28 nodes).
+EIGEN_TOL, SERIES_RHO, RATE_TOL = 1e-6, 0.5, 0.02
+BEAM_TOL, DEGREE_TOL = 1e-6, 1e-8
+ORDER_TOL = 0.3
+#: Chain rates against the spectral solve at 65 nodes (measured: 0.12 %, 0.20 %, 0.25 %; at 33:
+#: 0.48 %, 0.81 %, 1.0 %), and rod mobilities at 33 nodes (rotation measured 0.15 %; the
+#: translations are exact, the non-local part of the chain annihilating constants).
+CHAIN_RATE_TOL, ROD_TOL = 5e-3, 5e-3
+#: The chain operator's eigenvalues: P1 Galerkin for an operator of order 0 (its symbol grows
+#: as 2 ln n): h^4 up to a logarithm (measured 3.63 over 9..33 nodes, 3.7 to 65).
+RITZ_ORDER, RITZ_ORDER_TOL = 4.0, 0.5
+BETA = (4.730040745, 7.853204624, 10.99560784)
+
+
+def _straight(n: int, ell: float = 1.0) -> np.ndarray:
+    return np.stack([np.linspace(0.0, ell, n), np.zeros(n)], axis=1)
+
+
+def _series_reference(s: np.ndarray, rho: float, top: int = 400):
+    """``g`` and ``L g`` for ``g = sum rho^n P_n`` (the series to ``top``: ``rho^top`` below
+    1e-100)."""
+    coef = rho ** np.arange(top)
+    Lcoef = np.array([-2.0 * nl.harmonic(n) for n in range(top)]) * coef
+    return leg.legval(s, coef), leg.legval(s, Lcoef)
+
+
+def _spectral_checks(quick: bool, data: dict) -> list:
+    checks = []
+    t0 = time.perf_counter()
+    nodes, L = nl.finite_part_collocation(24)
+    worst = 0.0
+    for n in range(1, 9):
+        P = leg.legval(nodes, [0] * n + [1])
+        worst = max(worst, float(np.max(np.abs(L @ P + 2 * nl.harmonic(n) * P))
+                                 / (2 * nl.harmonic(n) * np.max(np.abs(P)))))
+    checks.append(compare("nonlocal.legendre.eigen", "max relative residual of L P_n = -2 H_n "
+                          "P_n, n = 1..8, 24 Gauss nodes", worst, EIGEN_TOL, SRC_LEG, 0.0,
+                          time.perf_counter() - t0, mode="upper"))
+    t0 = time.perf_counter()
+    ms = np.arange(8, 29, 4)
+    errs = []
+    for m in ms:
+        x, Lm = nl.finite_part_collocation(int(m))
+        g, Lg = _series_reference(x, SERIES_RHO)
+        errs.append(float(np.max(np.abs(Lm @ g - Lg))))
+    errs = np.array(errs)
+    # log e = a + m log(factor) + beta log m: geometric with an algebraic prefactor (g has a
+    # square-root singularity at s = (1 + rho^2) / (2 rho), on the Bernstein ellipse 1/rho)
+    fit = np.linalg.lstsq(np.stack([np.ones(len(ms)), ms, np.log(ms)], axis=1), np.log(errs),
+                          rcond=None)[0]
+    factor = float(np.exp(fit[1]))
+    data["spectral"] = {"m": ms.tolist(), "error": errs.tolist(), "factor": factor,
+                        "power": float(fit[2])}
+    checks.append(compare("nonlocal.legendre.spectral_rate", "geometric error decay factor per "
+                          "node of L on sum rho^n P_n (spectral)", factor, SERIES_RHO,
+                          f"interpolation on Gauss nodes of a function analytic in the "
+                          f"Bernstein ellipse 1/rho, rho = {SERIES_RHO}", RATE_TOL,
+                          time.perf_counter() - t0, m=ms.tolist()))
+    checks.append(compare("nonlocal.legendre.series_24", "max error of L on sum rho^n P_n at 24 "
+                          "nodes", errs[list(ms).index(24)], EIGEN_TOL, SRC_LEG, 0.0,
+                          time.perf_counter() - t0, mode="upper"))
+    t0 = time.perf_counter()
+    loc = nl.spectral_relaxation_rates(C, 3, 32, nonlocal_=False)
+    for k, (r, b) in enumerate(zip(loc, BETA), 1):
+        checks.append(compare(f"nonlocal.spectral_beam.mode{k}", f"local decay rate of mode {k} "
+                              "by the spectral solver (1/tau)", r, (1 + 2 / C) * b ** 4, SRC_BEAM,
+                              BEAM_TOL, time.perf_counter() - t0, c=C))
+    coarse = nl.spectral_relaxation_rates(C, 3, 32)
+    fine = nl.spectral_relaxation_rates(C, 3, 48)
+    data["spectral_rates"] = {"local": loc.tolist(), "nonlocal": fine.tolist(), "c": C}
+    checks.append(compare("nonlocal.spectral_rates.degree", "max relative change of the "
+                          "non-local rates, modes 1-3, degree 32 -> 48",
+                          float(np.max(np.abs(coarse / fine - 1))), DEGREE_TOL,
+                          "self-convergence of the spectral solve", 0.0,
+                          time.perf_counter() - t0, mode="upper"))
+    return checks
+
+
+def _chain_checks(quick: bool, data: dict) -> list:
+    from scipy.linalg import eigh
+
+    checks = []
+    t0 = time.perf_counter()
+    ns = np.array([9, 17, 33] if quick else [9, 17, 33, 65])
+    err2, ritz33 = [], None
+    for n in ns:
+        G = nl.chain_operator(_straight(int(n)))
+        ev = eigh(G[1::2, 1::2], nl.consistent_mass(int(n), 1.0), eigvals_only=True)[::-1]
+        ref = np.array([-2 * nl.harmonic(k) for k in range(6)])
+        err2.append(abs(ev[2] - ref[2]) / abs(ref[2]))
+        if n == 33:
+            ritz33 = (ev[:6] - ref) / np.where(ref == 0, 1.0, np.abs(ref))
+    p = -float(np.polyfit(np.log(ns - 1.0), np.log(err2), 1)[0])
+    data["ritz"] = {"nodes": ns.tolist(), "error_mode2": [float(e) for e in err2], "order": p,
+                    "error_33": ritz33.tolist()}
+    wall = time.perf_counter() - t0
+    checks.append(compare("nonlocal.chain.ritz_order", "observed order in N of the chain "
+                          "operator's eigenvalue -2 H_2 (consistent mass)", p, RITZ_ORDER,
+                          "Galerkin with hat functions for an operator of order 0 (symbol "
+                          "2 ln n): h^4 up to a logarithm", RITZ_ORDER_TOL, wall, mode="abs",
+                          nodes=ns.tolist()))
+    for k in (1, 2, 3, 4):
+        checks.append(compare(f"nonlocal.chain.eigen{k}", f"chain eigenvalue {k} at 33 nodes "
+                              "(relative error)", abs(ritz33[k]), 1e-3, SRC_LEG, 0.0, wall,
+                              mode="upper"))
+    # rod mobilities (33 nodes, ell = 1): rigid motions through the nodal resistance
+    t0 = time.perf_counter()
+    n, ell = 33, 1.0
+    x = _straight(n, ell)
+    K = np.linalg.inv(nl.chain_mobility(x, ell, C))
+    along = np.tile([1.0, 0.0], n)
+    across = np.tile([0.0, 1.0], n)
+    arm = x[:, 0] - ell / 2
+    spin = np.stack([np.zeros(n), arm], axis=1).ravel()
+    rod = {"along": (along @ K @ along, ell / (2 * ell ** 4)),
+           "across": (across @ K @ across, ell / ((1 + 2 / C) * ell ** 4)),
+           "rotation": (spin @ K @ spin, ell ** 3 / 12 / ell ** 4)}
+    data["rod"] = {k: list(v) for k, v in rod.items()}
+    for k, (v, r) in rod.items():
+        checks.append(compare(f"nonlocal.rod.{k}", f"straight rod drag, {k} (scene units)", v, r,
+                              SRC_SBT, ROD_TOL, time.perf_counter() - t0, nodes=n, c=C))
+    return checks
+
+
+def chain_rates(n: int, c: float = C, nonlocal_: bool = True, modes: int = 3) -> np.ndarray:
+    """Bending relaxation rates of the straight chain, linearised: the smallest positive
+    eigenvalues of ``R^-1 A`` (generalised coordinates, the step's matrices)."""
+    from fiber.reference import _matrices
+
+    ell = 1.0
+    J, _, _, _, A = _matrices(np.zeros(n - 1), ell, ell / (n - 1), c)
+    At = np.zeros((n + 1, n + 1))
+    At[2:, 2:] = A
+    R = J.T @ np.linalg.inv(nl.chain_mobility(_straight(n, ell), ell, c, nonlocal_)) @ J
+    r = np.sort(np.linalg.eigvals(np.linalg.solve(R, At)).real)
+    return r[r > 1e-6][:modes]
+
+
+def _rate_checks(quick: bool, data: dict) -> list:
+    checks = []
+    t0 = time.perf_counter()
+    ref = nl.spectral_relaxation_rates(C, 3, 48)
+    ns = np.array([17, 33, 65] if quick else [17, 33, 65, 97])
+    rates = np.array([chain_rates(int(n)) for n in ns])
+    local = np.array([chain_rates(int(n), nonlocal_=False) for n in ns])
+    errs = np.abs(rates / ref - 1)
+    p = -float(np.polyfit(np.log(ns - 1.0), np.log(errs[:, 0]), 1)[0])
+    data["rates"] = {"nodes": ns.tolist(), "chain": rates.tolist(), "local": local.tolist(),
+                     "reference": ref.tolist(), "order": p}
+    wall = time.perf_counter() - t0
+    k65 = list(ns).index(65)
+    for k in range(3):
+        checks.append(compare(f"nonlocal.relaxation.mode{k + 1}", f"chain decay rate of mode "
+                              f"{k + 1} with the non-local term, 65 nodes (1/tau)",
+                              rates[k65, k], ref[k], "spectral solve of the linearised "
+                              "non-local problem (validated above)", CHAIN_RATE_TOL, wall,
+                              nodes=65, c=C))
+    checks.append(compare("nonlocal.relaxation.order", "observed order in N of the chain's "
+                          "mode-1 rate error", p, 2.0, "the local model's order (lumped "
+                          "mobility, centred bending)", ORDER_TOL, wall, mode="abs",
+                          nodes=ns.tolist()))
+    return checks
+
+
+def _positivity_checks(quick: bool, data: dict) -> list:
+    from fiber.geometry import positions
+    from fiber.initial import free_chain
+
+    checks = []
+    t0 = time.perf_counter()
+    ns = [9, 17, 33, 65]
+    least = [float(np.linalg.eigvalsh(nl.chain_mobility(_straight(n), 1.0, C)).min())
+             for n in ns]
+    data["positivity_straight"] = {"nodes": ns, "least": least}
+    checks.append(compare("nonlocal.positive.straight", "least eigenvalue of the chain "
+                          "mobility, straight, 9..65 nodes", min(least), 0.0,
+                          "fluctuation-dissipation: the noise needs M^(1/2)", 0.0,
+                          time.perf_counter() - t0, mode="lower", nodes=ns))
+    count = 40 if quick else 200
+    for lp in (20.0, 5.0):
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(20261220)
+        q = free_chain(rng, count, 32, 1.0, lp, None, (0.0, 0.0))
+        x = positions(q, 1.0 / 31)
+        vals = [float(np.linalg.eigvalsh(nl.chain_mobility(xi, 1.0, C)).min()) for xi in x]
+        checks.append(compare(f"nonlocal.positive.lp{lp:g}", f"least eigenvalue of the chain "
+                              f"mobility over {count} equilibrium shapes, l_p/L = {lp:g}",
+                              min(vals), 0.0, "fluctuation-dissipation", 0.0,
+                              time.perf_counter() - t0, mode="lower", nodes=32, c=C,
+                              shapes=count))
+    return checks
+
+
+def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
+    plt = pyplot()
+    d = outcome.data
+    fig, ax = plt.subplots(1, 3, figsize=(14, 3.8))
+    s = d["spectral"]
+    ax[0].semilogy(s["m"], s["error"], "o-", label=f"collocation: factor {s['factor']:.2f} "
+                   "per node")
+    ax[0].semilogy(s["m"], [SERIES_RHO ** m for m in s["m"]], "k:", label="ρ^m")
+    ax[0].set_xlabel("Gauss nodes m")
+    ax[0].set_ylabel("max error of L g")
+    ax[0].set_title("spectral collocation on g = Σ ρ^n P_n", fontsize=9)
+    ax[0].legend(fontsize=8)
+    r = d["ritz"]
+    ax[1].loglog(np.array(r["nodes"]) - 1, r["error_mode2"], "o-",
+                 label=f"chain operator, eigenvalue -2H₂: order {r['order']:.2f}")
+    rt = d["rates"]
+    err = np.abs(np.array(rt["chain"]) / np.array(rt["reference"]) - 1)
+    for k in range(3):
+        ax[1].loglog(np.array(rt["nodes"]) - 1, err[:, k], "s--",
+                     label=f"relaxation rate, mode {k + 1}")
+    ax[1].set_xlabel("N - 1")
+    ax[1].set_ylabel("relative error")
+    ax[1].set_title("the chain against the references", fontsize=9)
+    ax[1].legend(fontsize=7)
+    ref = np.array(rt["reference"])
+    loc = np.array(d["spectral_rates"]["local"])
+    ax[2].bar(np.arange(3) - 0.2, loc, 0.4, label="local (1 + 2/c) β⁴")
+    ax[2].bar(np.arange(3) + 0.2, ref, 0.4, label="with the non-local term")
+    ax[2].set_yscale("log")
+    ax[2].set_xticks(range(3), ["mode 1", "mode 2", "mode 3"])
+    ax[2].set_ylabel("decay rate [1/τ]")
+    ax[2].set_title(f"relaxation rates, c = {C:g}\nnon-local / local: "
+                    + ", ".join(f"{v:.3f}" for v in ref / loc), fontsize=9)
+    ax[2].legend(fontsize=8)
+    path = outdir / "nonlocal_convergence.png"
+    return [save_figure(fig, path, "Left: the spectral collocation of the finite-part operator "
+                        "converges geometrically (at the rate of the function's Legendre "
+                        "coefficients). Middle: the chain's Galerkin operator (fourth order up to a "
+                        "logarithm) and "
+                        "its relaxation rates (second order, the local model's) against the "
+                        "spectral references. Right: the non-local term slows bending "
+                        "relaxation by 30-42 % (modes 1-3); look for it in the dynamics.")]
+
+
+@register("nonlocal", "Non-local slender-body operator: spectral reference, chain, positivity",
+          "The Keller-Rubinow operator of physics.md section 7: Legendre eigenvalues by a "
+          "spectral collocation, the chain's Galerkin operator and its convergence, rod "
+          "mobilities, bending relaxation against a spectral solve, and a positive definite "
+          "mobility.", plot=plot, quick_s=10)
+def run(quick: bool) -> Outcome:
+    data: dict = {}
+    checks = (_spectral_checks(quick, data) + _chain_checks(quick, data)
+              + _rate_checks(quick, data) + _positivity_checks(quick, data))
+    return Outcome(checks, data)
