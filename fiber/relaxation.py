@@ -23,16 +23,27 @@ def rate_reference(n: int, c: float) -> float:
 
 
 def measured_rate(n: int, nodes: int, dt_lambda: float, c: float = 8.2103,
-                  implicitness: float = 0.5) -> float:
+                  implicitness: float = 0.5, hydrodynamics: str = "local",
+                  lam: float | None = None) -> float:
     """Decay rate (units ``1/tau``) of mode ``n`` with ``nodes`` nodes and ``dt = dt_lambda /
-    lambda_n``."""
-    lam = rate_reference(n, c)
+    lambda_n`` (``lam``: the rate that sets ``dt`` and the fit window, default the local
+    model's); ``hydrodynamics = "nonlocal"`` runs the non-local step
+    (:mod:`fiber.nonlocal_step`), whose mode shapes differ from the beam's: the projection on
+    the beam mode then decays at the slowest rate it holds, mode ``n``'s after the fit window's
+    start."""
+    lam = rate_reference(n, c) if lam is None else lam
     dt = dt_lambda / lam
-    fil = Filament(nodes=nodes, c=c)
+    fil = Filament(nodes=nodes, c=c, hydrodynamics=hydrodynamics)
     q = bent_state(nodes, fil.L_over_a, 0.0, n, AMPLITUDE)[None]
     n_steps = int(np.ceil(2.0 / dt_lambda))
     save = max(1, n_steps // 40)
-    traj = run_states(Stepper(fil, dt, implicitness=implicitness), q, np.arange(1), n_steps, save)
+    if hydrodynamics == "nonlocal":
+        from .nonlocal_step import NonlocalStepper
+
+        stepper = NonlocalStepper(fil, dt, implicitness=implicitness)
+    else:
+        stepper = Stepper(fil, dt, implicitness=implicitness)
+    traj = run_states(stepper, q, np.arange(1), n_steps, save)
     shape = beam_mode(n, segment_midpoints(nodes))[1]
     amp = np.abs(traj.q[0, :, 2:] @ shape)
     use = traj.time * lam >= 0.2

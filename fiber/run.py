@@ -14,9 +14,20 @@ from .scene import Scene
 
 
 def stepper_for(scene: Scene) -> Stepper | ContactStepper:
-    """The stepper of a scene: :class:`~fiber.contact.stepper.ContactStepper` among obstacles
-    (rule ``hard`` or ``evans``), else :class:`~fiber.integrate.Stepper` (same interface)."""
+    """The stepper of a scene: :class:`~fiber.nonlocal_step.NonlocalStepper` with
+    ``hydrodynamics = "nonlocal"``, :class:`~fiber.contact.stepper.ContactStepper` among
+    obstacles (rule ``hard`` or ``evans``), else :class:`~fiber.integrate.Stepper` (same
+    interface)."""
     i, fl, ob = scene.integrator, scene.flow, scene.obstacles
+    if scene.filament.hydrodynamics == "nonlocal":
+        if ob is not None:
+            raise ValueError("filament.hydrodynamics = 'nonlocal' runs without [obstacles] so "
+                             "far (the hard contact's kernels are banded, the non-local "
+                             "mobility dense); remove [obstacles] or use 'local'")
+        from .nonlocal_step import NonlocalStepper
+
+        return NonlocalStepper(scene.filament, i.dt, fl.field() if fl.active else None,
+                               fl.mu_bar, i.seed, i.implicitness, i.ito_drift, i.flow_term)
     if ob is not None and ob.rule != "none":
         return contact_stepper_for(scene)
     flow = obstacle_flow(scene) if ob is not None else (fl.field() if fl.active else None)

@@ -27,6 +27,8 @@ from .physical import Physical, derived_tables
 FLOW_KINDS = ("none", "uniform", "shear", "extension", "lattice")
 #: ``[filament] initial``: the given shape, or a draw from the Gibbs measure (:mod:`fiber.initial`).
 INITIAL_KINDS = ("shape", "equilibrium")
+#: ``[filament] hydrodynamics`` values.
+HYDRODYNAMICS = ("local", "nonlocal")
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,9 @@ class Filament:
     #: from the discrete chain's Gibbs measure (among pillars: restricted to outside them, centre
     #: of mass uniform over one cell), :mod:`fiber.initial`.
     initial: str = "shape"
+    #: ``local``: the local drag of physics.md section 2; ``nonlocal``: with the non-local
+    #: slender-body operator (physics.md section 7, :mod:`fiber.nonlocal_step`).
+    hydrodynamics: str = "local"
 
     def __post_init__(self):
         object.__setattr__(self, "lp_over_L", float(self.lp_over_L))
@@ -69,6 +74,8 @@ class Filament:
         _check(len(self.center) == 2, "filament.center", "a pair [x, y]", self.center)
         _check(self.initial in INITIAL_KINDS, "filament.initial", f"one of {INITIAL_KINDS}",
                self.initial)
+        _check(self.hydrodynamics in HYDRODYNAMICS, "filament.hydrodynamics",
+               f"one of {HYDRODYNAMICS}", self.hydrodynamics)
 
     @property
     def ds(self) -> float:
@@ -243,7 +250,9 @@ class Scene:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         out = {f.name: {g.name: getattr(getattr(self, f.name), g.name)
-                        for g in fields(getattr(self, f.name))}
+                        for g in fields(getattr(self, f.name))
+                        if (f.name, g.name, getattr(getattr(self, f.name), g.name))
+                        not in _OMIT_DEFAULT}
                for f in fields(self) if f.name not in _OPTIONAL}
         if self.obstacles is not None:
             out["obstacles"] = self.obstacles.to_dict()
@@ -262,6 +271,9 @@ class Scene:
 
 #: Sections that may be absent (``None``), not tables of defaults.
 _OPTIONAL = ("obstacles", "physical")
+#: Keys added after scenes were first written, left out of a scene's tables at their default
+#: so that every earlier scene keeps its text (and its runs their content-named directories).
+_OMIT_DEFAULT = {("filament", "hydrodynamics", "local")}
 
 
 def _section(cls, name: str, values: dict[str, Any]):

@@ -78,6 +78,9 @@ def test_required_validations_follow_the_scene():
     assert gate.required_for(free) == ["flow-crosscheck", "equilibrium"]
     shear = Scene.from_dict({"filament": {}, "flow": {"kind": "shear", "mu_bar": 1.0}})
     assert gate.required_for(shear) == []
+    nonlocal_ = Scene.from_dict({"filament": {"hydrodynamics": "nonlocal"},
+                                 "flow": {"kind": "shear", "mu_bar": 1.0}})
+    assert gate.required_for(nonlocal_) == ["nonlocal"]
 
 
 def test_fresh_cache_runs_the_validations_once_then_stamps(fakes, tmp_path, capsys):

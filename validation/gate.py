@@ -42,6 +42,7 @@ FLOW_TABLE = "flow-crosscheck"
 FILAMENT = "equilibrium"
 CONTACT = "contact"
 TRANSPORT = "transport"
+NONLOCAL = "nonlocal"
 #: Packages whose sources make up the code version (and the shipped scenes).
 SOURCE_PACKAGES = ("flow", "fiber", "transport", "validation", "studies")
 #: Dependencies whose versions are part of the code version.
@@ -194,8 +195,9 @@ def required_for(scene, transport: bool = False) -> list[str]:
     """The validations an output made from ``scene`` rests on: the flow table's cross-check
     for a lattice flow; for filaments among pillars (a lattice flow's own, or ``[obstacles]``
     in any flow) the equilibrium and contact validations; transport for tracers and for
-    ``transport`` outputs (sweeps, studies). Empty for a scene without pillars (free filaments
-    in shear or extension: the gate is for lattice and obstacle scenes)."""
+    ``transport`` outputs (sweeps, studies); the non-local operator's for a filament with
+    ``hydrodynamics = "nonlocal"``. Otherwise empty for a scene without pillars (free
+    filaments in shear or extension: the gate is for lattice and obstacle scenes)."""
     from fiber.tracer import TracerScene
 
     lattice = scene.flow.kind == "lattice"
@@ -205,6 +207,8 @@ def required_for(scene, transport: bool = False) -> list[str]:
     names = ([FLOW_TABLE] if lattice else []) + ([FILAMENT] if lattice or contact else [])
     names += [CONTACT] if contact else []
     names += [TRANSPORT] if transport and names else []
+    if getattr(scene.filament, "hydrodynamics", "local") == "nonlocal":
+        names.append(NONLOCAL)
     return names
 
 

@@ -22,11 +22,17 @@ mobilities. What is checked (:mod:`fiber.nonlocal_sbt` for the discretisations):
   ``R = J^T M^-1 J``, the step's own matrices) against the spectral solve, modes 1-3, and the
   observed order in ``N`` (2, the local model's).
 - **Positive definite mobility** (fluctuation-dissipation needs its square root): the chain's
-  least eigenvalue on straight chains up to 65 nodes and on 200 equilibrium shapes at
-  ``l_p/L = 20`` and 5 (``N = 32``, ``c = 8.2103``).
+  least eigenvalue on straight chains up to 65 nodes and on equilibrium shapes at
+  ``l_p/L = 20`` and 5 (``N = 32``, ``c = 8.2103``; 20 each quick, 200 full).
 
-Not yet here: equilibrium under non-local noise and the relaxation of the integrated filament
-(the non-local step, issue 14).
+- **The integrated step** (:mod:`fiber.nonlocal_step`, no noise): the mode-1 decay rate
+  against the spectral solve and against the chain's linearised rate (mode 2 is reported: the
+  run starts from the beam's mode 2, which holds some of the faster non-local mode 4).
+- **Equilibrium** with the non-local step (noise with the mobility's Cholesky factor, the Ito
+  drift by central differences): the mode variances ``a_1^2 .. a_4^2`` and ``<R^2>`` within 3
+  standard errors of the discrete chain's exact Gibbs values at 8 nodes (the measure does not
+  depend on the mobility); in full mode the same run without the drift, which must fail, and
+  with the random-finite-difference drift, whose bias is reported (``data``).
 """
 from __future__ import annotations
 
@@ -58,6 +64,17 @@ CHAIN_RATE_TOL, ROD_TOL = 5e-3, 5e-3
 #: as 2 ln n): h^4 up to a logarithm (measured 3.63 over 9..33 nodes, 3.7 to 65).
 RITZ_ORDER, RITZ_ORDER_TOL = 4.0, 0.5
 BETA = (4.730040745, 7.853204624, 10.99560784)
+#: The integrated relaxation: nodes, against the spectral rates (the linearised chain is
+#: 0.5 % off at 33 nodes) and against the linearised chain (the step's time error).
+DYN_NODES, DYN_TOL, STEP_TOL = 32, 1e-2, 1e-3
+#: Equilibrium with the non-local step (its default drift, central differences, O(N^4)): a
+#: flexible filament (where the drift matters most: without it ``<a_1^2>`` is 3.6 times too
+#: large at 16 nodes), 8 nodes, ``dt``, the run (members, t_end) quick and full, the seed.
+#: Quick resolves a bias of about 5 % in ``a_1^2`` (ESS about 6e3), full about 2 % (ESS 5e4);
+#: measured at full settings with another seed: ``|z| <= 1.25``.
+EQ_NODES, EQ_LP, EQ_DT, EQ_SEED = 8, 1.0, 1e-4, 2026
+EQ_RUN = {True: (64, 0.2), False: (256, 0.4)}
+Z_TOL = 3.0
 
 
 def _straight(n: int, ell: float = 1.0) -> np.ndarray:
@@ -224,7 +241,7 @@ def _positivity_checks(quick: bool, data: dict) -> list:
                           "mobility, straight, 9..65 nodes", min(least), 0.0,
                           "fluctuation-dissipation: the noise needs M^(1/2)", 0.0,
                           time.perf_counter() - t0, mode="lower", nodes=ns))
-    count = 40 if quick else 200
+    count = 20 if quick else 200
     for lp in (20.0, 5.0):
         t0 = time.perf_counter()
         rng = np.random.default_rng(20261220)
@@ -236,6 +253,92 @@ def _positivity_checks(quick: bool, data: dict) -> list:
                               min(vals), 0.0, "fluctuation-dissipation", 0.0,
                               time.perf_counter() - t0, mode="lower", nodes=32, c=C,
                               shapes=count))
+    return checks
+
+
+def _dynamics_checks(quick: bool, data: dict) -> list:
+    """The integrated filament (the non-local step, no noise, Crank-Nicolson): its mode decay
+    rates against the spectral solve and against the chain's linearised rates."""
+    from fiber.relaxation import measured_rate
+
+    checks = []
+    ref = nl.spectral_relaxation_rates(C, 2, 48)
+    lin = chain_rates(DYN_NODES, modes=2)
+    rows = []
+    for k in (1, 2):
+        t0 = time.perf_counter()
+        r = measured_rate(k, DYN_NODES, 0.01, C, hydrodynamics="nonlocal", lam=ref[k - 1])
+        wall = time.perf_counter() - t0
+        rows.append(r)
+        if k == 2:
+            # reported, not checked: the beam's mode 2, from which the run starts, is not the
+            # non-local mode 2, and the faster mode 4 it holds is still in the fit window
+            # (measured: 0.13 % from the linearised rate, the chain itself 0.86 % from the
+            # spectral one at 32 nodes)
+            continue
+        checks.append(compare(f"nonlocal.dynamics.mode{k}", f"decay rate of mode {k}, the "
+                              f"non-local step integrated, {DYN_NODES} nodes, dt lambda = 0.01 "
+                              "(1/tau)", r, ref[k - 1], "spectral solve of the linearised "
+                              "non-local problem", DYN_TOL, wall, nodes=DYN_NODES, c=C))
+        checks.append(compare(f"nonlocal.dynamics.mode{k}.linearised", f"decay rate of mode "
+                              f"{k}, integrated against the chain's linearised rate", r,
+                              lin[k - 1], "the step's own matrices, linearised about straight "
+                              "(an eigenvalue problem)", STEP_TOL, wall, nodes=DYN_NODES))
+    data["dynamics"] = {"nodes": DYN_NODES, "integrated": rows, "linearised": lin.tolist(),
+                        "reference": ref.tolist()}
+    return checks
+
+
+def _equilibrium_checks(quick: bool, data: dict) -> list:
+    """Free filaments with the non-local step from exact Gibbs samples: the mode variances and
+    ``<R^2>`` against the discrete chain's exact Gibbs values (the measure does not depend on
+    the mobility). Full mode also runs without the Ito drift, which must fail."""
+    from fiber import statistics as st
+    from fiber.integrate import run_states
+    from fiber.nonlocal_step import NonlocalStepper
+    from fiber.scene import Filament
+
+    members, t_end = EQ_RUN[quick]
+    checks, rows = [], {}
+    # the default drift; full mode adds the run without a drift (must fail) and the random
+    # finite difference (its bias, as data: fiber.nonlocal_step)
+    for drift, how in ((True, "central"),) if quick else ((True, "central"), (False, "central"),
+                                                        (True, "rfd")):
+        t0 = time.perf_counter()
+        fil = Filament(nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, hydrodynamics="nonlocal")
+        q0 = st.equilibrium_states(members, EQ_NODES, 1.0, EQ_LP, np.random.default_rng(EQ_SEED))
+        stepper = NonlocalStepper(fil, EQ_DT, seed=EQ_SEED + 1, ito_drift=drift, drift=how)
+        q = run_states(stepper, q0, np.arange(members), round(t_end / EQ_DT),
+                       max(1, round(2e-4 / EQ_DT))).q[:, 1:]
+        wall = time.perf_counter() - t0
+        a2 = st.mode_amplitudes(q, 1.0) ** 2
+        quantities = {f"a{n + 1}^2": (a2[..., n], st.modes_discrete(1.0, EQ_LP, EQ_NODES)[n])
+                      for n in range(4)}
+        quantities["R^2"] = (st.end_to_end_sq(q, 1.0), st.r2_discrete(1.0, EQ_LP, EQ_NODES))
+        label = "" if (drift and how == "central") else (" (no drift)" if not drift
+                                                         else " (rfd drift)")
+        tag = "nonlocal.equilibrium" + ("" if drift else ".no_drift")
+        worst = 0.0
+        for name, (vals, exact) in quantities.items():
+            per = vals.mean(axis=1)
+            mean, se = float(per.mean()), float(per.std(ddof=1) / np.sqrt(members))
+            z = (mean - exact) / se
+            worst = max(worst, abs(z))
+            rows[f"{name}{label}"] = {
+                "value": mean, "exact": exact, "stderr": se, "z": z,
+                "ess": float(vals.var() / se ** 2)}
+            if drift and how == "central":
+                checks.append(compare(f"{tag}.{name}.z", f"(<{name}> - exact discrete) / "
+                                      "stderr, non-local step", z, 0.0, "discrete Gibbs value "
+                                      "(fiber.statistics; independent of the mobility)", Z_TOL,
+                                      wall, mode="abs", nodes=EQ_NODES, lp_over_L=EQ_LP, c=C,
+                                      members=members, t_end=t_end, dt=EQ_DT, stderr=se))
+        if not drift:  # the drift is needed: without it the statistics fail by far
+            checks.append(compare(f"{tag}.worst_z", "largest |z| without the Ito drift (must "
+                                  "exceed the pass band)", worst, Z_TOL, "the drift keeps "
+                                  "Gibbs exact; without it the check must be able to fail",
+                                  0.0, wall, mode="lower"))
+    data["equilibrium"] = rows
     return checks
 
 
@@ -291,5 +394,6 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = (_spectral_checks(quick, data) + _chain_checks(quick, data)
-              + _rate_checks(quick, data) + _positivity_checks(quick, data))
+              + _rate_checks(quick, data) + _positivity_checks(quick, data)
+              + _dynamics_checks(quick, data) + _equilibrium_checks(quick, data))
     return Outcome(checks, data)

@@ -18,7 +18,8 @@ from ..registry import Figure
 
 #: The benchmarks, in report order (module names under this package).
 BENCHMARKS = ("fem_work_precision", "flow_work_precision", "filament_speed",
-              "filament_work_precision", "contact_speed", "transport_speed", "lattice_step")
+              "filament_work_precision", "contact_speed", "transport_speed", "lattice_step",
+              "nonlocal_speed")
 
 
 def parse_args(doc: str, name: str, argv: list[str] | None = None,

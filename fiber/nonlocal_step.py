@@ -1,0 +1,491 @@
+"""The filament step with non-local slender-body hydrodynamics (``[filament] hydrodynamics =
+"nonlocal"``, physics.md section 7): dense kernels (numba), a NumPy reference, the stepper.
+
+The step is the local model's (:mod:`fiber.reference` writes it out densely) with the nodal
+resistance ``K`` replaced by the inverse of the non-local chain mobility
+(:func:`fiber.nonlocal_sbt.chain_mobility`), in the generalised coordinates ``q`` (node 0 and
+the segment angles)::
+
+    P dq/dt = J^T F,  F = -D^T A theta + K u + sqrt(2 kT / dt) S z,  q += dt (dq/dt + d),
+
+``P = J^T K J + alpha dt A``, ``S S^T = K`` (Cholesky), and the extra bending noise at
+``alpha > 1/2`` as in the local step. The Ito drift ``d = kT div_theta P^-1`` has no banded
+structure here. Two ways (``NonlocalStepper(drift=...)``):
+
+- ``"central"`` (the default): central differences of ``P^-1`` in every angle, exact to
+  ``O(h^2)``; ``2 (N - 1)`` more assemblies and factorisations per noisy step, ``O(N^4)``.
+  Measured unbiased: 8 nodes, ``l_p/L = 1``, 256 filaments over ``0.4 tau``, ``dt = 1e-4``:
+  ``|z| <= 1.25`` on ``a_1^2 .. a_4^2`` and ``<R^2>``.
+- ``"rfd"``: a random finite difference (Delong et al. 2014; Sprinkle et al. 2017),
+  ``d = kT [P^-1(theta + delta W) - P^-1(theta)] W / delta`` with ``W`` standard normals (its
+  own counter of the member's stream), one more assembly. Its mean is the divergence (measured
+  within 1.6 standard errors of the central one over 20 000 draws), but the stationary
+  statistics are biased, and the bias does not shrink with ``dt``: in the same run as above
+  ``a_2^2 .. a_4^2`` come out +0.75 % (``z`` up to 3.6); at 16 nodes ``a_1^2`` +1.7 % (z 3.4)
+  at ``dt = 1e-4`` and +3.5 % (z 3.3) at ``2.5e-5``. The likely cause: its fluctuation per step
+  does not vanish with ``dt`` in the stiff directions, where ``P^-1`` varies as ``1/dt``.
+  Kept for measurement; the local model's earlier RFD drift failed the same way (the
+  equilibrium validation's docstring).
+
+Without a drift the statistics are far off (``a_1^2`` +257 % at 16 nodes), which is what the
+validation's full mode checks. Flow term: Euler only (the studies' Heun needs the step twice
+more).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numpy.polynomial import legendre as _leg
+
+from flow.field import velocity_at
+
+from .kernels import normals_per_step
+from .nonlocal_sbt import GAUSS_FAR, GAUSS_NEAR
+from .rng import fill_normals, stream_key
+
+#: The random finite difference's step in the angles (its bias is ``O(delta^2)``, its
+#: round-off ``eps / delta``).
+RFD_DELTA = 1e-4
+#: ``drift``: the random finite difference, or central differences in every angle (exact to
+#: ``O(h^2)``, ``2 (N - 1)`` assemblies per step: a reference), with step ``FD_STEP``.
+DRIFTS, FD_STEP = ("rfd", "central"), 1e-5
+#: The drift's normals are drawn at counter ``RFD_OFFSET + step`` of the member's stream
+#: (disjoint from the step's own counters for any run shorter than 2^40 steps).
+RFD_OFFSET = 1 << 40
+
+
+def _gauss(q: int) -> tuple[np.ndarray, np.ndarray]:
+    g, w = _leg.leggauss(q)
+    return 0.5 * (g + 1.0), 0.5 * w
+
+
+#: Gauss points and weights on [0, 1]: far pairs, neighbouring pairs.
+GX_FAR, GW_FAR = _gauss(GAUSS_FAR)
+GX_NEAR, GW_NEAR = _gauss(GAUSS_NEAR)
+
+
+@njit(cache=True)
+def chain_operator_nb(x, gxf, gwf, gxn, gwn, G):
+    """:func:`fiber.nonlocal_sbt.chain_operator` into ``G (2N, 2N)`` (zeroed here). Each
+    unordered pair of segments once: its ``cross`` block and, transposed, the mirror pair's;
+    the subtraction terms summed over the other segment's points first."""
+    n = x.shape[0]
+    S = n - 1
+    G[:, :] = 0.0
+    h = np.empty(S)
+    t = np.empty((S, 2))
+    s0 = np.zeros(n)
+    for a in range(S):
+        dx, dy = x[a + 1, 0] - x[a, 0], x[a + 1, 1] - x[a, 1]
+        h[a] = math.sqrt(dx * dx + dy * dy)
+        t[a, 0], t[a, 1] = dx / h[a], dy / h[a]
+        s0[a + 1] = s0[a] + h[a]
+    T = np.empty((S, 3))
+    for a in range(S):
+        T[a, 0] = 1.0 + t[a, 0] * t[a, 0]
+        T[a, 1] = t[a, 0] * t[a, 1]
+        T[a, 2] = 1.0 + t[a, 1] * t[a, 1]
+    # one segment with itself (exact, module docstring of fiber.nonlocal_sbt)
+    for a in range(S):
+        for i in range(2):
+            for j in range(2):
+                f = -0.5 * (1.0 if i == j else -1.0) * h[a] / 3.0
+                r, cc = 2 * (a + i), 2 * (a + j)
+                G[r, cc] += f * T[a, 0]
+                G[r, cc + 1] += f * T[a, 1]
+                G[r + 1, cc] += f * T[a, 1]
+                G[r + 1, cc + 1] += f * T[a, 2]
+    cross = np.zeros((2, 2, 3))
+    inner = np.zeros((2, 3))
+    suba = np.zeros(2 * 2)
+    subb = np.zeros(2 * 2)
+    colsum = np.zeros(gxn.shape[0])
+    for a in range(S):
+        for b in range(a + 1, S):
+            if b - a == 1:
+                gx, gw = gxn, gwn
+            else:
+                gx, gw = gxf, gwf
+            q = gx.shape[0]
+            cross[:, :, :] = 0.0
+            suba[:] = 0.0
+            colsum[:q] = 0.0
+            for p in range(q):
+                xa0 = x[a, 0] + gx[p] * (x[a + 1, 0] - x[a, 0])
+                xa1 = x[a, 1] + gx[p] * (x[a + 1, 1] - x[a, 1])
+                wa = gw[p] * h[a]
+                sa = s0[a] + gx[p] * h[a]
+                inner[:, :] = 0.0
+                rowsum = 0.0
+                for pp in range(q):
+                    R0 = xa0 - (x[b, 0] + gx[pp] * (x[b + 1, 0] - x[b, 0]))
+                    R1 = xa1 - (x[b, 1] + gx[pp] * (x[b + 1, 1] - x[b, 1]))
+                    r2 = R0 * R0 + R1 * R1
+                    r = math.sqrt(r2)
+                    W = wa * gw[pp] * h[b]
+                    kw = W / r
+                    kr = kw / r2
+                    k00 = kw + kr * R0 * R0
+                    k01 = kr * R0 * R1
+                    k11 = kw + kr * R1 * R1
+                    inv = 0.5 * W / (s0[b] + gx[pp] * h[b] - sa)      # s' > s: b after a
+                    rowsum += inv
+                    colsum[pp] += inv
+                    hb1 = gx[pp]
+                    hb0 = 1.0 - hb1
+                    inner[0, 0] += hb0 * k00
+                    inner[0, 1] += hb0 * k01
+                    inner[0, 2] += hb0 * k11
+                    inner[1, 0] += hb1 * k00
+                    inner[1, 1] += hb1 * k01
+                    inner[1, 2] += hb1 * k11
+                ha1 = gx[p]
+                ha0 = 1.0 - ha1
+                for j in range(2):
+                    for cc in range(3):
+                        cross[0, j, cc] += ha0 * inner[j, cc]
+                        cross[1, j, cc] += ha1 * inner[j, cc]
+                suba[0] += rowsum * ha0 * ha0
+                suba[1] += rowsum * ha0 * ha1
+                suba[3] += rowsum * ha1 * ha1
+            subb[:] = 0.0
+            for pp in range(q):
+                hb1 = gx[pp]
+                hb0 = 1.0 - hb1
+                subb[0] += colsum[pp] * hb0 * hb0
+                subb[1] += colsum[pp] * hb0 * hb1
+                subb[3] += colsum[pp] * hb1 * hb1
+            suba[2], subb[2] = suba[1], subb[1]
+            for i in range(2):
+                for j in range(2):
+                    # cross: block (a_i, b_j) and its mirror (b_j, a_i), transposed
+                    r0, c0 = 2 * (a + i), 2 * (b + j)
+                    G[r0, c0] += cross[i, j, 0]
+                    G[r0, c0 + 1] += cross[i, j, 1]
+                    G[r0 + 1, c0] += cross[i, j, 1]
+                    G[r0 + 1, c0 + 1] += cross[i, j, 2]
+                    G[c0, r0] += cross[i, j, 0]
+                    G[c0, r0 + 1] += cross[i, j, 1]
+                    G[c0 + 1, r0] += cross[i, j, 1]
+                    G[c0 + 1, r0 + 1] += cross[i, j, 2]
+                    # subtraction: each of the pair's two orders gives it once (the 1/2
+                    # of the symmetrised integrand, twice)
+                    fa = -2.0 * suba[2 * i + j]
+                    ra, ca = 2 * (a + i), 2 * (a + j)
+                    G[ra, ca] += fa * T[a, 0]
+                    G[ra, ca + 1] += fa * T[a, 1]
+                    G[ra + 1, ca] += fa * T[a, 1]
+                    G[ra + 1, ca + 1] += fa * T[a, 2]
+                    fb = -2.0 * subb[2 * i + j]
+                    rb, cb = 2 * (b + i), 2 * (b + j)
+                    G[rb, cb] += fb * T[b, 0]
+                    G[rb, cb + 1] += fb * T[b, 1]
+                    G[rb + 1, cb] += fb * T[b, 1]
+                    G[rb + 1, cb + 1] += fb * T[b, 2]
+
+
+@njit(cache=True)
+def _positions(q, ds, x):
+    n = x.shape[0]
+    x[0, 0], x[0, 1] = q[0], q[1]
+    for i in range(1, n):
+        x[i, 0] = x[i - 1, 0] + ds * math.cos(q[1 + i])
+        x[i, 1] = x[i - 1, 1] + ds * math.sin(q[1 + i])
+
+
+@njit(cache=True)
+def _cholesky(M, L):
+    """Lower ``L`` with ``L L^T = M`` (symmetric); ``False`` if ``M`` is not positive
+    definite."""
+    m = M.shape[0]
+    L[:, :] = 0.0
+    for j in range(m):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, m):
+            v = M[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    return True
+
+
+@njit(cache=True)
+def resistance_nb(theta, ell, ds, c, gxf, gwf, gxn, gwn, x, G, K, S):
+    """``K = M^-1`` of the chain mobility (:func:`fiber.nonlocal_sbt.chain_mobility`) at the
+    angles ``theta`` (it does not depend on node 0), and ``S = L^-T`` with ``M = L L^T``, so
+    ``S S^T = K`` (the noise's factor); ``False`` if ``M`` is not positive definite. ``G`` holds
+    ``M`` on return."""
+    n = theta.shape[0] + 1
+    x[0, 0], x[0, 1] = 0.0, 0.0
+    for i in range(1, n):
+        x[i, 0] = x[i - 1, 0] + ds * math.cos(theta[i - 1])
+        x[i, 1] = x[i - 1, 1] + ds * math.sin(theta[i - 1])
+    chain_operator_nb(x, gxf, gwf, gxn, gwn, G)
+    scale = ell ** 4
+    for i in range(n):
+        wi = ds if 0 < i < n - 1 else 0.5 * ds
+        for j in range(n):
+            wj = ds if 0 < j < n - 1 else 0.5 * ds
+            f = scale / (c * wi * wj)
+            for a in range(2):
+                for b in range(2):
+                    G[2 * i + a, 2 * j + b] *= f
+        # the local part: node frame (mean of the adjacent segments' directions)
+        if i == 0:
+            tx, ty = math.cos(theta[0]), math.sin(theta[0])
+        elif i == n - 1:
+            tx, ty = math.cos(theta[n - 2]), math.sin(theta[n - 2])
+        else:
+            tx = math.cos(theta[i - 1]) + math.cos(theta[i])
+            ty = math.sin(theta[i - 1]) + math.sin(theta[i])
+            nrm = math.sqrt(tx * tx + ty * ty)
+            tx, ty = tx / nrm, ty / nrm
+        an = (1.0 + 2.0 / c) * scale / wi
+        at = 2.0 * scale / wi
+        G[2 * i, 2 * i] += an + (at - an) * tx * tx
+        G[2 * i, 2 * i + 1] += (at - an) * tx * ty
+        G[2 * i + 1, 2 * i] += (at - an) * tx * ty
+        G[2 * i + 1, 2 * i + 1] += an + (at - an) * ty * ty
+    if not _cholesky(G, K):
+        return False
+    Linv = np.linalg.inv(K)                  # K holds L here
+    S[:, :] = Linv.T
+    K[:, :] = S @ Linv
+    return True
+
+
+@njit(cache=True)
+def _jacobian(theta, ds, J):
+    """``J = dx/dq (2N, N + 1)``."""
+    n = theta.shape[0] + 1
+    J[:, :] = 0.0
+    for i in range(n):
+        J[2 * i, 0] = 1.0
+        J[2 * i + 1, 1] = 1.0
+    for j in range(n - 1):
+        nx, ny = -math.sin(theta[j]), math.cos(theta[j])
+        for i in range(j + 1, n):
+            J[2 * i, 2 + j] = ds * nx
+            J[2 * i + 1, 2 + j] = ds * ny
+
+
+@njit(cache=True)
+def _system(theta, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, P):
+    """``K``, ``S``, ``J`` and ``P = J^T K J + alpha dt A`` at ``theta``; ``False`` if the
+    mobility is not positive definite."""
+    if not resistance_nb(theta, ell, ds, c, gxf, gwf, gxn, gwn, x, G, K, S):
+        return False
+    _jacobian(theta, ds, J)
+    Jt = np.ascontiguousarray(J.T)
+    P[:, :] = Jt @ (K @ J)
+    ns = theta.shape[0]
+    for j in range(ns):
+        d = 1.0 if (j == 0 or j == ns - 1) else 2.0
+        P[2 + j, 2 + j] += adt * d / ds
+        if j + 1 < ns:
+            P[2 + j, 3 + j] -= adt / ds
+            P[3 + j, 2 + j] -= adt / ds
+    return True
+
+
+@njit(cache=True)
+def step_nonlocal(q, z, zr, par, flags, fkind, data, gxf, gwf, gxn, gwn):
+    """One step of ``q`` in place (module docstring): ``z`` the step's normals (the local
+    step's layout, :func:`fiber.kernels.normals_per_step`), ``zr (N - 1)`` the drift's.
+    ``par``, ``flags`` as :func:`fiber.kernels.advance` (Euler flow term). Returns ``False``
+    (``q`` untouched) if a mobility was not positive definite."""
+    ell, ds, c, kT, dt, alpha, mu_bar = par[0], par[1], par[2], par[3], par[4], par[5], par[6]
+    nq = q.shape[0]
+    ns = nq - 2
+    n = ns + 1
+    theta = q[2:].copy()
+    x = np.empty((n, 2))
+    G = np.empty((2 * n, 2 * n))
+    K = np.empty((2 * n, 2 * n))
+    S = np.empty((2 * n, 2 * n))
+    J = np.empty((2 * n, nq))
+    P = np.empty((nq, nq))
+    adt = alpha * dt
+    if not _system(theta, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, P):
+        return False
+    F = np.zeros(2 * n)
+    # bending: -D^T A theta, i.e. the generalised force -A theta on the angles (J^T D^T = [0; I])
+    gen = np.zeros(nq)
+    for j in range(ns):
+        at = (theta[j] - theta[j - 1] if j > 0 else 0.0) + \
+            (theta[j] - theta[j + 1] if j + 1 < ns else 0.0)
+        gen[2 + j] -= at / ds
+    if flags[0] != 0:
+        xs = np.empty((n, 2))
+        _positions(q, ds, xs)
+        u = np.empty(2 * n)
+        for i in range(n):
+            ux, uy = velocity_at(fkind, data, xs[i, 0], xs[i, 1])
+            u[2 * i], u[2 * i + 1] = mu_bar * ux, mu_bar * uy
+        F += K @ u
+    if flags[1] != 0:
+        amp = math.sqrt(2.0 * kT / dt)
+        F += amp * (S @ np.ascontiguousarray(z[:2 * n]))
+        if alpha > 0.5:   # the bending noise of the theta-method, covariance (2 alpha - 1) kT A
+            b = math.sqrt((2.0 * alpha - 1.0) * kT / ds)
+            for j in range(ns - 1):
+                v = b * z[2 * n + j]
+                gen[2 + j] -= v
+                gen[3 + j] += v
+    rhs = np.ascontiguousarray(J.T) @ F + gen
+    qdot = np.linalg.solve(P, rhs)
+    drift = np.zeros(nq)
+    if flags[1] != 0 and flags[2] != 0 and par[7] > 0.0:
+        # the divergence by central differences in each angle (2 (N - 1) assemblies)
+        Pp = np.empty((nq, nq))
+        h = par[7]
+        for j in range(ns):
+            for sgn in (1.0, -1.0):
+                th = theta.copy()
+                th[j] += sgn * h
+                if not _system(th, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, Pp):
+                    return False
+                e = np.zeros(nq)
+                e[2 + j] = 1.0
+                drift += sgn * np.linalg.solve(Pp, e)
+        drift *= kT / (2.0 * h)
+    elif flags[1] != 0 and flags[2] != 0:
+        Wt = np.zeros(nq)
+        Wt[2:] = zr
+        base = np.linalg.solve(P, Wt)
+        Pp = np.empty((nq, nq))
+        if not _system(theta + RFD_DELTA * zr, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K,
+                       S, J, Pp):
+            return False
+        drift = (np.linalg.solve(Pp, Wt) - base) * (kT / RFD_DELTA)
+    for k in range(nq):
+        q[k] += dt * (qdot[k] + drift[k])
+    return True
+
+
+@njit(cache=True, parallel=True)
+def advance_nonlocal(q, members, seed, step0, n_steps, par, flags, fkind, data, status,
+                     gxf, gwf, gxn, gwn):
+    """:func:`fiber.kernels.advance` with the non-local step (same contract; ``status[m] =
+    k`` also when step ``k``'s mobility was not positive definite)."""
+    m_count, nq = q.shape
+    ns = nq - 2
+    for m in prange(m_count):
+        z = np.zeros(normals_per_step(ns + 1))
+        zr = np.zeros(ns)
+        keep = np.empty(nq)
+        key = stream_key(seed, members[m])
+        status[m] = -1
+        for k in range(n_steps):
+            keep[:] = q[m]
+            if flags[1] != 0:
+                fill_normals(key, step0 + k, z)
+                fill_normals(key, RFD_OFFSET + step0 + k, zr)
+            ok = step_nonlocal(q[m], z, zr, par, flags, fkind, data, gxf, gwf, gxn, gwn)
+            if not ok or not np.all(np.isfinite(q[m])):
+                q[m] = keep
+                status[m] = k
+                break
+
+
+# ---------------------------------------------------------------- NumPy reference
+def step_reference(q, z, zr, par, flags, fkind, data):
+    """Dense NumPy version of :func:`step_nonlocal` (:func:`fiber.nonlocal_sbt.chain_mobility`
+    and the matrices of :mod:`fiber.reference`): the kernels' test."""
+    from .geometry import positions
+    from .nonlocal_sbt import chain_mobility
+    from .reference import _matrices, _nodal_flow, bending_noise_reference
+
+    ell, ds, c, kT, dt, alpha, mu_bar = par[:7]
+    ns = len(q) - 2
+    n = ns + 1
+
+    def system(theta):
+        J, _, _, D, A = _matrices(theta, ell, ds, c)
+        x = positions(np.r_[0.0, 0.0, theta], ds)
+        M = chain_mobility(x, ell, c)
+        K = np.linalg.inv(M)
+        P = J.T @ K @ J
+        P[2:, 2:] += alpha * dt * A
+        return J, K, D, A, P, np.linalg.inv(np.linalg.cholesky(M)).T
+
+    theta = q[2:]
+    J, K, D, A, P, S = system(theta)
+    F = -D.T @ (A @ theta)
+    if flags[0]:
+        F = F + K @ _nodal_flow(q, ds, mu_bar, fkind, data)
+    extra = np.zeros(n + 1)
+    if flags[1]:
+        F = F + np.sqrt(2 * kT / dt) * S @ z[:2 * n]
+        extra[2:] = bending_noise_reference(z, par, ns)
+    qdot = np.linalg.solve(P, J.T @ F + extra)
+    drift = np.zeros(n + 1)
+    if flags[1] and flags[2] and par[7] > 0:
+        h = par[7]
+        for j in range(ns):
+            e = np.zeros(ns)
+            e[j] = h
+            drift += (np.linalg.inv(system(theta + e)[4])[:, 2 + j]
+                      - np.linalg.inv(system(theta - e)[4])[:, 2 + j]) * (kT / (2 * h))
+    elif flags[1] and flags[2]:
+        Wt = np.r_[0.0, 0.0, zr]
+        drift = (np.linalg.solve(system(theta + RFD_DELTA * zr)[4], Wt)
+                 - np.linalg.solve(P, Wt)) * (kT / RFD_DELTA)
+    return q + dt * (qdot + drift)
+
+
+# ---------------------------------------------------------------- the stepper
+class NonlocalStepper:
+    """:class:`fiber.integrate.Stepper`'s interface (``dt``, ``filament``, ``advance(q,
+    members, step0, n_steps)``) with the non-local step. Euler flow term only; no obstacles
+    (the hard contact's kernels are banded)."""
+
+    def __init__(self, filament, dt: float, flow=None, mu_bar: float = 1.0, seed: int = 0,
+                 implicitness="auto", ito_drift: bool = True, flow_term: str = "euler",
+                 drift: str = "central"):
+        from flow.field import NoFlow
+
+        from .integrate import resolve_implicitness
+
+        if flow_term != "euler":
+            raise ValueError(f"integrator.flow_term = {flow_term!r}: the non-local step has the "
+                             "Euler flow term only ('euler')")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        flow = NoFlow() if flow is None else flow
+        noise = filament.kT > 0
+        self.filament, self.dt, self.seed = filament, float(dt), int(seed)
+        self.implicitness = resolve_implicitness(implicitness, noise)
+        has_flow = not flow.is_zero and mu_bar != 0
+        self.fkind, self.data = flow.kernel()
+        if drift not in DRIFTS:
+            raise ValueError(f"drift must be one of {DRIFTS}, got {drift!r}")
+        self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
+                             self.implicitness, mu_bar,
+                             0.0 if drift == "rfd" else FD_STEP])
+        self.drift = drift
+        self.flags = np.array([has_flow, noise, noise and ito_drift, 0], dtype=np.int64)
+
+    def advance(self, q: np.ndarray, members: np.ndarray, step0: int, n_steps: int) -> None:
+        from .integrate import NonFiniteError
+
+        status = np.empty(len(q), dtype=np.int64)
+        members = np.asarray(members, dtype=np.int64)
+        advance_nonlocal(q, members, self.seed, int(step0), int(n_steps), self.par, self.flags,
+                         self.fkind, self.data, status, GX_FAR, GW_FAR, GX_NEAR, GW_NEAR)
+        bad = np.flatnonzero(status >= 0)
+        if bad.size:
+            m = int(bad[0])
+            step = int(step0 + status[m])
+            raise NonFiniteError(int(members[m]), step, step * self.dt)
+
+
+__all__ = ["RFD_DELTA", "NonlocalStepper", "advance_nonlocal", "chain_operator_nb",
+           "step_nonlocal", "step_reference"]

@@ -1,0 +1,99 @@
+"""fiber.nonlocal_step: the non-local step's kernels against their NumPy reference, the
+stepper, and the scene key ``[filament] hydrodynamics``."""
+import numpy as np
+import pytest
+
+from fiber import nonlocal_sbt as nl
+from fiber import nonlocal_step as ns
+from fiber.geometry import positions
+from fiber.kernels import normals_per_step
+from fiber.run import scene_from_dict, stepper_for
+from flow.field import NoFlow, Shear
+
+
+def _state(n, rng, spread=0.1):
+    return np.r_[0.3, -0.2, np.cumsum(rng.normal(0.0, spread, n - 1))]
+
+
+def test_the_kernel_operator_is_the_reference_operator():
+    rng = np.random.default_rng(1)
+    q = _state(14, rng, 0.2)
+    x = positions(q, 0.05)
+    G = np.empty((28, 28))
+    ns.chain_operator_nb(x, ns.GX_FAR, ns.GW_FAR, ns.GX_NEAR, ns.GW_NEAR, G)
+    assert np.abs(G - nl.chain_operator(x)).max() < 1e-13 * np.abs(G).max()
+
+
+@pytest.mark.parametrize("flow, mu_bar", [(NoFlow(), 0.0), (Shear(1.0), 50.0)])
+@pytest.mark.parametrize("kT, drift", [(0.0, 0.0), (0.05, 0.0), (0.05, ns.FD_STEP)])
+def test_the_kernel_step_is_the_reference_step(flow, mu_bar, kT, drift):
+    """Without noise, with noise and the random finite difference (``par[7] = 0``), with noise
+    and the central differences."""
+    rng = np.random.default_rng(2)
+    n, ell, c = 12, 0.7, 8.2103
+    q = _state(n, rng)
+    fkind, data = flow.kernel()
+    par = np.array([ell, ell / (n - 1), c, kT, 1e-5, 1.0 if kT else 0.5, mu_bar, drift])
+    flags = np.array([int(mu_bar > 0), int(kT > 0), int(kT > 0), 0])
+    z, zr = rng.normal(size=normals_per_step(n)), rng.normal(size=n - 1)
+    a = q.copy()
+    assert ns.step_nonlocal(a, z, zr, par, flags, fkind, data, ns.GX_FAR, ns.GW_FAR,
+                            ns.GX_NEAR, ns.GW_NEAR)
+    b = ns.step_reference(q, z, zr, par, flags, fkind, data)
+    assert np.abs(b - q).max() > 1e-3                      # it moved
+    assert np.abs(a - b).max() < (1e-11 if drift == 0 else 1e-9)   # differences of inverses
+
+
+def test_the_two_drifts_agree_in_the_mean():
+    """The random finite difference's mean over its normals is the central differences'
+    divergence (a fixed bent state; 4000 draws, within 4 standard errors per component)."""
+    rng = np.random.default_rng(5)
+    n, ell, c, kT, dt = 8, 1.0, 8.2103, 1.0, 1e-4
+    q = _state(n, rng, 0.3)
+    fkind, data = NoFlow().kernel()
+    z = np.zeros(normals_per_step(n))
+    args = (fkind, data, ns.GX_FAR, ns.GW_FAR, ns.GX_NEAR, ns.GW_NEAR)
+
+    def drift(par, zr):
+        a, b = q.copy(), q.copy()
+        ns.step_nonlocal(a, z, zr, par, np.array([0, 1, 1, 0]), *args)
+        ns.step_nonlocal(b, z, zr, par, np.array([0, 1, 0, 0]), *args)
+        return (a - b) / dt
+
+    base = np.array([ell, ell / (n - 1), c, kT, dt, 1.0, 0.0, 0.0])
+    exact = drift(np.r_[base[:7], ns.FD_STEP], np.zeros(n - 1))
+    draws = np.array([drift(base, rng.normal(size=n - 1)) for _ in range(4000)])
+    z_scores = (draws.mean(axis=0) - exact) / (draws.std(axis=0) / np.sqrt(len(draws)))
+    assert np.abs(exact[2:]).max() > 1.0 and np.all(np.abs(z_scores[2:]) < 4), z_scores
+
+
+def _tables(**filament):
+    return {"filament": {"nodes": 10, "lp_over_L": 5.0, "L_over_a": 1.0, **filament},
+            "integrator": {"dt": 1e-4, "t_end": 1e-3, "save_every": 5, "seed": 3},
+            "ensemble": {"size": 3}}
+
+
+def test_the_scene_key_selects_the_nonlocal_stepper_and_is_written_only_when_set():
+    local = scene_from_dict(_tables())
+    assert "hydrodynamics" not in local.to_toml()         # earlier scenes keep their text
+    scene = scene_from_dict(_tables(hydrodynamics="nonlocal"))
+    assert 'hydrodynamics = "nonlocal"' in scene.to_toml()
+    st = stepper_for(scene)
+    assert isinstance(st, ns.NonlocalStepper)
+    q = np.tile(_state(10, np.random.default_rng(4), 0.05), (3, 1))
+    st.advance(q, np.arange(3), 0, 10)
+    again = np.tile(_state(10, np.random.default_rng(4), 0.05), (3, 1))
+    stepper_for(scene).advance(again[1:], np.arange(1, 3), 0, 10)   # a member's own stream
+    assert np.array_equal(q[1:], again[1:]) and not np.array_equal(q[0], again[0])
+    with pytest.raises(ValueError, match="filament.hydrodynamics must be one of"):
+        scene_from_dict(_tables(hydrodynamics="global"))
+
+
+def test_what_the_nonlocal_stepper_does_not_do_is_refused_by_name():
+    with pytest.raises(ValueError, match="runs without \\[obstacles\\]"):
+        stepper_for(scene_from_dict(_tables(hydrodynamics="nonlocal")
+                                    | {"obstacles": {"spacing": 1.2}}))
+    bad = _tables(hydrodynamics="nonlocal")
+    bad["integrator"]["flow_term"] = "heun"
+    with pytest.raises(ValueError, match="flow_term = 'heun'"):
+        stepper_for(scene_from_dict(bad))

@@ -1,0 +1,70 @@
+"""Non-local step cost: the filament step with the non-local slender-body term
+(:mod:`fiber.nonlocal_step`) against the local step, per member-step on one core.
+
+Measured in one run, numba on one thread, compile excluded by a warm-up; median of
+``--repeat`` runs with min-max beside it. Free filaments at ``l_p/L = 1`` (noise and Ito drift
+on), no flow, 8, 16 and 32 nodes (quick: 8 and 16): the local step (banded, exact drift), the
+non-local step with its default drift (central differences, ``2 (N - 1)`` more assemblies) and
+with the random finite difference (one more; biased, kept for measurement). The ratios to the
+local step are the figures of merit.
+
+Writes ``OUT/result.json``. Usage: ``python benchmarks/nonlocal_speed.py --out DIR [--quick]``.
+"""
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from fiber import statistics as st
+from fiber.integrate import Stepper
+from fiber.nonlocal_step import NonlocalStepper
+from fiber.scene import Filament
+from validation.benchmarks import parse_args, write_result
+
+NAME = "nonlocal_speed"
+
+
+def _per_step(make, nodes: int, steps: int, repeat: int, members: int = 4) -> list[float]:
+    """Seconds per member-step of ``make(filament)``, ``repeat`` times."""
+    fil = Filament(nodes=nodes, lp_over_L=1.0, c=8.2103)
+    q = st.equilibrium_states(members, nodes, 1.0, 1.0, np.random.default_rng(1))
+    stepper = make(fil)
+    m = np.arange(members)
+    stepper.advance(q, m, 0, 1)                      # compile or load
+    out = []
+    for k in range(repeat):
+        t0 = time.perf_counter()
+        stepper.advance(q, m, 1 + k * steps, steps)
+        out.append((time.perf_counter() - t0) / (members * steps))
+    return out
+
+
+def main(argv=None) -> None:
+    args = parse_args(__doc__, NAME, argv)
+    repeat = args.repeat or (3 if args.quick else 5)
+    numba.set_num_threads(1)
+    rows = []
+    for nodes in ((8, 16) if args.quick else (8, 16, 32)):
+        cases = {"local": (lambda f: Stepper(f, 1e-4, seed=1), 2000),
+                 "nonlocal, rfd drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1,
+                                                                   drift="rfd"), 50),
+                 "nonlocal, central drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1), 10)}
+        base = None
+        for name, (make, steps) in cases.items():
+            t = np.array(_per_step(make, nodes, max(2, steps * 32 // (nodes * 4)), repeat))
+            med = float(np.median(t))
+            base = med if base is None else base
+            rows.append({"nodes": nodes, "step": name, "us per member-step": round(med * 1e6, 2),
+                         "min-max [us]": f"{t.min() * 1e6:.1f}-{t.max() * 1e6:.1f}",
+                         "ratio to local": round(med / base, 1), "repeat": repeat})
+    write_result(args.out, "Non-local step cost",
+                 "Per member-step on one core, free filaments at l_p/L = 1 with noise and the "
+                 "Ito drift: the local step, the non-local step with central-difference drift "
+                 "(the default, O(N^4)) and with the random finite difference (O(N^3)); median "
+                 "of the repeats, min-max beside it.", rows)
+
+
+if __name__ == "__main__":
+    main()
