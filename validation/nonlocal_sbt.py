@@ -390,7 +390,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
           "The Keller-Rubinow operator of physics.md section 7: Legendre eigenvalues by a "
           "spectral collocation, the chain's Galerkin operator and its convergence, rod "
           "mobilities, bending relaxation against a spectral solve, and a positive definite "
-          "mobility.", plot=plot, quick_s=10)
+          "mobility.", plot=plot, quick_s=50)
 def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = (_spectral_checks(quick, data) + _chain_checks(quick, data)
