@@ -12,10 +12,11 @@ the segment angles)::
 ``alpha > 1/2`` as in the local step. The Ito drift ``d = kT div_theta P^-1`` has no banded
 structure here. Two ways (``NonlocalStepper(drift=...)``):
 
-- ``"central"`` (the default): central differences of ``P^-1`` in every angle, exact to
-  ``O(h^2)``; ``2 (N - 1)`` more assemblies and factorisations per noisy step, ``O(N^4)``.
-  Measured unbiased: 8 nodes, ``l_p/L = 1``, 256 filaments over ``0.4 tau``, ``dt = 1e-4``:
-  ``|z| <= 1.25`` on ``a_1^2 .. a_4^2`` and ``<R^2>``.
+- ``"forward"`` (the default) and ``"central"``: differences of ``P^-1`` in every angle,
+  ``N - 1`` or ``2 (N - 1)`` more assemblies and factorisations per noisy step, ``O(N^4)``;
+  relative errors about ``h = 1e-5`` and ``h^2`` (the two agree to 1e-4: tested). Central
+  differences measured unbiased: 8 nodes, ``l_p/L = 1``, 256 filaments over ``0.4 tau``,
+  ``dt = 1e-4``: ``|z| <= 1.25`` on ``a_1^2 .. a_4^2`` and ``<R^2>``.
 - ``"rfd"``: a random finite difference (Delong et al. 2014; Sprinkle et al. 2017),
   ``d = kT [P^-1(theta + delta W) - P^-1(theta)] W / delta`` with ``W`` standard normals (its
   own counter of the member's stream), one more assembly. Its mean is the divergence (measured
@@ -48,9 +49,10 @@ from .rng import fill_normals, stream_key
 #: The random finite difference's step in the angles (its bias is ``O(delta^2)``, its
 #: round-off ``eps / delta``).
 RFD_DELTA = 1e-4
-#: ``drift``: the random finite difference, or central differences in every angle (exact to
-#: ``O(h^2)``, ``2 (N - 1)`` assemblies per step: a reference), with step ``FD_STEP``.
-DRIFTS, FD_STEP = ("rfd", "central"), 1e-5
+#: ``drift``: forward differences in every angle (the default: ``N - 1`` more assemblies,
+#: ``O(h)`` relative error, about 1e-5), central differences (``2 (N - 1)``, ``O(h^2)``: the
+#: reference), or the random finite difference; the differences' step ``FD_STEP``.
+DRIFTS, FD_STEP = ("forward", "central", "rfd"), 1e-5
 #: The drift's normals are drawn at counter ``RFD_OFFSET + step`` of the member's stream
 #: (disjoint from the step's own counters for any run shorter than 2^40 steps).
 RFD_OFFSET = 1 << 40
@@ -64,6 +66,15 @@ def _gauss(q: int) -> tuple[np.ndarray, np.ndarray]:
 #: Gauss points and weights on [0, 1]: far pairs, neighbouring pairs.
 GX_FAR, GW_FAR = _gauss(GAUSS_FAR)
 GX_NEAR, GW_NEAR = _gauss(GAUSS_NEAR)
+
+
+@njit(cache=True)
+def _add_block(G, r, c, f, t):
+    """``G[r:r+2, c:c+2] += f T`` with the symmetric ``T = [[t0, t1], [t1, t2]]``."""
+    G[r, c] += f * t[0]
+    G[r, c + 1] += f * t[1]
+    G[r + 1, c] += f * t[1]
+    G[r + 1, c + 1] += f * t[2]
 
 
 @njit(cache=True)
@@ -92,11 +103,7 @@ def chain_operator_nb(x, gxf, gwf, gxn, gwn, G):
         for i in range(2):
             for j in range(2):
                 f = -0.5 * (1.0 if i == j else -1.0) * h[a] / 3.0
-                r, cc = 2 * (a + i), 2 * (a + j)
-                G[r, cc] += f * T[a, 0]
-                G[r, cc + 1] += f * T[a, 1]
-                G[r + 1, cc] += f * T[a, 1]
-                G[r + 1, cc + 1] += f * T[a, 2]
+                _add_block(G, 2 * (a + i), 2 * (a + j), f, T[a])
     cross = np.zeros((2, 2, 3))
     inner = np.zeros((2, 3))
     suba = np.zeros(2 * 2)
@@ -160,30 +167,14 @@ def chain_operator_nb(x, gxf, gwf, gxn, gwn, G):
             suba[2], subb[2] = suba[1], subb[1]
             for i in range(2):
                 for j in range(2):
-                    # cross: block (a_i, b_j) and its mirror (b_j, a_i), transposed
-                    r0, c0 = 2 * (a + i), 2 * (b + j)
-                    G[r0, c0] += cross[i, j, 0]
-                    G[r0, c0 + 1] += cross[i, j, 1]
-                    G[r0 + 1, c0] += cross[i, j, 1]
-                    G[r0 + 1, c0 + 1] += cross[i, j, 2]
-                    G[c0, r0] += cross[i, j, 0]
-                    G[c0, r0 + 1] += cross[i, j, 1]
-                    G[c0 + 1, r0] += cross[i, j, 1]
-                    G[c0 + 1, r0 + 1] += cross[i, j, 2]
+                    # cross: block (a_i, b_j) and its mirror (b_j, a_i), transposed (each
+                    # 2 x 2 block is symmetric)
+                    _add_block(G, 2 * (a + i), 2 * (b + j), 1.0, cross[i, j])
+                    _add_block(G, 2 * (b + j), 2 * (a + i), 1.0, cross[i, j])
                     # subtraction: each of the pair's two orders gives it once (the 1/2
                     # of the symmetrised integrand, twice)
-                    fa = -2.0 * suba[2 * i + j]
-                    ra, ca = 2 * (a + i), 2 * (a + j)
-                    G[ra, ca] += fa * T[a, 0]
-                    G[ra, ca + 1] += fa * T[a, 1]
-                    G[ra + 1, ca] += fa * T[a, 1]
-                    G[ra + 1, ca + 1] += fa * T[a, 2]
-                    fb = -2.0 * subb[2 * i + j]
-                    rb, cb = 2 * (b + i), 2 * (b + j)
-                    G[rb, cb] += fb * T[b, 0]
-                    G[rb, cb + 1] += fb * T[b, 1]
-                    G[rb + 1, cb] += fb * T[b, 1]
-                    G[rb + 1, cb + 1] += fb * T[b, 2]
+                    _add_block(G, 2 * (a + i), 2 * (a + j), -2.0 * suba[2 * i + j], T[a])
+                    _add_block(G, 2 * (b + i), 2 * (b + j), -2.0 * subb[2 * i + j], T[b])
 
 
 @njit(cache=True)
@@ -342,20 +333,25 @@ def step_nonlocal(q, z, zr, par, flags, fkind, data, gxf, gwf, gxn, gwn):
     rhs = np.ascontiguousarray(J.T) @ F + gen
     qdot = np.linalg.solve(P, rhs)
     drift = np.zeros(nq)
-    if flags[1] != 0 and flags[2] != 0 and par[7] > 0.0:
-        # the divergence by central differences in each angle (2 (N - 1) assemblies)
+    if flags[1] != 0 and flags[2] != 0 and par[7] != 0.0:
+        # the divergence by differences in each angle: central (par[7] > 0, 2 (N - 1)
+        # assemblies) or forward (par[7] < 0, N - 1, the start's P shared)
         Pp = np.empty((nq, nq))
-        h = par[7]
+        h = abs(par[7])
+        central = par[7] > 0.0
         for j in range(ns):
+            e = np.zeros(nq)
+            e[2 + j] = 1.0
             for sgn in (1.0, -1.0):
+                if sgn < 0.0 and not central:
+                    drift -= np.linalg.solve(P, e)
+                    continue
                 th = theta.copy()
                 th[j] += sgn * h
                 if not _system(th, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, Pp):
                     return False
-                e = np.zeros(nq)
-                e[2 + j] = 1.0
                 drift += sgn * np.linalg.solve(Pp, e)
-        drift *= kT / (2.0 * h)
+        drift *= kT / ((2.0 if central else 1.0) * h)
     elif flags[1] != 0 and flags[2] != 0:
         Wt = np.zeros(nq)
         Wt[2:] = zr
@@ -395,6 +391,20 @@ def advance_nonlocal(q, members, seed, step0, n_steps, par, flags, fkind, data, 
                 break
 
 
+def mobility(x: np.ndarray, ell: float, c: float) -> np.ndarray:
+    """The chain mobility of :func:`fiber.nonlocal_sbt.chain_mobility` at the nodes ``x (N,
+    2)`` of an equispaced chain (segments of ``ell / (N - 1)``), by the kernels: ten times
+    faster at 32 nodes, the same matrix to round-off (tested); not checked for positivity."""
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    seg = np.diff(x, axis=0)
+    theta = np.arctan2(seg[:, 1], seg[:, 0])
+    G, K, S = (np.empty((2 * n, 2 * n)) for _ in range(3))
+    resistance_nb(theta, ell, ell / (n - 1), c, GX_FAR, GW_FAR, GX_NEAR, GW_NEAR,
+                  np.empty((n, 2)), G, K, S)
+    return G
+
+
 # ---------------------------------------------------------------- NumPy reference
 def step_reference(q, z, zr, par, flags, fkind, data):
     """Dense NumPy version of :func:`step_nonlocal` (:func:`fiber.nonlocal_sbt.chain_mobility`
@@ -427,13 +437,14 @@ def step_reference(q, z, zr, par, flags, fkind, data):
         extra[2:] = bending_noise_reference(z, par, ns)
     qdot = np.linalg.solve(P, J.T @ F + extra)
     drift = np.zeros(n + 1)
-    if flags[1] and flags[2] and par[7] > 0:
-        h = par[7]
+    if flags[1] and flags[2] and par[7] != 0:
+        h, central = abs(par[7]), par[7] > 0
         for j in range(ns):
             e = np.zeros(ns)
             e[j] = h
-            drift += (np.linalg.inv(system(theta + e)[4])[:, 2 + j]
-                      - np.linalg.inv(system(theta - e)[4])[:, 2 + j]) * (kT / (2 * h))
+            low = (np.linalg.inv(system(theta - e)[4]) if central else np.linalg.inv(P))
+            drift += (np.linalg.inv(system(theta + e)[4])[:, 2 + j] - low[:, 2 + j]) * (
+                kT / ((2 if central else 1) * h))
     elif flags[1] and flags[2]:
         Wt = np.r_[0.0, 0.0, zr]
         drift = (np.linalg.solve(system(theta + RFD_DELTA * zr)[4], Wt)
@@ -449,7 +460,7 @@ class NonlocalStepper:
 
     def __init__(self, filament, dt: float, flow=None, mu_bar: float = 1.0, seed: int = 0,
                  implicitness="auto", ito_drift: bool = True, flow_term: str = "euler",
-                 drift: str = "central"):
+                 drift: str = "forward"):
         from flow.field import NoFlow
 
         from .integrate import resolve_implicitness
@@ -469,7 +480,7 @@ class NonlocalStepper:
             raise ValueError(f"drift must be one of {DRIFTS}, got {drift!r}")
         self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
                              self.implicitness, mu_bar,
-                             0.0 if drift == "rfd" else FD_STEP])
+                             {"rfd": 0.0, "central": FD_STEP, "forward": -FD_STEP}[drift]])
         self.drift = drift
         self.flags = np.array([has_flow, noise, noise and ito_drift, 0], dtype=np.int64)
 
@@ -487,5 +498,5 @@ class NonlocalStepper:
             raise NonFiniteError(int(members[m]), step, step * self.dt)
 
 
-__all__ = ["RFD_DELTA", "NonlocalStepper", "advance_nonlocal", "chain_operator_nb",
+__all__ = ["RFD_DELTA", "NonlocalStepper", "advance_nonlocal", "chain_operator_nb", "mobility",
            "step_nonlocal", "step_reference"]

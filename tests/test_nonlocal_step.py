@@ -22,13 +22,16 @@ def test_the_kernel_operator_is_the_reference_operator():
     G = np.empty((28, 28))
     ns.chain_operator_nb(x, ns.GX_FAR, ns.GW_FAR, ns.GX_NEAR, ns.GW_NEAR, G)
     assert np.abs(G - nl.chain_operator(x)).max() < 1e-13 * np.abs(G).max()
+    M = nl.chain_mobility(x, 0.65, 8.2103)
+    assert np.abs(ns.mobility(x, 0.65, 8.2103) - M).max() < 1e-12 * np.abs(M).max()
 
 
 @pytest.mark.parametrize("flow, mu_bar", [(NoFlow(), 0.0), (Shear(1.0), 50.0)])
-@pytest.mark.parametrize("kT, drift", [(0.0, 0.0), (0.05, 0.0), (0.05, ns.FD_STEP)])
+@pytest.mark.parametrize("kT, drift", [(0.0, 0.0), (0.05, 0.0), (0.05, ns.FD_STEP),
+                                       (0.05, -ns.FD_STEP)])
 def test_the_kernel_step_is_the_reference_step(flow, mu_bar, kT, drift):
     """Without noise, with noise and the random finite difference (``par[7] = 0``), with noise
-    and the central differences."""
+    and central (``> 0``) or forward (``< 0``) differences."""
     rng = np.random.default_rng(2)
     n, ell, c = 12, 0.7, 8.2103
     q = _state(n, rng)
@@ -44,9 +47,10 @@ def test_the_kernel_step_is_the_reference_step(flow, mu_bar, kT, drift):
     assert np.abs(a - b).max() < (1e-11 if drift == 0 else 1e-9)   # differences of inverses
 
 
-def test_the_two_drifts_agree_in_the_mean():
-    """The random finite difference's mean over its normals is the central differences'
-    divergence (a fixed bent state; 4000 draws, within 4 standard errors per component)."""
+def test_the_drifts_agree():
+    """Forward and central differences agree to 1e-4; the random finite difference's mean over
+    its normals is the central differences' divergence (a fixed bent state; 4000 draws, within
+    4 standard errors per component)."""
     rng = np.random.default_rng(5)
     n, ell, c, kT, dt = 8, 1.0, 8.2103, 1.0, 1e-4
     q = _state(n, rng, 0.3)
@@ -62,6 +66,8 @@ def test_the_two_drifts_agree_in_the_mean():
 
     base = np.array([ell, ell / (n - 1), c, kT, dt, 1.0, 0.0, 0.0])
     exact = drift(np.r_[base[:7], ns.FD_STEP], np.zeros(n - 1))
+    forward = drift(np.r_[base[:7], -ns.FD_STEP], np.zeros(n - 1))
+    assert np.abs(forward - exact).max() < 1e-4 * np.abs(exact).max()
     draws = np.array([drift(base, rng.normal(size=n - 1)) for _ in range(4000)])
     z_scores = (draws.mean(axis=0) - exact) / (draws.std(axis=0) / np.sqrt(len(draws)))
     assert np.abs(exact[2:]).max() > 1.0 and np.all(np.abs(z_scores[2:]) < 4), z_scores

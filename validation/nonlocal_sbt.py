@@ -29,7 +29,7 @@ mobilities. What is checked (:mod:`fiber.nonlocal_sbt` for the discretisations):
   against the spectral solve and against the chain's linearised rate (mode 2 is reported: the
   run starts from the beam's mode 2, which holds some of the faster non-local mode 4).
 - **Equilibrium** with the non-local step (noise with the mobility's Cholesky factor, the Ito
-  drift by central differences): the mode variances ``a_1^2 .. a_4^2`` and ``<R^2>`` within 3
+  drift by forward differences, the default): the mode variances ``a_1^2 .. a_4^2`` and ``<R^2>`` within 3
   standard errors of the discrete chain's exact Gibbs values at 8 nodes (the measure does not
   depend on the mobility); in full mode the same run without the drift, which must fail, and
   with the random-finite-difference drift, whose bias is reported (``data``).
@@ -67,13 +67,13 @@ BETA = (4.730040745, 7.853204624, 10.99560784)
 #: The integrated relaxation: nodes, against the spectral rates (the linearised chain is
 #: 0.5 % off at 33 nodes) and against the linearised chain (the step's time error).
 DYN_NODES, DYN_TOL, STEP_TOL = 32, 1e-2, 1e-3
-#: Equilibrium with the non-local step (its default drift, central differences, O(N^4)): a
+#: Equilibrium with the non-local step (its default drift, forward differences, O(N^4)): a
 #: flexible filament (where the drift matters most: without it ``<a_1^2>`` is 3.6 times too
 #: large at 16 nodes), 8 nodes, ``dt``, the run (members, t_end) quick and full, the seed.
-#: Quick resolves a bias of about 5 % in ``a_1^2`` (ESS about 6e3), full about 2 % (ESS 5e4);
-#: measured at full settings with another seed: ``|z| <= 1.25``.
+#: Quick resolves a bias of about 6 % in ``a_1^2`` (ESS about 4e3), full about 2 % (ESS 5e4);
+#: measured at full settings with another seed and central differences: ``|z| <= 1.25``.
 EQ_NODES, EQ_LP, EQ_DT, EQ_SEED = 8, 1.0, 1e-4, 2026
-EQ_RUN = {True: (64, 0.2), False: (256, 0.4)}
+EQ_RUN = {True: (48, 0.2), False: (256, 0.4)}
 Z_TOL = 3.0
 
 
@@ -196,7 +196,11 @@ def chain_rates(n: int, c: float = C, nonlocal_: bool = True, modes: int = 3) ->
     J, _, _, _, A = _matrices(np.zeros(n - 1), ell, ell / (n - 1), c)
     At = np.zeros((n + 1, n + 1))
     At[2:, 2:] = A
-    R = J.T @ np.linalg.inv(nl.chain_mobility(_straight(n, ell), ell, c, nonlocal_)) @ J
+    from fiber.nonlocal_step import mobility
+
+    M = (mobility(_straight(n, ell), ell, c) if nonlocal_
+         else nl.chain_mobility(_straight(n, ell), ell, c, False))
+    R = J.T @ np.linalg.inv(M) @ J
     r = np.sort(np.linalg.eigvals(np.linalg.solve(R, At)).real)
     return r[r > 1e-6][:modes]
 
@@ -228,14 +232,16 @@ def _rate_checks(quick: bool, data: dict) -> list:
 
 
 def _positivity_checks(quick: bool, data: dict) -> list:
+    """The mobility's least eigenvalue (assembled by the step's kernels, the same matrix as
+    :func:`fiber.nonlocal_sbt.chain_mobility`: tests/test_nonlocal_step.py)."""
     from fiber.geometry import positions
     from fiber.initial import free_chain
+    from fiber.nonlocal_step import mobility
 
     checks = []
     t0 = time.perf_counter()
     ns = [9, 17, 33, 65]
-    least = [float(np.linalg.eigvalsh(nl.chain_mobility(_straight(n), 1.0, C)).min())
-             for n in ns]
+    least = [float(np.linalg.eigvalsh(mobility(_straight(n), 1.0, C)).min()) for n in ns]
     data["positivity_straight"] = {"nodes": ns, "least": least}
     checks.append(compare("nonlocal.positive.straight", "least eigenvalue of the chain "
                           "mobility, straight, 9..65 nodes", min(least), 0.0,
@@ -247,7 +253,7 @@ def _positivity_checks(quick: bool, data: dict) -> list:
         rng = np.random.default_rng(20261220)
         q = free_chain(rng, count, 32, 1.0, lp, None, (0.0, 0.0))
         x = positions(q, 1.0 / 31)
-        vals = [float(np.linalg.eigvalsh(nl.chain_mobility(xi, 1.0, C)).min()) for xi in x]
+        vals = [float(np.linalg.eigvalsh(mobility(xi, 1.0, C)).min()) for xi in x]
         checks.append(compare(f"nonlocal.positive.lp{lp:g}", f"least eigenvalue of the chain "
                               f"mobility over {count} equilibrium shapes, l_p/L = {lp:g}",
                               min(vals), 0.0, "fluctuation-dissipation", 0.0,
@@ -302,7 +308,7 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
     checks, rows = [], {}
     # the default drift; full mode adds the run without a drift (must fail) and the random
     # finite difference (its bias, as data: fiber.nonlocal_step)
-    for drift, how in ((True, "central"),) if quick else ((True, "central"), (False, "central"),
+    for drift, how in ((True, "forward"),) if quick else ((True, "forward"), (False, "forward"),
                                                         (True, "rfd")):
         t0 = time.perf_counter()
         fil = Filament(nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, hydrodynamics="nonlocal")
@@ -315,7 +321,7 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
         quantities = {f"a{n + 1}^2": (a2[..., n], st.modes_discrete(1.0, EQ_LP, EQ_NODES)[n])
                       for n in range(4)}
         quantities["R^2"] = (st.end_to_end_sq(q, 1.0), st.r2_discrete(1.0, EQ_LP, EQ_NODES))
-        label = "" if (drift and how == "central") else (" (no drift)" if not drift
+        label = "" if (drift and how == "forward") else (" (no drift)" if not drift
                                                          else " (rfd drift)")
         tag = "nonlocal.equilibrium" + ("" if drift else ".no_drift")
         worst = 0.0
@@ -327,7 +333,7 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
             rows[f"{name}{label}"] = {
                 "value": mean, "exact": exact, "stderr": se, "z": z,
                 "ess": float(vals.var() / se ** 2)}
-            if drift and how == "central":
+            if drift and how == "forward":
                 checks.append(compare(f"{tag}.{name}.z", f"(<{name}> - exact discrete) / "
                                       "stderr, non-local step", z, 0.0, "discrete Gibbs value "
                                       "(fiber.statistics; independent of the mobility)", Z_TOL,

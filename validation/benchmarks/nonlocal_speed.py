@@ -4,8 +4,9 @@
 Measured in one run, numba on one thread, compile excluded by a warm-up; median of
 ``--repeat`` runs with min-max beside it. Free filaments at ``l_p/L = 1`` (noise and Ito drift
 on), no flow, 8, 16 and 32 nodes (quick: 8 and 16): the local step (banded, exact drift), the
-non-local step with its default drift (central differences, ``2 (N - 1)`` more assemblies) and
-with the random finite difference (one more; biased, kept for measurement). The ratios to the
+non-local step with its default drift (forward differences, ``N - 1`` more assemblies), with
+central differences (``2 (N - 1)``) and with the random finite difference (one more; biased,
+kept for measurement). The ratios to the
 local step are the figures of merit.
 
 Writes ``OUT/result.json``. Usage: ``python benchmarks/nonlocal_speed.py --out DIR [--quick]``.
@@ -50,7 +51,9 @@ def main(argv=None) -> None:
         cases = {"local": (lambda f: Stepper(f, 1e-4, seed=1), 2000),
                  "nonlocal, rfd drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1,
                                                                    drift="rfd"), 50),
-                 "nonlocal, central drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1), 10)}
+                 "nonlocal, forward drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1), 10),
+                 "nonlocal, central drift": (lambda f: NonlocalStepper(f, 1e-4, seed=1,
+                                                                       drift="central"), 10)}
         base = None
         for name, (make, steps) in cases.items():
             t = np.array(_per_step(make, nodes, max(2, steps * 32 // (nodes * 4)), repeat))
@@ -61,9 +64,9 @@ def main(argv=None) -> None:
                          "ratio to local": round(med / base, 1), "repeat": repeat})
     write_result(args.out, "Non-local step cost",
                  "Per member-step on one core, free filaments at l_p/L = 1 with noise and the "
-                 "Ito drift: the local step, the non-local step with central-difference drift "
-                 "(the default, O(N^4)) and with the random finite difference (O(N^3)); median "
-                 "of the repeats, min-max beside it.", rows)
+                 "Ito drift: the local step, the non-local step with forward-difference drift "
+                 "(the default, O(N^4)), central differences and the random finite difference "
+                 "(O(N^3)); median of the repeats, min-max beside it.", rows)
 
 
 if __name__ == "__main__":
