@@ -42,7 +42,7 @@ from numpy.polynomial import legendre as _leg
 
 from flow.field import velocity_at
 
-from .kernels import normals_per_step
+from .kernels import node_frames, normals_per_step
 from .nonlocal_sbt import GAUSS_FAR, GAUSS_NEAR
 from .rng import fill_normals, stream_key
 
@@ -214,10 +214,13 @@ def resistance_nb(theta, ell, ds, c, gxf, gwf, gxn, gwn, x, G, K, S):
     ``S S^T = K`` (the noise's factor); ``False`` if ``M`` is not positive definite. ``G`` holds
     ``M`` on return."""
     n = theta.shape[0] + 1
+    cs, sn = np.empty(n - 1), np.empty(n - 1)
+    tx, ty = np.empty(n), np.empty(n)
+    node_frames(theta, cs, sn, tx, ty)          # the local model's node frames
     x[0, 0], x[0, 1] = 0.0, 0.0
     for i in range(1, n):
-        x[i, 0] = x[i - 1, 0] + ds * math.cos(theta[i - 1])
-        x[i, 1] = x[i - 1, 1] + ds * math.sin(theta[i - 1])
+        x[i, 0] = x[i - 1, 0] + ds * cs[i - 1]
+        x[i, 1] = x[i - 1, 1] + ds * sn[i - 1]
     chain_operator_nb(x, gxf, gwf, gxn, gwn, G)
     scale = ell ** 4
     for i in range(n):
@@ -228,22 +231,13 @@ def resistance_nb(theta, ell, ds, c, gxf, gwf, gxn, gwn, x, G, K, S):
             for a in range(2):
                 for b in range(2):
                     G[2 * i + a, 2 * j + b] *= f
-        # the local part: node frame (mean of the adjacent segments' directions)
-        if i == 0:
-            tx, ty = math.cos(theta[0]), math.sin(theta[0])
-        elif i == n - 1:
-            tx, ty = math.cos(theta[n - 2]), math.sin(theta[n - 2])
-        else:
-            tx = math.cos(theta[i - 1]) + math.cos(theta[i])
-            ty = math.sin(theta[i - 1]) + math.sin(theta[i])
-            nrm = math.sqrt(tx * tx + ty * ty)
-            tx, ty = tx / nrm, ty / nrm
+        # the local part, Mhat_i / w_i in the node frame
         an = (1.0 + 2.0 / c) * scale / wi
         at = 2.0 * scale / wi
-        G[2 * i, 2 * i] += an + (at - an) * tx * tx
-        G[2 * i, 2 * i + 1] += (at - an) * tx * ty
-        G[2 * i + 1, 2 * i] += (at - an) * tx * ty
-        G[2 * i + 1, 2 * i + 1] += an + (at - an) * ty * ty
+        G[2 * i, 2 * i] += an + (at - an) * tx[i] * tx[i]
+        G[2 * i, 2 * i + 1] += (at - an) * tx[i] * ty[i]
+        G[2 * i + 1, 2 * i] += (at - an) * tx[i] * ty[i]
+        G[2 * i + 1, 2 * i + 1] += an + (at - an) * ty[i] * ty[i]
     if not _cholesky(G, K):
         return False
     Linv = np.linalg.inv(K)                  # K holds L here
@@ -339,18 +333,22 @@ def step_nonlocal(q, z, zr, par, flags, fkind, data, gxf, gwf, gxn, gwn):
         Pp = np.empty((nq, nq))
         h = abs(par[7])
         central = par[7] > 0.0
+        Pinv = np.linalg.inv(P)                 # forward: the lower end is the start's P
         for j in range(ns):
             e = np.zeros(nq)
             e[2 + j] = 1.0
-            for sgn in (1.0, -1.0):
-                if sgn < 0.0 and not central:
-                    drift -= np.linalg.solve(P, e)
-                    continue
-                th = theta.copy()
-                th[j] += sgn * h
+            th = theta.copy()
+            th[j] += h
+            if not _system(th, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, Pp):
+                return False
+            drift += np.linalg.solve(Pp, e)
+            if central:
+                th[j] -= 2.0 * h
                 if not _system(th, ell, ds, c, adt, gxf, gwf, gxn, gwn, x, G, K, S, J, Pp):
                     return False
-                drift += sgn * np.linalg.solve(Pp, e)
+                drift -= np.linalg.solve(Pp, e)
+            else:
+                drift -= Pinv[:, 2 + j]
         drift *= kT / ((2.0 if central else 1.0) * h)
     elif flags[1] != 0 and flags[2] != 0:
         Wt = np.zeros(nq)

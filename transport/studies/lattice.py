@@ -174,7 +174,8 @@ def run_groups(groups: list, root: Path, workers: int | None, attrs: dict | None
 
 def analyse(paths: list[Path], scene, quick: bool, criteria=None) -> dict[str, Any]:
     """The headline figures of one point: mean velocity, ``D_max`` with its 95 % interval,
-    mode fractions, encounter log (arrays), cells crossed."""
+    mode fractions, cells crossed; and, under keys starting with ``_``, the dispersion fit, the
+    encounter log, the frames and the track (the loaded run, for further analysis)."""
     from transport.modes import Criteria, classify, fractions, load_frames
     from transport.observables import fit_dispersion, load_track, mean_velocity
 
@@ -207,7 +208,7 @@ def analyse(paths: list[Path], scene, quick: bool, criteria=None) -> dict[str, A
             "mean_velocity_units": "u_inf", "modes": fr,
             "contact_time_fraction": float(np.mean(frames.gap
                                                    < (criteria or Criteria()).contact_gap)),
-            "_fit": fit, "_log": log, "_frames": frames}
+            "_fit": fit, "_log": log, "_frames": frames, "_track": track}
 
 
 def public(point: dict[str, Any]) -> dict[str, Any]:

@@ -128,7 +128,6 @@ def run_fig10(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
 
     from transport.lattice import draw_pillar
     from transport.modes import MODES, dominant
-    from transport.observables import load_track
     from transport.sorting import separation
 
     root = _root(out, runs)
@@ -158,9 +157,10 @@ def run_fig10(out: Path, quick: bool, workers=None, attrs=None, progress=True, r
     short, long_ = _pair(groups)
     (l_s, mu_s), (l_l, mu_l) = PAIR
     seps, tracks = [], []
+    i_s, i_l = groups.index(short), groups.index(long_)
     for j in range(len(thetas)):
-        ts = load_track(short.point_paths(root, j))
-        tl = load_track(long_.point_paths(root, j))
+        ts = points[i_s * len(thetas) + j]["_track"]
+        tl = points[i_l * len(thetas) + j]["_track"]
         tracks.append((ts, tl))
         seps.append(separation(ts, tl, mu_s, mu_l))
     n = min(len(s.T) for s in seps)
@@ -403,23 +403,28 @@ def _along(track, scene, angle: float, quick: bool) -> dict[str, float]:
             "d_across": float(d[1]), "d_across_se": float(de[1])}
 
 
-def _pair_resolution(ta, tb, sa, sb, quick: bool, name: str) -> dict[str, Any]:
+def _pair_resolution(ta, tb, sa, sb, ka: dict, kb: dict, name: str) -> dict[str, Any]:
     """The measured ``R(T)`` of two runs (tracks ``ta``, ``tb``, scenes ``sa``, ``sb``) along
     the mean flow ``e_Theta`` (where a device reads its bands) and its extrapolation from
-    ``dU`` and ``D`` along it, against the device length ``X = max_k U_k . e_Theta T`` (the
-    distance the faster band's centre has come)."""
+    ``dU`` and ``D`` along it (``ka``, ``kb``: :func:`_along` of each at ``BEST_THETA``),
+    against the device length ``X = max_k U_k . e_Theta T`` (the distance the faster band's
+    centre has come)."""
     from transport.sorting import asymptotic_resolution, resolution
 
     mu_a, mu_b = sa.flow.mu_bar, sb.flow.mu_bar
     r = resolution(ta, tb, mu_a, mu_b, direction=(math.cos(BEST_THETA), math.sin(BEST_THETA)))
-    ka, kb = _along(ta, sa, BEST_THETA, quick), _along(tb, sb, BEST_THETA, quick)
     speed = max(ka["u_along"], kb["u_along"])
     du = kb["u_along"] - ka["u_along"]
     du_se = math.hypot(ka["u_along_se"], kb["u_along_se"])
+
+    def extrapolated(T):
+        if not (ka["d_along"] > 0 and kb["d_along"] > 0):
+            return (np.full_like(np.asarray(T, dtype=float), np.nan),) * 2
+        return asymptotic_resolution(du, du_se, ka["d_along"], ka["d_along_se"],
+                                     kb["d_along"], kb["d_along_se"], T)
+
     X = np.geomspace(max(speed * r.T[1], 1.0), 1e4, 60)
-    R, half = (asymptotic_resolution(du, du_se, ka["d_along"], ka["d_along_se"],
-                                     kb["d_along"], kb["d_along_se"], X / speed)
-               if ka["d_along"] > 0 and kb["d_along"] > 0 else (np.full_like(X, np.nan),) * 2)
+    R, half = extrapolated(X / speed)
     at = float(np.interp(READ_AT, X, R)), float(np.interp(READ_AT, X, half))
     return {"name": name, "L_over_a": [sa.filament.L_over_a, sb.filament.L_over_a],
             "mu_bar": [mu_a, mu_b], "direction": r.direction.tolist(), "speed": speed,
@@ -427,9 +432,7 @@ def _pair_resolution(ta, tb, sa, sb, quick: bool, name: str) -> dict[str, Any]:
             "d_along_se": [ka["d_along_se"], kb["d_along_se"]],
             "R_at_run_end": float(r.R[-1]), "R_at_run_end_ci95": r.ci95[-1].tolist(),
             "X_run_end": float(speed * r.T[-1]),
-            "R_extrapolated_at_run_end": float(asymptotic_resolution(
-                du, du_se, ka["d_along"], ka["d_along_se"], kb["d_along"], kb["d_along_se"],
-                r.T[-1])[0]) if ka["d_along"] > 0 and kb["d_along"] > 0 else math.nan,
+            "R_extrapolated_at_run_end": float(extrapolated(r.T[-1])[0]),
             "R_at_read": at[0], "R_at_read_ci95": at[1],
             "_measured": (speed * r.T, r.R, r.ci95), "_asymptotic": (X, R, half)}
 
@@ -443,13 +446,12 @@ def run_bandpass(out: Path, quick: bool, workers=None, attrs=None, progress=True
     root = _root(out, runs)
     groups, pair = _bandpass_groups(quick), _pair_refs(quick)
     lat.run_groups([*groups, *pair], root, workers, attrs, progress)
-    points, rows, tracks = [], [], []
+    points, rows, alongs = [], [], []
     for g in groups:
         paths, scene = g.point_paths(root, 0), g.sweep.scenes[0]
         p = lat.analyse(paths, scene, quick)
-        track = load_track(paths)
-        tracks.append(track)
-        p |= _along(track, scene, BEST_THETA, quick)
+        alongs.append(_along(p["_track"], scene, BEST_THETA, quick))
+        p |= alongs[-1]
         p |= {"c": scene.filament.c, "lp_over_L": scene.filament.lp_over_L,
               "length_um": scene.physical.length_um if scene.physical else math.nan}
         points.append(p)
@@ -462,13 +464,19 @@ def run_bandpass(out: Path, quick: bool, workers=None, attrs=None, progress=True
                                         f"{p['d_max_a_uinf_ci95']:.2g}",
                      **{m: round(p["modes"][m]["time_fraction"], 3) for m in MODES}})
     scenes = [g.sweep.scenes[0] for g in groups]
+    tracks = [p["_track"] for p in points]
+
+    def device_pair(a, b, name):
+        return _pair_resolution(tracks[a], tracks[b], scenes[a], scenes[b], alongs[a],
+                                alongs[b], name)
+
+    paper_tracks = [load_track(g.point_paths(root, j)) for g, j in pair]
+    paper_scenes = [g.sweep.scenes[j] for g, j in pair]
+    paper_alongs = [_along(t, sc, BEST_THETA, quick) for t, sc in zip(paper_tracks, paper_scenes)]
     k7, k17 = BANDPASS_LENGTHS.index(PAIR[0][0]), BANDPASS_LENGTHS.index(PAIR[1][0])
-    pairs = [_pair_resolution(*(load_track(g.point_paths(root, j)) for g, j in pair),
-                              *(g.sweep.scenes[j] for g, j in pair), quick, "the paper's pair"),
-             _pair_resolution(tracks[k7], tracks[k17], scenes[k7], scenes[k17], quick,
-                              "the device's 0.7 / 1.7")]
-    neighbours = [_pair_resolution(tracks[k], tracks[k + 1], scenes[k], scenes[k + 1], quick,
-                                   f"{BANDPASS_LENGTHS[k]:g} / {BANDPASS_LENGTHS[k + 1]:g}")
+    pairs = [_pair_resolution(*paper_tracks, *paper_scenes, *paper_alongs, "the paper's pair"),
+             device_pair(k7, k17, "the device's 0.7 / 1.7")]
+    neighbours = [device_pair(k, k + 1, f"{BANDPASS_LENGTHS[k]:g} / {BANDPASS_LENGTHS[k + 1]:g}")
                   for k in range(len(groups) - 1)]
     ell = np.array([p["L_over_a"] for p in points])
     ds = xr.Dataset(
