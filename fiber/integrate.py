@@ -138,6 +138,10 @@ class Stepper:
         else:
             kernels.advance(q, members, self.seed, int(step0), int(n_steps), self.par,
                             self.flags, self.fkind, self.data, status)
+        self._raise_nonfinite(status, members, step0)
+
+    def _raise_nonfinite(self, status: np.ndarray, members: np.ndarray, step0: int) -> None:
+        """:class:`NonFiniteError` for the first member whose kernel ``status`` is a step."""
         bad = np.flatnonzero(status >= 0)
         if bad.size:
             m = int(bad[0])

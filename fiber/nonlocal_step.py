@@ -42,6 +42,7 @@ from numpy.polynomial import legendre as _leg
 
 from flow.field import velocity_at
 
+from .integrate import Stepper
 from .kernels import node_frames, normals_per_step
 from .nonlocal_sbt import GAUSS_FAR, GAUSS_NEAR
 from .rng import fill_normals, stream_key
@@ -451,49 +452,29 @@ def step_reference(q, z, zr, par, flags, fkind, data):
 
 
 # ---------------------------------------------------------------- the stepper
-class NonlocalStepper:
-    """:class:`fiber.integrate.Stepper`'s interface (``dt``, ``filament``, ``advance(q,
-    members, step0, n_steps)``) with the non-local step. Euler flow term only; no obstacles
-    (the hard contact's kernels are banded)."""
+class NonlocalStepper(Stepper):
+    """:class:`fiber.integrate.Stepper` with the non-local step (same constants and
+    interface). Euler flow term only; no obstacles (the hard contact's kernels are banded);
+    ``drift``: one of :data:`DRIFTS`."""
 
     def __init__(self, filament, dt: float, flow=None, mu_bar: float = 1.0, seed: int = 0,
                  implicitness="auto", ito_drift: bool = True, flow_term: str = "euler",
                  drift: str = "forward"):
-        from flow.field import NoFlow
-
-        from .integrate import resolve_implicitness
-
         if flow_term != "euler":
             raise ValueError(f"integrator.flow_term = {flow_term!r}: the non-local step has the "
                              "Euler flow term only ('euler')")
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
-        flow = NoFlow() if flow is None else flow
-        noise = filament.kT > 0
-        self.filament, self.dt, self.seed = filament, float(dt), int(seed)
-        self.implicitness = resolve_implicitness(implicitness, noise)
-        has_flow = not flow.is_zero and mu_bar != 0
-        self.fkind, self.data = flow.kernel()
         if drift not in DRIFTS:
             raise ValueError(f"drift must be one of {DRIFTS}, got {drift!r}")
-        self.par = np.array([filament.L_over_a, filament.ds, filament.c, filament.kT, dt,
-                             self.implicitness, mu_bar,
-                             {"rfd": 0.0, "central": FD_STEP, "forward": -FD_STEP}[drift]])
+        super().__init__(filament, dt, flow, mu_bar, seed, implicitness, ito_drift)
+        self.par[7] = {"rfd": 0.0, "central": FD_STEP, "forward": -FD_STEP}[drift]
         self.drift = drift
-        self.flags = np.array([has_flow, noise, noise and ito_drift, 0], dtype=np.int64)
 
     def advance(self, q: np.ndarray, members: np.ndarray, step0: int, n_steps: int) -> None:
-        from .integrate import NonFiniteError
-
         status = np.empty(len(q), dtype=np.int64)
         members = np.asarray(members, dtype=np.int64)
         advance_nonlocal(q, members, self.seed, int(step0), int(n_steps), self.par, self.flags,
                          self.fkind, self.data, status, GX_FAR, GW_FAR, GX_NEAR, GW_NEAR)
-        bad = np.flatnonzero(status >= 0)
-        if bad.size:
-            m = int(bad[0])
-            step = int(step0 + status[m])
-            raise NonFiniteError(int(members[m]), step, step * self.dt)
+        self._raise_nonfinite(status, members, step0)
 
 
 __all__ = ["RFD_DELTA", "NonlocalStepper", "advance_nonlocal", "chain_operator_nb", "mobility",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import beam_beta, beam_mode, bent_state, segment_midpoints
-from .integrate import Stepper, run_states
+from .integrate import run_states
 from .scene import Filament
 
 #: Initial end deflection over L (linear regime).
@@ -37,13 +37,10 @@ def measured_rate(n: int, nodes: int, dt_lambda: float, c: float = 8.2103,
     q = bent_state(nodes, fil.L_over_a, 0.0, n, AMPLITUDE)[None]
     n_steps = int(np.ceil(2.0 / dt_lambda))
     save = max(1, n_steps // 40)
-    if hydrodynamics == "nonlocal":
-        from .nonlocal_step import NonlocalStepper
+    from .run import plain_stepper
 
-        stepper = NonlocalStepper(fil, dt, implicitness=implicitness)
-    else:
-        stepper = Stepper(fil, dt, implicitness=implicitness)
-    traj = run_states(stepper, q, np.arange(1), n_steps, save)
+    traj = run_states(plain_stepper(fil, dt, implicitness=implicitness), q, np.arange(1),
+                      n_steps, save)
     shape = beam_mode(n, segment_midpoints(nodes))[1]
     amp = np.abs(traj.q[0, :, 2:] @ shape)
     use = traj.time * lam >= 0.2

@@ -19,20 +19,30 @@ def stepper_for(scene: Scene) -> Stepper | ContactStepper:
     obstacles (rule ``hard`` or ``evans``), else :class:`~fiber.integrate.Stepper` (same
     interface)."""
     i, fl, ob = scene.integrator, scene.flow, scene.obstacles
-    if scene.filament.hydrodynamics == "nonlocal":
-        if ob is not None:
-            raise ValueError("filament.hydrodynamics = 'nonlocal' runs without [obstacles] so "
-                             "far (the hard contact's kernels are banded, the non-local "
-                             "mobility dense); remove [obstacles] or use 'local'")
-        from .nonlocal_step import NonlocalStepper
-
-        return NonlocalStepper(scene.filament, i.dt, fl.field() if fl.active else None,
-                               fl.mu_bar, i.seed, i.implicitness, i.ito_drift, i.flow_term)
+    if scene.filament.hydrodynamics == "nonlocal" and ob is not None:
+        raise ValueError("filament.hydrodynamics = 'nonlocal' runs without [obstacles] so "
+                         "far (the hard contact's kernels are banded, the non-local "
+                         "mobility dense); remove [obstacles] or use 'local'")
     if ob is not None and ob.rule != "none":
         return contact_stepper_for(scene)
     flow = obstacle_flow(scene) if ob is not None else (fl.field() if fl.active else None)
-    return Stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness, i.ito_drift,
-                   flow_term=i.flow_term)
+    return plain_stepper(scene.filament, i.dt, flow, fl.mu_bar, i.seed, i.implicitness,
+                         i.ito_drift, i.flow_term)
+
+
+def plain_stepper(filament, dt: float, flow=None, mu_bar: float = 1.0, seed: int = 0,
+                  implicitness="auto", ito_drift: bool = True,
+                  flow_term: str = "euler") -> Stepper:
+    """The stepper of a filament without contact: :class:`~fiber.integrate.Stepper`, or
+    :class:`~fiber.nonlocal_step.NonlocalStepper` when ``filament.hydrodynamics`` is
+    ``"nonlocal"``."""
+    if filament.hydrodynamics == "nonlocal":
+        from .nonlocal_step import NonlocalStepper
+
+        return NonlocalStepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift,
+                               flow_term)
+    return Stepper(filament, dt, flow, mu_bar, seed, implicitness, ito_drift,
+                   flow_term=flow_term)
 
 
 def scene_from_dict(d: dict) -> Scene:
@@ -62,4 +72,5 @@ def simulate(scene: Scene) -> Trajectory:
     return run_states(stepper_for(scene), initial_states(scene), members, i.n_steps, i.save_every)
 
 
-__all__ = ["initial_states", "load_scene", "scene_from_dict", "simulate", "stepper_for"]
+__all__ = ["initial_states", "load_scene", "plain_stepper", "scene_from_dict", "simulate",
+           "stepper_for"]
