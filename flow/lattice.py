@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
+
+import numpy as np
 
 from .shapes import Circle, Shape
 
@@ -26,12 +29,22 @@ class Lattice:
         s = self.spacing
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0:
             raise ValueError(f"spacing (lambda/a) must be a finite number > 0, got {s!r}")
-        hx, hy = self.shape.half_extent()
-        need = 2 * max(hx, hy)
-        if s <= need:
+        if self.min_gap <= 0:
+            need = self.touching_spacing()
             raise ValueError(
-                f"spacing (lambda/a) must exceed the pillar's width {need:g} so that pillars do "
-                f"not touch or overlap (allowed: spacing > {need:g}), got {s!r}")
+                f"spacing (lambda/a) must exceed {need:.6g} so that pillars do not touch or "
+                f"overlap (allowed: spacing > {need:.6g}), got {s!r}")
+
+    def touching_spacing(self) -> float:
+        """Smallest spacing at which neighbouring pillars do not overlap (they touch there)."""
+        if self.shape.mirror_symmetric:
+            hx, hy = self.shape.half_extent()
+            return 2 * max(hx, hy)
+        lo, hi = 0.0, 2 * max(self.shape.half_extent())  # bounding boxes apart: no overlap
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _sampled_gap(self.shape, mid) <= 0 else (lo, mid)
+        return hi
 
     @classmethod
     def from_area_fraction(cls, c: float, shape: Shape | None = None) -> Lattice:
@@ -54,9 +67,32 @@ class Lattice:
 
     @property
     def min_gap(self) -> float:
-        """Narrowest fluid gap between neighbouring pillars (along the axes)."""
-        hx, hy = self.shape.half_extent()
-        return self.spacing - 2 * max(hx, hy)
+        """Narrowest fluid gap between neighbouring pillars: along the axes for a pillar with
+        both mirror symmetries (exact), else the least signed distance from the home pillar to
+        the boundary samples of its eight neighbours (:func:`_sampled_gap`)."""
+        if self.shape.mirror_symmetric:
+            hx, hy = self.shape.half_extent()
+            return self.spacing - 2 * max(hx, hy)
+        return _sampled_gap(self.shape, self.spacing)
 
     def params(self) -> dict[str, Any]:
         return {"spacing": self.spacing, **self.shape.params()}
+
+
+#: Boundary samples per pillar of :func:`_sampled_gap` (plus the corners).
+GAP_SAMPLES = 4096
+
+
+@lru_cache(maxsize=256)
+def _sampled_gap(shape: Shape, spacing: float) -> float:
+    """Least signed distance from the pillar at the origin to the boundaries of the pillars at
+    ``spacing * (i, j)``, ``(i, j)`` in ``{-1, 0, 1}^2 \\ 0``, on :data:`GAP_SAMPLES` boundary
+    points and the corners (negative: they overlap). Between samples the true gap is smaller by
+    at most the sagitta of a sample chord, ``(perimeter / GAP_SAMPLES)^2 / (8 R)``."""
+    t = np.linspace(0.0, 2 * math.pi, GAP_SAMPLES, endpoint=False)
+    b = np.concatenate([shape.boundary(t).T, shape.corners()])
+    best = math.inf
+    for i, j in ((1, 0), (0, 1), (1, 1), (1, -1), (-1, 0), (0, -1), (-1, -1), (-1, 1)):
+        g, _ = shape.signed_distance(b + spacing * np.array([i, j]))
+        best = min(best, float(g.min()))
+    return best

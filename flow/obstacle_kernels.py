@@ -8,15 +8,19 @@ also accepts arrays ``x``, ``y`` (used by the vectorised ``Shape.signed_distance
 asserts they agree. ``params`` layouts:
 
 - circle: ``[r]``                          ``g = |x| - r``
-- ellipse: ``[semi_x, semi_y]``            nearest point by Eberly's root of
+- ellipse: ``[semi_x, semi_y, cos, sin]``  (semi-axes along the body axes, turned by the
+  angle whose cosine and sine close the array) nearest point by Eberly's root of
   ``G(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1`` (D. Eberly, *Distance from a point to an
   ellipse*, Geometric Tools 2013), solved for ``u = s + 1`` by safeguarded Newton to machine
   precision (the reference: plain bisection)
-- rounded square: ``[half_side, corner_radius]``  ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
+- rounded square: ``[half_side, corner_radius, cos, sin]``  (turned like the ellipse) ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
   with ``q = (|x|, |y|) - (half_side - r)`` (exact for a convex rounded box)
 - polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}]`` (counter-clockwise) exact distance to the
   nearest side; inside a side the sign is the side of its line, at a vertex it is + for a
   convex and - for a reflex vertex (the reference uses the even-odd crossing rule instead)
+
+A turned shape is evaluated in its body frame: the point turned back by the angle, the normal
+turned forward (:func:`_to_body`, :func:`_from_body`).
 
 Integrators take a shape as an integer kind (:data:`SHAPE_CIRCLE` ...) and its ``params``, and
 :func:`shape_gap` dispatches on the kind: a kernel that took the shape's function as an argument
@@ -102,8 +106,36 @@ def _ellipse_quadrant(e0, e1, y0, y1):
 
 
 @njit(cache=True)
+def _to_body(c, s, x, y):
+    """Point ``(x, y)`` turned by minus the angle with cosine ``c`` and sine ``s``."""
+    return c * x + s * y, -s * x + c * y
+
+
+@njit(cache=True)
+def _from_body(c, s, g, nx, ny):
+    """Gap and body-frame normal with the normal turned forward by the angle."""
+    return g, c * nx - s * ny, s * nx + c * ny
+
+
+def _to_body_reference(params, x, y):
+    c, s = float(params[2]), float(params[3])
+    return c * x + s * y, -s * x + c * y
+
+
+def _from_body_reference(params, g, nx, ny):
+    c, s = float(params[2]), float(params[3])
+    return g, c * nx - s * ny, s * nx + c * ny
+
+
+@njit(cache=True)
 def ellipse_gap(params, x, y):
-    sx, sy = params[0], params[1]
+    bx, by = _to_body(params[2], params[3], x, y)
+    g, nx, ny = _ellipse_gap_body(params[0], params[1], bx, by)
+    return _from_body(params[2], params[3], g, nx, ny)
+
+
+@njit(cache=True)
+def _ellipse_gap_body(sx, sy, x, y):
     swap = sy > sx
     e0, e1 = (sy, sx) if swap else (sx, sy)
     y0, y1 = (abs(y), abs(x)) if swap else (abs(x), abs(y))
@@ -123,6 +155,11 @@ def ellipse_gap(params, x, y):
 def ellipse_gap_reference(params, x, y):
     """NumPy reference: the same root by plain bisection, vectorised over points."""
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    x, y = _to_body_reference(params, x, y)
+    return _from_body_reference(params, *_ellipse_body_reference(params, x, y))
+
+
+def _ellipse_body_reference(params, x, y):
     sx, sy = float(params[0]), float(params[1])
     swap = sy > sx
     e0, e1 = (sy, sx) if swap else (sx, sy)
@@ -156,7 +193,13 @@ def ellipse_gap_reference(params, x, y):
 
 @njit(cache=True)
 def rounded_square_gap(params, x, y):
-    h, r = params[0], params[1]
+    bx, by = _to_body(params[2], params[3], x, y)
+    g, nx, ny = _rounded_square_body(params[0], params[1], bx, by)
+    return _from_body(params[2], params[3], g, nx, ny)
+
+
+@njit(cache=True)
+def _rounded_square_body(h, r, x, y):
     c = h - r
     qx, qy = abs(x) - c, abs(y) - c
     if qx > 0.0 and qy > 0.0:
@@ -171,6 +214,11 @@ def rounded_square_gap(params, x, y):
 
 def rounded_square_gap_reference(params, x, y):
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    x, y = _to_body_reference(params, x, y)
+    return _from_body_reference(params, *_rounded_square_body_reference(params, x, y))
+
+
+def _rounded_square_body_reference(params, x, y):
     h, r = float(params[0]), float(params[1])
     q = np.stack([np.abs(x), np.abs(y)]) - (h - r)
     outer = np.maximum(q, 0.0)
@@ -238,7 +286,8 @@ def polygon_gap_reference(params, x, y):
     rk = np.take_along_axis(r, k[..., None, None], axis=-2)[..., 0, :]
     tk = np.take_along_axis(t, k[..., None], axis=-1)[..., 0]
     d = np.sqrt(np.take_along_axis(d2, k[..., None], axis=-1)[..., 0])
-    crosses = (a[:, 1] > p[..., 1]) != (a[:, 1] + e[:, 1] > p[..., 1])
+    b = np.roll(a, -1, axis=0)  # not a + e: its rounding can miscount a ray through a vertex
+    crosses = (a[:, 1] > p[..., 1]) != (b[:, 1] > p[..., 1])
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = a[:, 0] + (p[..., 1] - a[:, 1]) * e[:, 0] / e[:, 1]
     inside = np.sum(crosses & (p[..., 0] < xc), axis=-1) % 2 == 1

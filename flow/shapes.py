@@ -8,9 +8,12 @@ units of the pillar diameter ``a``. New shapes subclass :class:`Shape` and regis
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 from typing import Any, Callable, ClassVar
 
 import numpy as np
@@ -63,6 +66,16 @@ class Shape(ABC):
     def params(self) -> dict[str, Any]:
         """Parameters that define the shape (for metadata, scenes, cache keys)."""
         return {"shape": self.kind, **asdict(self)}  # type: ignore[call-overload]
+
+    def digest(self) -> str:
+        """Hash of the geometry (16 hex digits): of :meth:`params`, and of the vertices for a
+        polygon read from a file, so a cache keyed on it follows the file's content."""
+        return _digest(self.params())
+
+    def corners(self) -> np.ndarray:
+        """Convex corners ``(k, 2)`` of the boundary (where the velocity gradient is singular
+        and the FEM mesh is graded); none for a curve with a tangent everywhere."""
+        return np.zeros((0, 2))
 
     def min_curvature_radius(self) -> float:
         """Smallest radius of curvature of the boundary (0 where it has corners). The generic
@@ -164,25 +177,34 @@ class Circle(Shape):
 
 @dataclass(frozen=True)
 class Ellipse(Shape):
-    """Axis-aligned elliptical pillar with semi-axes ``semi_x``, ``semi_y`` (units of ``a``)."""
+    """Elliptical pillar with semi-axes ``semi_x``, ``semi_y`` (units of ``a``) along its body
+    axes, turned counter-clockwise by ``angle`` (radians) about its centre."""
 
     kind: ClassVar[str] = "ellipse"
-    mirror_symmetric: ClassVar[bool] = True
     semi_x: float = 0.6
     semi_y: float = 0.4
+    angle: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("semi_x", self.semi_x)
         _positive("semi_y", self.semi_y)
+        _angle("angle", self.angle)
+
+    @property
+    def mirror_symmetric(self) -> bool:  # type: ignore[override]
+        return self.angle == 0.0
 
     def boundary(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         k = derivative % 4
         c, s = np.cos(t), np.sin(t)
-        return np.stack([self.semi_x * [c, -s, -c, s][k], self.semi_y * [s, c, -s, -c][k]])
+        body = np.stack([self.semi_x * [c, -s, -c, s][k], self.semi_y * [s, c, -s, -c][k]])
+        return _turn(body, self.angle)
 
     def half_extent(self) -> tuple[float, float]:
-        return (self.semi_x, self.semi_y)
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        a, b = self.semi_x, self.semi_y
+        return (math.hypot(a * c, b * s), math.hypot(a * s, b * c))
 
     def area(self) -> float:
         return math.pi * self.semi_x * self.semi_y
@@ -193,15 +215,32 @@ class Ellipse(Shape):
         return b * b / a
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
+        turn = self.angle
         if self.semi_x >= self.semi_y:
             e = occ.addEllipse(x0, y0, 0.0, self.semi_x, self.semi_y)
-        else:  # OCC wants the major radius first: rotate an x-major ellipse by 90 degrees
+        else:  # OCC wants the major radius first: an x-major ellipse turned by 90 degrees more
             e = occ.addEllipse(x0, y0, 0.0, self.semi_y, self.semi_x)
-            occ.rotate([(1, e)], x0, y0, 0.0, 0.0, 0.0, 1.0, math.pi / 2)
+            turn += math.pi / 2
+        if turn != 0.0:
+            occ.rotate([(1, e)], x0, y0, 0.0, 0.0, 0.0, 1.0, turn)
         return occ.addCurveLoop([e])
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
-        return ok.SHAPE_ELLIPSE, np.array([self.semi_x, self.semi_y])
+        return ok.SHAPE_ELLIPSE, np.array([self.semi_x, self.semi_y, math.cos(self.angle),
+                                           math.sin(self.angle)])
+
+
+def _angle(name: str, value: float) -> None:
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
+        raise ValueError(f"{name} must be a finite angle in radians, got {value!r}")
+
+
+def _turn(v: np.ndarray, angle: float) -> np.ndarray:
+    """Columns of ``v`` ``(2, n)`` turned counter-clockwise by ``angle`` (exact for 0)."""
+    if angle == 0.0:
+        return v
+    c, s = math.cos(angle), math.sin(angle)
+    return np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
 def _arclength_map(t: np.ndarray, perimeter: float) -> np.ndarray:
@@ -211,7 +250,8 @@ def _arclength_map(t: np.ndarray, perimeter: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RoundedSquare(Shape):
-    """Axis-aligned square of half-side ``half_side`` with corners rounded to ``corner_radius``.
+    """Square of half-side ``half_side`` with corners rounded to ``corner_radius``, turned
+    counter-clockwise by ``angle`` (radians; 0: sides along the axes).
 
     The boundary is C1 (four straight sides joined by quarter circles; the curvature jumps from
     0 to ``1/corner_radius``). Area ``(2 h)^2 - (4 - pi) r^2``. Parametrised by arc length,
@@ -219,11 +259,11 @@ class RoundedSquare(Shape):
     """
 
     kind: ClassVar[str] = "rounded_square"
-    mirror_symmetric: ClassVar[bool] = True
-    fourfold: ClassVar[bool] = True
+    fourfold: ClassVar[bool] = True  # a turned square is still invariant under 90 degrees
     smooth: ClassVar[bool] = False  # C1 only: the curvature jumps where arcs meet sides
     half_side: float = 0.5
     corner_radius: float = 0.1
+    angle: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("half_side", self.half_side)
@@ -231,6 +271,11 @@ class RoundedSquare(Shape):
         if not self.corner_radius < self.half_side:
             raise ValueError(f"corner_radius must lie in (0, half_side = {self.half_side:g}) "
                              f"(a circle is the fully rounded limit), got {self.corner_radius!r}")
+        _angle("angle", self.angle)
+
+    @property
+    def mirror_symmetric(self) -> bool:  # type: ignore[override]
+        return self.angle == 0.0
 
     @property
     def perimeter(self) -> float:
@@ -257,10 +302,13 @@ class RoundedSquare(Shape):
         else:
             raise ValueError(f"derivative must be 0, 1 or 2 for a rounded square, "
                              f"got {derivative!r}")
-        return _rotate_quarters(local, q)
+        return _turn(_rotate_quarters(local, q), self.angle)
 
     def half_extent(self) -> tuple[float, float]:
-        return (self.half_side, self.half_side)
+        c = self.half_side - self.corner_radius  # the arcs' centres, turned, plus the radius
+        centres = _turn(np.array([[c, -c, -c, c], [c, c, -c, -c]]), self.angle)
+        e = np.abs(centres).max(axis=1) + self.corner_radius
+        return (float(e[0]), float(e[1]))
 
     def area(self) -> float:
         return (2 * self.half_side) ** 2 - (4 - math.pi) * self.corner_radius**2
@@ -273,14 +321,17 @@ class RoundedSquare(Shape):
         return self._reference_distance(ok.rounded_square_gap_reference, points)
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
-        return ok.SHAPE_ROUNDED, np.array([self.half_side, self.corner_radius])
+        return ok.SHAPE_ROUNDED, np.array([self.half_side, self.corner_radius,
+                                           math.cos(self.angle), math.sin(self.angle)])
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
-        """Four OCC lines and four circle arcs, counter-clockwise from ``(h, -c)``."""
+        """Four OCC lines and four circle arcs, counter-clockwise from ``(h, -c)`` (turned)."""
         h, c = self.half_side, self.half_side - self.corner_radius
         curves = []
         for k in range(4):
-            rot = lambda x, y: _rotate_point(x, y, k)
+            def rot(x, y, k=k):
+                p = _turn(np.array([_rotate_point(x, y, k)]).T, self.angle)
+                return float(p[0, 0]), float(p[1, 0])
             p = [occ.addPoint(x0 + px, y0 + py, 0.0, mesh_size)
                  for px, py in (rot(h, -c), rot(h, c), rot(c, c))]
             curves.append((p[0], p[1], p[2]))
@@ -306,45 +357,43 @@ def _rotate_quarters(v: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-@dataclass(frozen=True)
-class Polygon(Shape):
-    """Closed simple polygon, vertices ``((x, y), ...)`` counter-clockwise around the origin.
+class Polygonal(Shape):
+    """A closed simple polygon, counter-clockwise around the origin (its vertices from
+    :meth:`_vertices`): the geometry every polygonal shape shares.
 
-    Not smooth (``smooth = False``): corners make the velocity singular there, so smooth-boundary
-    solvers refuse it; the FEM mesher and contact accept it. The parametrisation is by arc
-    length from vertex 0 (its second derivative is zero on every side). The symmetry flags are
-    False: a particular polygon may be symmetric, but nothing relies on it. Lengths in units of
-    ``a``; the default is the equilateral triangle inscribed in a circle of diameter ``a``.
+    Not smooth (``smooth = False``): corners make the velocity gradient singular there, so
+    smooth-boundary solvers refuse it; the FEM mesher (graded toward the convex corners,
+    :meth:`corners`) and contact accept it. The parametrisation is by arc length from vertex 0
+    (its second derivative is zero on every side). The symmetry flags are False: a particular
+    polygon may be symmetric, but nothing relies on it.
     """
 
-    kind: ClassVar[str] = "polygon"
     smooth: ClassVar[bool] = False
-    vertices: tuple[tuple[float, float], ...] = tuple(
-        (0.5 * math.cos(a), 0.5 * math.sin(a)) for a in (math.pi / 2, 7 * math.pi / 6,
-                                                          11 * math.pi / 6))
+    #: Turning angle (degrees) above which a convex vertex is a corner the mesh grades toward
+    #: (below it the vertex is a chord joint of a sampled curve, e.g. from a ``.geo`` file).
+    CORNER_TURN: ClassVar[float] = 10.0
 
-    def __post_init__(self) -> None:
-        try:
-            v = np.asarray(self.vertices, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"vertices must be a list of (x, y) pairs, "
-                             f"got {self.vertices!r}") from exc
-        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
-            raise ValueError(f"vertices must be >= 3 finite (x, y) pairs, got {self.vertices!r}")
-        object.__setattr__(self, "vertices", tuple((float(x), float(y)) for x, y in v))
-        e = np.roll(v, -1, axis=0) - v
-        if np.any(np.hypot(e[:, 0], e[:, 1]) == 0):
-            raise ValueError("vertices must not repeat consecutively (zero-length side)")
-        if _shoelace(v) <= 0:
-            raise ValueError("vertices must be counter-clockwise (positive signed area)")
-        if _self_intersecting(v):
-            raise ValueError("vertices must form a simple polygon (sides must not cross)")
-        if self.signed_distance(np.zeros((1, 2)))[0][0] >= 0:
-            raise ValueError("vertices must enclose the pillar centre (0, 0) strictly")
+    @abstractmethod
+    def _vertices(self) -> np.ndarray:
+        """Vertices ``(n, 2)``, counter-clockwise."""
 
     @property
     def _v(self) -> np.ndarray:
-        return np.asarray(self.vertices, dtype=float)
+        return self._vertices()
+
+    def _check_polygon(self, name: str) -> None:
+        v = self._v
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} must be >= 3 finite (x, y) pairs, got shape {v.shape}")
+        e = np.roll(v, -1, axis=0) - v
+        if np.any(np.hypot(e[:, 0], e[:, 1]) == 0):
+            raise ValueError(f"{name} must not repeat consecutively (zero-length side)")
+        if _shoelace(v) <= 0:
+            raise ValueError(f"{name} must be counter-clockwise (positive signed area)")
+        if _self_intersecting(v):
+            raise ValueError(f"{name} must form a simple polygon (sides must not cross)")
+        if self.signed_distance(np.zeros((1, 2)))[0][0] >= 0:
+            raise ValueError(f"{name} must enclose the pillar centre (0, 0) strictly")
 
     @property
     def perimeter(self) -> float:
@@ -376,20 +425,236 @@ class Polygon(Shape):
     def min_curvature_radius(self) -> float:
         return 0.0  # the corners
 
-    def params(self) -> dict[str, Any]:
-        return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}
+    def corners(self) -> np.ndarray:
+        v = self._v
+        a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+        turn = np.degrees(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+                                     np.sum(a * b, axis=1)))
+        return v[turn > self.CORNER_TURN]
 
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.polygon_gap_reference, points)
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
-        return ok.SHAPE_POLYGON, np.concatenate([[len(self.vertices)], self._v.ravel()])
+        return ok.SHAPE_POLYGON, np.concatenate([[len(self._v)], self._v.ravel()])
+
+    def digest(self) -> str:
+        return _digest(self.params(), self._v)
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
-        pts = [occ.addPoint(x0 + x, y0 + y, 0.0, mesh_size) for x, y in self.vertices]
+        pts = [occ.addPoint(x0 + x, y0 + y, 0.0, mesh_size) for x, y in self._v]
         n = len(pts)
         return occ.addCurveLoop([occ.addLine(pts[i], pts[(i + 1) % n]) for i in range(n)])
+
+
+@dataclass(frozen=True)
+class Polygon(Polygonal):
+    """Closed simple polygon, vertices ``((x, y), ...)`` counter-clockwise around the origin
+    (see :class:`Polygonal`). Lengths in units of ``a``; the default is the equilateral
+    triangle inscribed in a circle of diameter ``a``, pointing along +y.
+    """
+
+    kind: ClassVar[str] = "polygon"
+    vertices: tuple[tuple[float, float], ...] = tuple(
+        (0.5 * math.cos(a), 0.5 * math.sin(a)) for a in (math.pi / 2, 7 * math.pi / 6,
+                                                          11 * math.pi / 6))
+
+    def __post_init__(self) -> None:
+        try:
+            v = np.asarray(self.vertices, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"vertices must be a list of (x, y) pairs, "
+                             f"got {self.vertices!r}") from exc
+        if v.ndim != 2 or v.shape[1] != 2:
+            raise ValueError(f"vertices must be >= 3 finite (x, y) pairs, got {self.vertices!r}")
+        object.__setattr__(self, "vertices", tuple((float(x), float(y)) for x, y in v))
+        self._check_polygon("vertices")
+
+    def _vertices(self) -> np.ndarray:
+        return np.asarray(self.vertices, dtype=float)
+
+    def params(self) -> dict[str, Any]:
+        return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}
+
+
+@dataclass(frozen=True)
+class RegularPolygon(Polygonal):
+    """Regular polygon of ``sides`` sides inscribed in a circle of diameter ``diameter``
+    (units of ``a``), vertex 0 at the angle ``pi/2 + angle`` (default: pointing along +y;
+    the triangle of deterministic lateral displacement arrays is ``sides = 3``)."""
+
+    kind: ClassVar[str] = "regular_polygon"
+    sides: int = 3
+    diameter: float = 1.0
+    angle: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.sides, bool) or not isinstance(self.sides, (int, np.integer)) \
+                or not 3 <= self.sides <= 1000:
+            raise ValueError(f"sides must be an integer in [3, 1000], got {self.sides!r}")
+        _positive("diameter", self.diameter)
+        _angle("angle", self.angle)
+
+    def _vertices(self) -> np.ndarray:
+        a = math.pi / 2 + self.angle + 2 * math.pi * np.arange(self.sides) / self.sides
+        return 0.5 * self.diameter * np.column_stack([np.cos(a), np.sin(a)])
+
+
+class _FileOutline(Polygonal):
+    """A polygon read from a user's file (see :class:`PolylineFile`, :class:`GeoFile`).
+
+    ``scale`` multiplies the file's coordinates into units of ``a``; with ``centre`` the
+    outline is shifted so that its area centroid is the pillar centre. Clockwise outlines are
+    reversed. The vertices are read once, at construction; :meth:`digest` hashes them, so a
+    cached flow table follows the file's content, not its name.
+    """
+
+    file: str
+    scale: float
+    centre: bool
+
+    def _prepare(self, raw: np.ndarray) -> None:
+        _positive("scale", self.scale)
+        v = np.asarray(raw, dtype=float) * self.scale
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+            raise ValueError(f"file {self.file!r} must hold >= 3 (x, y) points, "
+                             f"got shape {v.shape}")
+        if len(v) > 3 and np.allclose(v[0], v[-1]):
+            v = v[:-1]  # a closed outline repeats its first point
+        if _shoelace(v) < 0:
+            v = v[::-1]
+        if self.centre:
+            v = v - _centroid(v)
+        object.__setattr__(self, "_outline", np.ascontiguousarray(v))
+        self._check_polygon(f"the outline in file {self.file!r}")
+
+    def _vertices(self) -> np.ndarray:
+        return self._outline
+
+
+@dataclass(frozen=True)
+class PolylineFile(_FileOutline):
+    """A closed polyline from a text file: two columns ``x y`` (``#`` comments; the first point
+    may be repeated at the end), read with :func:`numpy.loadtxt`."""
+
+    kind: ClassVar[str] = "polyline"
+    file: str = ""
+    scale: float = 1.0
+    centre: bool = True
+
+    def __post_init__(self) -> None:
+        path = _user_file("file", self.file, (".txt", ".dat", ".csv", ".xy", ""))
+        try:
+            raw = np.loadtxt(path, comments="#", delimiter="," if path.suffix == ".csv" else None,
+                             ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"file {self.file!r} must hold two numeric columns x y: "
+                             f"{exc}") from exc
+        self._prepare(raw)
+
+
+@dataclass(frozen=True)
+class GeoFile(_FileOutline):
+    """The outline of a gmsh ``.geo`` file: its curves meshed by gmsh with elements at most
+    ``resolution`` long (units of ``a`` after ``scale``) and walked into one closed polygon.
+
+    The file must define the pillar's boundary as curves forming one closed loop (points,
+    lines, circle arcs, splines ...; surfaces and other loops are not allowed). A curved
+    boundary becomes its chords: their sagitta ``resolution^2 / (8 R)`` at curvature radius
+    ``R`` is the geometric error (3e-6 a at the default and ``R = a/2``).
+    """
+
+    kind: ClassVar[str] = "geo"
+    file: str = ""
+    scale: float = 1.0
+    centre: bool = True
+    resolution: float = 0.005
+
+    def __post_init__(self) -> None:
+        path = _user_file("file", self.file, (".geo",))
+        _positive("resolution", self.resolution)
+        self._prepare(_geo_outline(path, self.resolution / self.scale))
+
+
+def _user_file(name: str, file: str, suffixes: tuple[str, ...]) -> Path:
+    if not isinstance(file, str) or not file:
+        raise ValueError(f"{name} must be the path of an outline file, got {file!r}")
+    path = Path(file).expanduser()
+    if not path.is_file():
+        raise ValueError(f"{name} {file!r} does not exist (relative paths are read from the "
+                         f"working directory {Path.cwd()})")
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(f"{name} {file!r} must end in one of {[x for x in suffixes if x]}")
+    return path
+
+
+def _geo_outline(path: Path, size: float) -> np.ndarray:
+    """Ordered boundary nodes of the closed curve loop of a ``.geo`` file (gmsh 1D mesh)."""
+    import gmsh
+
+    from .mesh import _GMSH_LOCK
+
+    with _GMSH_LOCK:
+        gmsh.initialize(interruptible=False)
+        try:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.open(str(path))
+            gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+            gmsh.option.setNumber("Mesh.MeshSizeMin", 0.0)
+            gmsh.model.mesh.generate(1)
+            tags, coords, _ = gmsh.model.mesh.getNodes(1, -1, includeBoundary=True)
+            xyz = dict(zip(tags.tolist(), coords.reshape(-1, 3)[:, :2]))
+            edges = []
+            for dim, tag in gmsh.model.getEntities(1):
+                types, _, nodes = gmsh.model.mesh.getElements(dim, tag)
+                for ty, nd in zip(types, nodes):
+                    if ty != 1:
+                        raise ValueError(f"unexpected element type {ty}")
+                    edges.extend(np.asarray(nd, dtype=np.int64).reshape(-1, 2).tolist())
+        except Exception as exc:  # gmsh raises bare Exception
+            raise ValueError(f"file {str(path)!r}: gmsh could not mesh its curves ({exc})") from exc
+        finally:
+            gmsh.finalize()
+    return _walk_loop(edges, xyz, str(path))
+
+
+def _walk_loop(edges: list, xyz: dict, what: str) -> np.ndarray:
+    """Points of the single closed loop formed by ``edges`` (node pairs), in order."""
+    nbr: dict[int, list[int]] = {}
+    for a, b in edges:
+        nbr.setdefault(a, []).append(b)
+        nbr.setdefault(b, []).append(a)
+    if not nbr or any(len(v) != 2 for v in nbr.values()):
+        raise ValueError(f"file {what!r}: its curves must form one closed loop (every point "
+                         f"joined to exactly two others)")
+    start = next(iter(nbr))
+    order, prev, cur = [start], None, start
+    while True:
+        nxt = nbr[cur][0] if nbr[cur][0] != prev else nbr[cur][1]
+        if nxt == start:
+            break
+        order.append(nxt)
+        prev, cur = cur, nxt
+    if len(order) != len(nbr):
+        raise ValueError(f"file {what!r}: its curves form {len(nbr) - len(order) and 'more than'} "
+                         f"one loop; the pillar must be one closed curve")
+    return np.array([xyz[k] for k in order])
+
+
+def _centroid(v: np.ndarray) -> np.ndarray:
+    x, y = v[:, 0], v[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    a = 0.5 * cross.sum()
+    return np.array([np.sum((x + np.roll(x, -1)) * cross), np.sum((y + np.roll(y, -1)) * cross)]
+                    ) / (6 * a)
+
+
+def _digest(params: dict, vertices: np.ndarray | None = None) -> str:
+    h = hashlib.sha256(json.dumps(params, sort_keys=True).encode())
+    if vertices is not None:
+        h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
 
 
 def _shoelace(v: np.ndarray) -> float:
@@ -425,7 +690,8 @@ def _disjoint_collinear(p0, p1, q0, q1) -> bool:
 
 #: Shapes by their scene key.
 SHAPES: dict[str, type[Shape]] = {cls.kind: cls for cls in (Circle, Ellipse, RoundedSquare,
-                                                           Polygon)}
+                                                           Polygon, RegularPolygon,
+                                                           PolylineFile, GeoFile)}
 
 
 def make_shape(kind: str = "circle", **params: Any) -> Shape:

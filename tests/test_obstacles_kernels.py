@@ -5,11 +5,15 @@ import numpy as np
 import pytest
 
 from flow import obstacle_kernels as ok
-from flow.shapes import Circle, Ellipse, Polygon, RoundedSquare
+from flow.shapes import Circle, Ellipse, Polygon, RegularPolygon, RoundedSquare
+from shape_examples import example_shape
 
 ARROW = ((0.0, -0.45), (0.45, 0.4), (0.0, 0.1), (-0.45, 0.4))
 SHAPES = [Circle(), Circle(0.3), Ellipse(), Ellipse(0.3, 0.45), Ellipse(0.5, 0.02),
-          RoundedSquare(), RoundedSquare(0.45, 0.44), Polygon(), Polygon(ARROW)]
+          RoundedSquare(), RoundedSquare(0.45, 0.44), Polygon(), Polygon(ARROW),
+          Ellipse(0.6, 0.3, 0.7), Ellipse(0.2, 0.5, -2.0), RoundedSquare(0.45, 0.1, 0.4),
+          RegularPolygon(3, 1.0, 0.26), RegularPolygon(6), example_shape("polyline"),
+          example_shape("geo")]
 IDS = [f"{s.kind}{i}" for i, s in enumerate(SHAPES)]
 
 
@@ -51,7 +55,9 @@ def test_ellipse_nearest_point_to_machine_precision(shape):
     pts = _hard_points(shape, n=20000)[:-20]  # far points: relative precision only
     g, n = np.empty(len(pts)), np.empty_like(pts)
     ok.gaps(kind, params, pts, g, n)
-    q = pts - g[:, None] * n
+    c, s = math.cos(shape.angle), math.sin(shape.angle)  # body frame of a turned ellipse
+    turn = np.array([[c, s], [-s, c]])
+    q, n = (pts - g[:, None] * n) @ turn.T, n @ turn.T
     a, b = shape.semi_x, shape.semi_y
     assert np.abs((q[:, 0] / a) ** 2 + (q[:, 1] / b) ** 2 - 1).max() < 1e-14 * max(a, b) / min(a, b)
     grad = np.column_stack([q[:, 0] / a**2, q[:, 1] / b**2])

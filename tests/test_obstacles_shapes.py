@@ -9,12 +9,25 @@ from flow import fem
 from flow import obstacle_kernels as ok
 from flow.lattice import Lattice
 from flow.mesh import MeshSizes, build_cell_mesh
-from flow.shapes import SHAPES, Circle, Ellipse, Polygon, RoundedSquare, make_shape
+from flow.shapes import (
+    SHAPES,
+    Circle,
+    Ellipse,
+    GeoFile,
+    Polygon,
+    PolylineFile,
+    RegularPolygon,
+    RoundedSquare,
+    make_shape,
+)
+from shape_examples import example_shape
 
 ARROW = ((0.0, -0.45), (0.45, 0.4), (0.0, 0.1), (-0.45, 0.4))  # non-convex, one reflex vertex
 SHAPE_CASES = [Circle(), Ellipse(), Ellipse(0.3, 0.45), RoundedSquare(), RoundedSquare(0.45, 0.3),
                Polygon(), Polygon(ARROW), Polygon(((0.5, -0.5), (0.5, 0.5), (-0.5, 0.5),
-                                                    (-0.5, -0.5)))]
+                                                    (-0.5, -0.5))),
+               Ellipse(0.6, 0.3, 0.7), RoundedSquare(0.45, 0.1, -0.4), RegularPolygon(5, 0.9, 0.2),
+               example_shape("polyline"), example_shape("geo")]
 IDS = [f"{s.kind}{i}" for i, s in enumerate(SHAPE_CASES)]
 N_DENSE = 40000
 
@@ -97,14 +110,17 @@ def test_area_closed_forms():
 def test_flags():
     assert all(cls.smooth for cls in (Circle, Ellipse))
     assert not Polygon.smooth and not RoundedSquare.smooth  # corners; curvature jumps
-    assert RoundedSquare.fourfold and RoundedSquare.mirror_symmetric
-    assert not (Polygon.fourfold or Polygon.mirror_symmetric)
+    assert RoundedSquare.fourfold and RoundedSquare().mirror_symmetric
+    assert not (Polygon.fourfold or Polygon().mirror_symmetric)
+    assert Ellipse().mirror_symmetric and not Ellipse(angle=0.3).mirror_symmetric
+    assert RoundedSquare(angle=0.3).fourfold and not RoundedSquare(angle=0.3).mirror_symmetric
+    assert not any(c.smooth for c in (RegularPolygon, PolylineFile, GeoFile))
 
 
 @pytest.mark.parametrize("kind", sorted(SHAPES))
 def test_registry_round_trip_and_kernel(kind):
     """Every registered shape rebuilds from its parameters and provides a distance kernel."""
-    shape = SHAPES[kind]()
+    shape = example_shape(kind)
     params = dict(shape.params())
     assert make_shape(params.pop("shape"), **params) == shape
     kind, data = shape.distance_kernel()
