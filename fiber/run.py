@@ -5,6 +5,8 @@ The one place that picks the stepper, so neither :mod:`fiber.integrate` nor
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from .contact.stepper import ContactStepper, contact_stepper_for, obstacle_flow
@@ -54,11 +56,14 @@ def scene_from_dict(d: dict) -> Scene:
 
 
 def load_scene(path) -> Scene:
-    """:func:`scene_from_dict` of a TOML file."""
+    """:func:`scene_from_dict` of a TOML file (an outline ``[obstacles] file`` is read
+    relative to the scene file, :func:`fiber.scene.resolve_files`)."""
     import tomllib
 
+    from .scene import resolve_files
+
     with open(path, "rb") as fh:
-        return scene_from_dict(tomllib.load(fh))
+        return scene_from_dict(resolve_files(tomllib.load(fh), Path(path).parent))
 
 
 def simulate(scene: Scene) -> Trajectory:

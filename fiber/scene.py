@@ -107,7 +107,9 @@ class Flow:
         _check(self.kind in FLOW_KINDS, "flow.kind", f"one of {FLOW_KINDS}", self.kind)
         _check(0 <= self.mu_bar < math.inf, "flow.mu_bar", ">= 0 and finite", self.mu_bar)
         _check(math.isfinite(self.theta), "flow.theta", "finite", self.theta)
-        _check(self.spacing > 1.0, "flow.spacing", "> 1 (pillars may not overlap)", self.spacing)
+        _check(self.spacing > 0.0, "flow.spacing", "> 0 (and wide enough that pillars do not "
+               "overlap: obstacles.spacing, which must equal it, is checked against the shape)",
+               self.spacing)
         _check(isinstance(self.table_grid, int) and not isinstance(self.table_grid, bool)
                and 8 <= self.table_grid <= 4096, "flow.table_grid", "an integer in [8, 4096]",
                self.table_grid)
@@ -136,6 +138,17 @@ def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
 
     return LatticeFlow(cached_table(lattice or Lattice(flow.spacing), flow.table_grid),
                        flow.theta)
+
+
+def resolve_files(d: dict[str, Any], base: Path) -> dict[str, Any]:
+    """The scene tables ``d`` with a relative ``[obstacles] file`` (a pillar outline) made
+    relative to ``base``, the scene file's folder, as a user writing the scene expects."""
+    ob = d.get("obstacles")
+    if isinstance(ob, dict) and isinstance(ob.get("file"), str):
+        path = Path(ob["file"]).expanduser()
+        if not path.is_absolute():
+            d = {**d, "obstacles": {**ob, "file": str((Path(base) / path).resolve())}}
+    return d
 
 
 def check_run_times(integ) -> None:
@@ -246,7 +259,7 @@ class Scene:
     @classmethod
     def load(cls, path: str | Path) -> Scene:
         with open(path, "rb") as fh:
-            return cls.from_dict(tomllib.load(fh))
+            return cls.from_dict(resolve_files(tomllib.load(fh), Path(path).parent))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         out = {f.name: {g.name: getattr(getattr(self, f.name), g.name)

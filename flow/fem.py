@@ -15,6 +15,7 @@ Drag per pillar ``D = F / (mu U) = G S^2 / (mu U)`` with ``U`` the superficial v
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from dataclasses import dataclass, replace
@@ -94,9 +95,14 @@ class FEMSolution(CellSolution):
         return max(f.divergence_error for f in self.fields)
 
     def unit_velocity(self, f: FEMField, pts: np.ndarray) -> np.ndarray:
-        """Stored unit field ``f`` at fluid points ``pts`` ``(n, 2)`` of the centre cell."""
-        P = probe_matrix(self.basis_u, pts)
-        return (P @ f.u).reshape(2, pts.shape[0]).T
+        """Stored unit field ``f`` at fluid points ``pts`` ``(n, 2)`` of the centre cell (the
+        probe matrix of the last point set is kept: the unit solves share it)."""
+        pts = np.ascontiguousarray(pts, dtype=float)
+        key = hashlib.sha1(pts.tobytes()).hexdigest() + str(pts.shape)
+        if getattr(self, "_probe_key", None) != key:
+            self._probe = probe_matrix(self.basis_u, pts)
+            self._probe_key = key
+        return (self._probe @ f.u).reshape(2, pts.shape[0]).T
 
 
 def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None,

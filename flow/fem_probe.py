@@ -23,16 +23,29 @@ def probe_matrix(basis: Basis, pts: np.ndarray, candidates: int = 8) -> sp.csr_m
         from scipy.spatial import cKDTree
         object.__setattr__(mesh, "_postarray_tree",
                            cKDTree(mesh.doflocs[:, mesh.t].mean(axis=1).T))
-    _, cand = mesh._postarray_tree.query(pts, k=min(candidates, mesh.t.shape[1]))
     nodes = mesh.doflocs[:, mesh.dofs.element_dofs]  # (2, 6, nt): vertices, then edges
     best = np.full(pts.shape[0], -1)
     best_out = np.full(pts.shape[0], np.inf)
     best_X = np.zeros((2, pts.shape[0]))
-    for j in range(cand.shape[1]):
-        X, outside = _inverse_p2(nodes[:, :, cand[:, j]], pts.T)
-        better = outside < best_out - 1e-14
-        best[better], best_out[better] = cand[better, j], outside[better]
-        best_X[:, better] = X[:, better]
+    done = 0
+    for k in (candidates, 8 * candidates, 64 * candidates):  # more for points not yet found
+        k = min(k, mesh.t.shape[1])  # (beside a large element, many small ones may be nearer)
+        left = np.nonzero(best_out > 1e-9)[0]
+        if left.size == 0 or done >= k:
+            break
+        _, cand = mesh._postarray_tree.query(pts[left], k=k)
+        cand = np.atleast_2d(cand)
+        for j in range(done, k):
+            sub = np.nonzero(best_out[left] > 0)[0]  # points not yet inside an element
+            if sub.size == 0:
+                break
+            todo = left[sub]
+            X, outside = _inverse_p2(nodes[:, :, cand[sub, j]], pts[todo].T)
+            better = outside < best_out[todo] - 1e-14
+            sel = todo[better]
+            best[sel], best_out[sel] = cand[sub[better], j], outside[better]
+            best_X[:, sel] = X[:, better]
+        done = k
     if np.any(best_out > 1e-9):
         raise ValueError(f"{int(np.sum(best_out > 1e-9))} point(s) are outside the mesh")
     X = best_X[:, :, None]
@@ -72,6 +85,8 @@ def _inverse_p2(nodes: np.ndarray, x: np.ndarray, iters: int = 12) -> tuple[np.n
         dx = (Jn[:, 1, 1] * r[0] - Jn[:, 0, 1] * r[1]) / det
         dy = (-Jn[:, 1, 0] * r[0] + Jn[:, 0, 0] * r[1]) / det
         X = X - np.clip(np.stack([dx, dy]), -1.0, 1.0)
+        if np.max(np.abs(dx), initial=0.0) < 1e-15 and np.max(np.abs(dy), initial=0.0) < 1e-15:
+            break  # affine elements: exact after the first step
     phi, _ = _p2_shape(X)
     res = np.hypot(*(np.einsum("dkn,kn->dn", nodes, phi) - x))
     scale = np.hypot(*(v[:, 1] - v[:, 0]))

@@ -27,14 +27,31 @@ class MeshSizes:
     Near the pillar the size is ``h * wall_ratio``, reduced where needed so that at ``h = 0.1``
     the narrowest gap holds ``gap_cells`` elements; it grows linearly with the distance from
     the surface to ``h * max(1, S / 3)`` at distance ``max(grade, S / 3)`` (dilute cells are
-    large and smooth far from the pillar). All sizes scale with ``h``: a sequence of ``h`` is a
-    self-similar mesh family, as a convergence-order fit needs.
+    large and smooth far from the pillar). At the pillar's convex corners
+    (:meth:`flow.shapes.Shape.corners`), where the velocity gradient is singular, the size falls
+    further: at distance ``d`` from a corner it is ``near (d / corner_reach)^(1 - corner_beta)``,
+    at least ``corner_ratio`` times the wall size ``near`` (``corner_ratio = 1``: no corner
+    grading). This is the classical grading toward a singularity ``u ~ r^lambda`` (Babuska,
+    Kellogg & Pitkaranta, Numer. Math. 33, 1979): with ``beta < lambda / p`` a P``p`` solve keeps
+    its rate; the corners of a pillar have ``lambda`` from 0.54 (a 60-degree tip) up. All sizes scale with ``h``: a
+    sequence of ``h`` is a self-similar mesh family, as a convergence-order fit needs.
     """
 
     h: float
     wall_ratio: float = 0.3
     gap_cells: float = 10.0
     grade: float = 0.5
+    corner_ratio: float = 1.0
+    corner_reach: float = 0.15
+    corner_beta: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.corner_ratio, (int, float)) and 0 < self.corner_ratio <= 1):
+            raise ValueError(f"corner_ratio must be a number in (0, 1] (1: no corner grading), "
+                             f"got {self.corner_ratio!r}")
+        if not (isinstance(self.corner_reach, (int, float)) and self.corner_reach > 0):
+            raise ValueError(f"corner_reach must be a number > 0 (units of a), "
+                             f"got {self.corner_reach!r}")
 
     def near(self, lattice: Lattice) -> float:
         return self.h * min(self.wall_ratio, lattice.min_gap / (self.gap_cells * 0.1))
@@ -130,10 +147,36 @@ def _size_field(gmsh, pillar: list[int], lattice: Lattice, sizes: MeshSizes) -> 
     f.setNumber(thr, "SizeMax", size_max)
     f.setNumber(thr, "DistMin", 0.0)
     f.setNumber(thr, "DistMax", dist_max)
+    corners = _corner_points(gmsh, lattice) if sizes.corner_ratio < 1 else []
+    if corners:
+        cdist = f.add("Distance")
+        f.setNumbers(cdist, "PointsList", corners)
+        near, reach = sizes.near(lattice), sizes.corner_reach
+        floor = near * sizes.corner_ratio
+        grade = f.add("MathEval")  # near (d / reach)^(1 - beta), at least the floor
+        f.setString(grade, "F", f"Max({floor!r}, {near!r} * (F{cdist} / {reach!r})^"
+                                f"{1 - sizes.corner_beta!r})")
+        both = f.add("Min")
+        f.setNumbers(both, "FieldsList", [thr, grade])
+        thr = both
     f.setAsBackgroundMesh(thr)
     for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints", "MeshSizeFromCurvature"):
         gmsh.option.setNumber(f"Mesh.{opt}", 0)
     gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay: well-shaped triangles
+
+
+def _corner_points(gmsh, lattice: Lattice) -> list[int]:
+    """gmsh point tags at the pillar's convex corners (after the boolean cut)."""
+    corners = lattice.shape.corners()
+    tags = []
+    tol = 1e-7 * lattice.spacing
+    for _, tag in gmsh.model.getEntities(0):
+        x, y, _ = gmsh.model.getValue(0, tag, [])
+        if corners.size and np.min(np.hypot(corners[:, 0] - x, corners[:, 1] - y)) < tol:
+            tags.append(tag)
+    if len(tags) != len(corners):
+        raise RuntimeError(f"found {len(tags)} of the pillar's {len(corners)} corners in the model")
+    return tags
 
 
 def _extract(gmsh) -> tuple[np.ndarray, np.ndarray]:

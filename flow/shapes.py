@@ -68,8 +68,8 @@ class Shape(ABC):
         return {"shape": self.kind, **asdict(self)}  # type: ignore[call-overload]
 
     def digest(self) -> str:
-        """Hash of the geometry (16 hex digits): of :meth:`params`, and of the vertices for a
-        polygon read from a file, so a cache keyed on it follows the file's content."""
+        """Hash of the geometry (16 hex digits): of :meth:`params`; of the vertices for a polygon
+        (:class:`Polygonal`), so a cache keyed on it follows an outline file's content."""
         return _digest(self.params())
 
     def corners(self) -> np.ndarray:
@@ -440,7 +440,9 @@ class Polygonal(Shape):
         return ok.SHAPE_POLYGON, np.concatenate([[len(self._v)], self._v.ravel()])
 
     def digest(self) -> str:
-        return _digest(self.params(), self._v)
+        """Hash of the vertices alone: a polygon is the same geometry whatever it was read
+        from (a copied outline file, or :class:`Polygon` of the same vertices)."""
+        return _digest({"polygon": True}, self._v)
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
         pts = [occ.addPoint(x0 + x, y0 + y, 0.0, mesh_size) for x, y in self._v]
@@ -687,6 +689,9 @@ def _disjoint_collinear(p0, p1, q0, q1) -> bool:
             return True
     return False
 
+
+#: Shape kinds read from a user's file (a stored table keeps their vertices instead).
+FILE_KINDS = ("polyline", "geo")
 
 #: Shapes by their scene key.
 SHAPES: dict[str, type[Shape]] = {cls.kind: cls for cls in (Circle, Ellipse, RoundedSquare,

@@ -87,10 +87,22 @@ class CellSolution:
 
 
 def signed_distance(shape, pts: np.ndarray, chunk: int = 4096):
-    """``shape.signed_distance`` in chunks (the generic one holds an ``n x 512`` array)."""
-    pts = np.atleast_2d(pts)
+    """Signed distance and normal of ``pts`` ``(n, 2)`` to ``shape``: its numba kernel
+    (:func:`flow.obstacle_kernels.gaps`; a test holds it to the NumPy reference), or, for a
+    shape without one, ``shape.signed_distance`` in chunks (the generic one holds an
+    ``n x 512`` array)."""
+    from . import obstacle_kernels as ok
+
+    pts = np.ascontiguousarray(np.atleast_2d(pts), dtype=float)
     g = np.empty(pts.shape[0])
     n = np.empty_like(pts)
+    try:
+        kind, params = shape.distance_kernel()
+    except NotImplementedError:
+        kind = None
+    if kind in ok.SHAPE_REFERENCES:
+        ok.gaps(kind, np.ascontiguousarray(params, dtype=float), pts, g, n)
+        return g, n
     for i in range(0, pts.shape[0], chunk):
         g[i:i + chunk], n[i:i + chunk] = shape.signed_distance(pts[i:i + chunk])
     return g, n

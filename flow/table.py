@@ -1,4 +1,9 @@
-"""Tabulated cell flow: build from the BEM solve, store, cache, and look up from numba.
+"""Tabulated cell flow: build from a cell solve, store, cache, and look up from numba.
+
+The solve is the boundary-integral one (:mod:`flow.bem`, spectrally accurate) for a smooth
+pillar, and the Taylor-Hood finite-element one (:mod:`flow.fem`) on a mesh graded toward the
+corners and gaps where the BEM does not apply (corners, curvature jumps, user outlines):
+:func:`table_method`. Everything after the solve is shared.
 
 A :class:`FlowTable` holds the unit solves (mean pressure gradient along x, and along y unless
 the pillar is 4-fold and mirror symmetric, when the y solve is the x solve rotated by 90
@@ -19,13 +24,14 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from . import table_kernels as TK
 from .field import INTERPOLANT_KINDS, VelocityField
 from .lattice import Lattice
+from .shapes import FILE_KINDS
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +48,23 @@ BAND_W, BAND_EXTENT, BAND_DR = 5.0, 7.0, 0.5
 TABLE_NO_SLIP = 1e-8
 #: Samples of the star-shaped radius ``R(theta)`` over a full turn.
 N_RADIUS = 4096
+#: Cell solvers a table can be built from (:func:`table_method` picks one per pillar).
+TABLE_METHODS = ("bem", "fem")
+
+
+def fem_table_sizes():
+    """The FEM mesh of a table built by FEM: ``h = 0.04`` with the corner grading of
+    :class:`flow.mesh.MeshSizes` down to 1e-3 of the wall size (measured on the triangle at
+    ``lambda/a = 1.2``: drag within 1e-5 of the ``h = 0.02`` solve, against 5e-3 ungraded)."""
+    from .mesh import MeshSizes
+
+    return MeshSizes(0.04, corner_ratio=1e-3)
+
+
+def table_method(lattice: Lattice) -> str:
+    """``bem`` for a smooth pillar (its trapezoid rule is spectral only on smooth curves),
+    ``fem`` otherwise."""
+    return "bem" if lattice.shape.smooth else "fem"
 
 
 def star_radius(shape, theta: np.ndarray) -> np.ndarray:
@@ -133,17 +156,35 @@ def sample_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_INTERPOLATION,
-          bem_settings=None) -> FlowTable:
-    """Solve the cell by BEM and tabulate the unit solves (see the module docstring)."""
-    from . import bem
+          bem_settings=None, method: str | None = None, fem_sizes=None) -> FlowTable:
+    """Solve the cell and tabulate the unit solves (see the module docstring).
+
+    ``method`` (default :func:`table_method`) is ``bem`` (``bem_settings``) or ``fem``
+    (``fem_sizes``, default :func:`fem_table_sizes`).
+    """
     from .solution import signed_distance
 
+    method = table_method(lattice) if method is None else method
+    if method not in TABLE_METHODS:
+        raise ValueError(f"method must be one of {TABLE_METHODS}, got {method!r}")
     _check_table_args(lattice, n, interpolation)
     t0 = time.perf_counter()
-    sol = bem.solve(lattice, bem_settings)
-    if not sol.no_slip <= TABLE_NO_SLIP:
-        raise RuntimeError(f"BEM solve too inaccurate for a table: no-slip residual {sol.no_slip:.1e} "
-                           f"> {TABLE_NO_SLIP:g} (increase n_boundary; the pillar curve must be smooth)")
+    if method == "bem":
+        from . import bem
+
+        sol = bem.solve(lattice, bem_settings)
+        if not sol.no_slip <= TABLE_NO_SLIP:
+            raise RuntimeError(f"BEM solve too inaccurate for a table: no-slip residual "
+                               f"{sol.no_slip:.1e} > {TABLE_NO_SLIP:g} (increase n_boundary; the "
+                               f"pillar curve must be smooth)")
+        settings = {"bem": asdict(sol.settings)}
+    else:
+        from . import fem
+
+        sizes = fem_sizes or fem_table_sizes()
+        sol = fem.solve(lattice, sizes=sizes)
+        settings = {"fem": asdict(sizes), "dofs": sol.dofs,
+                    "divergence_error": sol.divergence_error}
     check_stencils(lattice, n)
     cart_x, band_x = sample_nodes(lattice, n)
     g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
@@ -154,16 +195,17 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         stored = sol.unit_fields()
     cart = np.zeros((len(stored),) + cart_x.shape)
     band = np.zeros((len(stored),) + band_x.shape)
-    for k, f in enumerate(stored):
+    for k, f in enumerate(stored):  # point set by point set (a FEM solve reuses its probe)
         c = np.zeros((fluid.size, 2))
         c[fluid] = sol.field_velocity(f, cart_x.reshape(-1, 2)[fluid])
         cart[k] = c.reshape(cart_x.shape)
+    for k, f in enumerate(stored):
         band[k, :, 1:] = sol.field_velocity(f, band_x[:, 1:].reshape(-1, 2)).reshape(
             band_x[:, 1:].shape)
     mean = np.column_stack([f.mean_velocity for f in sol.unit_fields()])
     wall = time.perf_counter() - t0
-    meta = _metadata(lattice, n, interpolation, sol, wall)
-    log.info("table spacing=%g n=%d built in %.1fs", lattice.spacing, n, wall)
+    meta = _metadata(lattice, n, interpolation, sol, wall, method, settings)
+    log.info("table spacing=%g n=%d (%s) built in %.1fs", lattice.spacing, n, method, wall)
     return FlowTable(lattice, n, cart, band, mean, meta)
 
 
@@ -204,15 +246,17 @@ def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
                          f"{math.ceil(BAND_EXTENT * lattice.spacing / (2 * lattice.min_gap))}")
 
 
-def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float) -> dict:
-    from dataclasses import asdict
+def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float, method: str,
+              settings: dict) -> dict:
     from datetime import UTC, datetime
 
     from .version import code_version
 
     return {
         "format": FORMAT, "code_version": code_version(), "spacing": lattice.spacing,
-        "shape": lattice.shape.params(), "method": "bem", "bem": asdict(sol.settings),
+        "shape": lattice.shape.params(), "shape_digest": lattice.shape.digest(),
+        **({"outline": lattice.shape._v.tolist()} if lattice.shape.kind in FILE_KINDS else {}),
+        "method": method, **settings,
         "domain": "quadrant" if quadrant_domain(lattice) else "cell",
         "resolution": n, "band": {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR},
         "interpolation": interpolation, "drag": sol.drag,

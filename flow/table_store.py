@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .lattice import Lattice
-from .shapes import make_shape
+from .shapes import FILE_KINDS, Polygon, make_shape
 from .table import FORMAT
 
 log = logging.getLogger(__name__)
@@ -73,9 +73,19 @@ def load(path: str | Path, expect: Lattice | None = None):
     if meta.get("content_sha256") != content_hash(arrays, meta):
         raise TableFileError(f"{path}: content hash mismatch (file corrupt or edited)")
     shape_params = dict(meta["shape"])
-    lattice = Lattice(float(meta["spacing"]), make_shape(shape_params.pop("shape"), **shape_params))
-    if expect is not None and lattice.params() != expect.params():
-        raise TableFileError(f"{path}: built for {lattice.params()}, asked for {expect.params()}")
+    kind = shape_params.pop("shape")
+    if kind in FILE_KINDS:  # the outline as stored: the table does not need the user's file
+        shape = Polygon(tuple(map(tuple, meta["outline"])))
+    else:
+        shape = make_shape(kind, **shape_params)
+    lattice = Lattice(float(meta["spacing"]), shape)
+    if expect is not None and (lattice.spacing != expect.spacing
+                               or kind != expect.shape.kind
+                               or meta.get("shape_digest") != expect.shape.digest()):
+        what = (" (the outline file changed)" if kind == expect.shape.kind and kind in FILE_KINDS
+                else "")
+        raise TableFileError(f"{path}: built for {lattice.params()}, asked for "
+                             f"{expect.params()}{what}")
     n = int(meta["resolution"])
     side = n + 1 if meta.get("domain", "quadrant") == "quadrant" else 2 * n
     if arrays["cart"].shape[1:] != (side, side, 2):
@@ -92,7 +102,8 @@ def cache_dir() -> Path:
 #: The modules a table's values come from (tests/test_table_store.py checks that this holds
 #: every flow module that flow.table imports, directly or through others).
 TABLE_SOURCES = ("table", "table_kernels", "field", "lattice", "shapes", "obstacle_kernels",
-                 "bem", "bem_kernels", "bem_quadrature", "bem_solution", "solution")
+                 "bem", "bem_kernels", "bem_quadrature", "bem_solution", "solution", "fem",
+                 "fem_probe", "mesh")
 
 
 def sources_hash() -> str:
@@ -104,30 +115,40 @@ def sources_hash() -> str:
     return digest_files((name, here / f"{name}.py") for name in TABLE_SOURCES)
 
 
-def cache_key(lattice: Lattice, n: int, bem_settings) -> str:
+def cache_key(lattice: Lattice, n: int, bem_settings=None, method: str | None = None,
+              fem_sizes=None) -> str:
     from .bem import BEMSettings
+    from .table import fem_table_sizes, table_method
 
-    spec = {"format": FORMAT, "lattice": lattice.params(), "n": n,
-            "bem": asdict(bem_settings or BEMSettings()), "sources": sources_hash()}
+    method = table_method(lattice) if method is None else method
+    solver = (asdict(bem_settings or BEMSettings()) if method == "bem"
+              else asdict(fem_sizes or fem_table_sizes()))
+    spec = {"format": FORMAT, "spacing": lattice.spacing, "shape": lattice.shape.digest(),
+            "n": n, method: solver, "sources": sources_hash()}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def cached_table(lattice: Lattice, n: int | None = None, interpolation: str | None = None,
-                 bem_settings=None, rebuild: bool = False):
+                 bem_settings=None, rebuild: bool = False, method: str | None = None,
+                 fem_sizes=None):
     """The table for this geometry and grid: from the cache, or built and stored there.
 
     ``interpolation`` is recorded as the default of a newly built table only; lookups choose
-    theirs in :class:`flow.table.LatticeFlow`.
+    theirs in :class:`flow.table.LatticeFlow`. ``method`` (default
+    :func:`flow.table.table_method`: BEM for a smooth pillar, FEM otherwise) and its settings
+    are part of the cache key.
     """
     from .table import DEFAULT_GRID, DEFAULT_INTERPOLATION, build
 
     n = DEFAULT_GRID if n is None else n
-    path = cache_dir() / f"flow-table-{cache_key(lattice, n, bem_settings)}.npz"
+    key = cache_key(lattice, n, bem_settings, method, fem_sizes)
+    path = cache_dir() / f"flow-table-{key}.npz"
     if path.exists() and not rebuild:
         table = load(path, expect=lattice)
         log.info("flow table from cache %s", path)
     else:
-        table = build(lattice, n, interpolation or DEFAULT_INTERPOLATION, bem_settings)
+        table = build(lattice, n, interpolation or DEFAULT_INTERPOLATION, bem_settings, method,
+                      fem_sizes)
         save(table, path)
         log.info("flow table built and cached at %s", path)
     return table

@@ -1,13 +1,13 @@
-"""One instance of every registered shape, the file outlines from ``examples/shapes/``."""
+"""One instance of every registered shape, the file outlines from ``studies/shapes/``."""
 from pathlib import Path
 
 from flow.shapes import SHAPES, GeoFile, PolylineFile
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "shapes"
+EXAMPLES = Path(__file__).resolve().parents[1] / "studies" / "shapes"
 
 
 def example_shape(kind: str):
-    """The default instance of ``kind``; the shipped example outlines for the file kinds."""
+    """The default instance of ``kind``; the shipped outlines (studies/shapes) for the file kinds."""
     if kind == "polyline":
         return PolylineFile(str(EXAMPLES / "teardrop.txt"), scale=0.05)
     if kind == "geo":

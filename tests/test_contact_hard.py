@@ -251,3 +251,59 @@ def test_hard_contact_holds_other_shapes_head_on(shape):
     assert audit.states == s["accepted"].sum() + 2 and audit.unchecked == 0
     assert audit.penetrating == 0 and audit.min_gap > 0
     assert s["min_dt"].min() >= scene.integrator.dt / 100
+
+
+def test_corner_linearisation_is_conservative_outside_a_convex_pillar():
+    """The contact row of a node is ``g + n . dx >= delta``. Outside a convex pillar the signed
+    distance is convex, so ``g(x + dx) >= g(x) + n(x) . dx`` for every ``dx``: a node that
+    satisfies its row cannot end inside, at a corner too. There ``n`` is the unit vector from
+    the corner (its Voronoi region is the corner's normal cone), which lies between the two
+    sides' normals; exactly on the corner it is their bisector."""
+    from flow import obstacle_kernels as ok
+    from flow.shapes import RegularPolygon
+
+    shape = RegularPolygon(3, 1.0, 0.3)
+    kind, params = shape.distance_kernel()
+    rng = np.random.default_rng(5)
+    c = shape.corners()
+    x = c[rng.integers(3, size=20000)] + rng.normal(0, 0.05, (20000, 2))
+    dx = rng.normal(0, 0.05, x.shape)
+    g, n, g1, n1 = np.empty(len(x)), np.empty_like(x), np.empty(len(x)), np.empty_like(x)
+    ok.gaps(kind, params, x, g, n)
+    ok.gaps(kind, params, x + dx, g1, n1)
+    out = g > 0
+    assert out.sum() > 5000
+    assert np.all(g1[out] >= g[out] + np.sum(n[out] * dx[out], axis=1) - 1e-14)
+    v = shape._v
+    for k in range(3):  # on each corner: the bisector of the two sides' outward normals
+        e0, e1 = v[k] - v[k - 1], v[(k + 1) % 3] - v[k]
+        n0 = np.array([e0[1], -e0[0]]) / np.hypot(*e0)
+        n2 = np.array([e1[1], -e1[0]]) / np.hypot(*e1)
+        gk, nx, ny = ok.shape_gap(kind, params, v[k, 0], v[k, 1])
+        b = (n0 + n2) / np.hypot(*(n0 + n2))
+        assert gk == 0.0 and np.allclose([nx, ny], b, atol=1e-12)
+
+
+@pytest.mark.parametrize("tip_angle", [0.0, 0.02])
+def test_filament_pressed_onto_a_triangle_tip(tip_angle):
+    """Uniform flow drives a stiff filament broadside onto the upstream tip of a triangle
+    (exactly onto the corner, and just beside it, so it slides off one side): it completes
+    at the scene's dt with contacts active, no node or saved frame inside, and a step that
+    never collapses."""
+    d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 17, "angle": math.pi / 2,
+                      "center": [-0.55, 0.0]},
+         "flow": {"kind": "uniform", "mu_bar": 1e4},
+         "integrator": {"dt": 2e-7, "t_end": 3e-4, "save_every": 50, "seed": 8},
+         "ensemble": {"size": 2},
+         "obstacles": {"shape": "regular_polygon", "sides": 3, "angle": math.pi / 2 + tip_angle,
+                       "spacing": math.inf}}
+    scene = Scene.from_dict(d)
+    st = stepper_for(scene)
+    audit = st.attach_audit()
+    states = run_states(st, initial_states(scene), np.arange(2), scene.integrator.n_steps, 50)
+    s = st.stats
+    assert s["active_steps"].sum() > 100  # pressed onto the tip for most of the run
+    assert audit.states == s["accepted"].sum() + 2 and audit.unchecked == 0
+    assert audit.penetrating == 0 and audit.min_gap > 0
+    assert s["min_dt"].min() >= scene.integrator.dt / 100
+    del states

@@ -3,10 +3,10 @@ import math
 
 import numpy as np
 import pytest
+from shape_examples import example_shape
 
 from flow import obstacle_kernels as ok
 from flow.shapes import Circle, Ellipse, Polygon, RegularPolygon, RoundedSquare
-from shape_examples import example_shape
 
 ARROW = ((0.0, -0.45), (0.45, 0.4), (0.0, 0.1), (-0.45, 0.4))
 SHAPES = [Circle(), Circle(0.3), Ellipse(), Ellipse(0.3, 0.45), Ellipse(0.5, 0.02),

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 from matplotlib.path import Path
+from shape_examples import example_shape
 
 from flow import fem
 from flow import obstacle_kernels as ok
@@ -20,7 +21,6 @@ from flow.shapes import (
     RoundedSquare,
     make_shape,
 )
-from shape_examples import example_shape
 
 ARROW = ((0.0, -0.45), (0.45, 0.4), (0.0, 0.1), (-0.45, 0.4))  # non-convex, one reflex vertex
 SHAPE_CASES = [Circle(), Ellipse(), Ellipse(0.3, 0.45), RoundedSquare(), RoundedSquare(0.45, 0.3),

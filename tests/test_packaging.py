@@ -26,10 +26,15 @@ def test_pyproject_lists_every_package_of_the_source_tree():
 
 
 def test_package_data_covers_every_shipped_scene():
+    """Every shipped file (scenes, and the pillar outlines beside them) is package data."""
+    from fnmatch import fnmatch
+
     data = PYPROJECT["tool"]["setuptools"]["package-data"]
-    for p in (ROOT / "studies").rglob("*.toml"):
+    for p in (ROOT / "studies").rglob("*"):
+        if p.is_dir() or "__pycache__" in p.parts or p.suffix == ".py":
+            continue
         package = ".".join(("validation", *p.parent.relative_to(ROOT).parts))
-        assert data.get(package) == ["*.toml"], p
+        assert any(fnmatch(p.name, pat) for pat in data.get(package, [])), p
 
 
 def test_shipped_scenes_are_read_through_the_package():
@@ -45,8 +50,10 @@ def test_shipped_scenes_are_read_through_the_package():
         assert required in scenes, required
     for s in scenes.values():
         assert s.description, f"{s.name} has no leading comment"
-        if s.kind != "sweep":
+        if s.kind != "sweep" and "file" not in s.data().get("obstacles", {}):
             scene_from_dict(s.data())
+        elif s.kind != "sweep":  # an outline beside the scene: read relative to it
+            load(s.name)
     assert load("lattice_point").flow.mu_bar == 8e3
     assert get("tracer_lattice.toml").kind == "tracer"
     with pytest.raises(ValueError, match="no shipped scene 'nope'.*lattice_point"):

@@ -78,10 +78,22 @@ def load(name: str):
     """The shipped scene ``name`` as a :class:`fiber.scene.Scene` or tracer scene."""
     from fiber.run import scene_from_dict
 
+    from fiber.scene import resolve_files
+
     scene = get(name)
     if scene.kind == "sweep":
         raise ValueError(f"{name!r} is a sweep file, not a scene (postarray sweep)")
-    return scene_from_dict(scene.data())
+    with as_file(scene.resource) as path:  # an outline file is read beside the scene
+        return scene_from_dict(resolve_files(scene.data(), Path(path).parent))
+
+
+def _outline(scene: ShippedScene) -> Traversable | None:
+    """The pillar outline file a scene names (``[obstacles] file``, beside it), if any."""
+    ob = scene.data().get("obstacles", {}) if scene.kind != "sweep" else {}
+    name = ob.get("file") if isinstance(ob, dict) else None
+    if not isinstance(name, str) or Path(name).is_absolute():
+        return None
+    return files(PACKAGE).joinpath(*scene.name.split("/")[:-1], name)
 
 
 def _dependencies(scene: ShippedScene) -> list[ShippedScene]:
@@ -103,15 +115,20 @@ def copy(name: str, dest: str | Path | None = None, force: bool = False) -> list
     target = dest / leaf if dest.is_dir() else dest
     if target.suffix != ".toml":
         raise ValueError(f"DEST must be a directory or a .toml file, got {str(dest)!r}")
-    plan = [(scene, target)] + [(dep, target.parent / (dep.name.rpartition("/")[2] + ".toml"))
-                                for dep in _dependencies(scene)]
+    plan = [(scene.resource, target)] + [
+        (dep.resource, target.parent / (dep.name.rpartition("/")[2] + ".toml"))
+        for dep in _dependencies(scene)]
+    outline = _outline(scene)
+    if outline is not None:
+        plan.append((outline, target.parent / scene.data()["obstacles"]["file"]))
     if not force:
         existing = [str(t) for _, t in plan if t.exists()]
         if existing:
             raise ValueError(f"{', '.join(existing)} exists; pass --force to overwrite")
     target.parent.mkdir(parents=True, exist_ok=True)
-    for s, t in plan:
-        with as_file(s.resource) as src:
+    for res, t in plan:
+        t.parent.mkdir(parents=True, exist_ok=True)
+        with as_file(res) as src:
             shutil.copyfile(src, t)
     return [t for _, t in plan]
 
