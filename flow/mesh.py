@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from .gmsh_lock import GMSH_LOCK as _GMSH_LOCK
 from .lattice import Lattice
 
 log = logging.getLogger(__name__)
-_GMSH_LOCK = threading.Lock()  # gmsh keeps global state
 
 
 @dataclass(frozen=True)
@@ -29,7 +28,8 @@ class MeshSizes:
     the surface to ``h * max(1, S / 3)`` at distance ``max(grade, S / 3)`` (dilute cells are
     large and smooth far from the pillar). At the pillar's convex corners
     (:meth:`flow.shapes.Shape.corners`), where the velocity gradient is singular, the size falls
-    further: at distance ``d`` from a corner it is ``near (d / corner_reach)^(1 - corner_beta)``,
+    further (and at the points where the curvature jumps, :meth:`Shape.grading_points`): at
+    distance ``d`` from such a point it is ``near (d / corner_reach)^(1 - corner_beta)``,
     at least ``corner_ratio`` times the wall size ``near`` (``corner_ratio = 1``: no corner
     grading). This is the classical grading toward a singularity ``u ~ r^lambda`` (Babuska,
     Kellogg & Pitkaranta, Numer. Math. 33, 1979): with ``beta < lambda / p`` a P``p`` solve keeps
@@ -147,7 +147,8 @@ def _size_field(gmsh, pillar: list[int], lattice: Lattice, sizes: MeshSizes) -> 
     f.setNumber(thr, "SizeMax", size_max)
     f.setNumber(thr, "DistMin", 0.0)
     f.setNumber(thr, "DistMax", dist_max)
-    corners = _corner_points(gmsh, lattice) if sizes.corner_ratio < 1 else []
+    corners = (_corner_points(gmsh, lattice)
+               if sizes.corner_ratio < 1 and len(lattice.shape.grading_points()) else [])
     if corners:
         cdist = f.add("Distance")
         f.setNumbers(cdist, "PointsList", corners)
@@ -166,8 +167,9 @@ def _size_field(gmsh, pillar: list[int], lattice: Lattice, sizes: MeshSizes) -> 
 
 
 def _corner_points(gmsh, lattice: Lattice) -> list[int]:
-    """gmsh point tags at the pillar's convex corners (after the boolean cut)."""
-    corners = lattice.shape.corners()
+    """gmsh point tags at the pillar's grading points (corners, curvature jumps; after the
+    boolean cut)."""
+    corners = lattice.shape.grading_points()
     tags = []
     tol = 1e-7 * lattice.spacing
     for _, tag in gmsh.model.getEntities(0):
@@ -175,7 +177,8 @@ def _corner_points(gmsh, lattice: Lattice) -> list[int]:
         if corners.size and np.min(np.hypot(corners[:, 0] - x, corners[:, 1] - y)) < tol:
             tags.append(tag)
     if len(tags) != len(corners):
-        raise RuntimeError(f"found {len(tags)} of the pillar's {len(corners)} corners in the model")
+        raise RuntimeError(f"found {len(tags)} of the pillar's {len(corners)} grading points "
+                           f"(corners, curvature jumps) in the model")
     return tags
 
 

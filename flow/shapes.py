@@ -74,8 +74,15 @@ class Shape(ABC):
 
     def corners(self) -> np.ndarray:
         """Convex corners ``(k, 2)`` of the boundary (where the velocity gradient is singular
-        and the FEM mesh is graded); none for a curve with a tangent everywhere."""
+        and a node's contact normal ranges over a cone); none for a curve with a tangent
+        everywhere."""
         return np.zeros((0, 2))
+
+    def grading_points(self) -> np.ndarray:
+        """Points ``(k, 2)`` of the boundary the FEM mesh is graded toward: the convex corners,
+        and where the curvature jumps (there the velocity's second derivatives are singular,
+        which caps a P2 solve at second order)."""
+        return self.corners()
 
     def min_curvature_radius(self) -> float:
         """Smallest radius of curvature of the boundary (0 where it has corners). The generic
@@ -319,6 +326,12 @@ class RoundedSquare(Shape):
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
         return self._reference_distance(ok.rounded_square_gap_reference, points)
+
+    def grading_points(self) -> np.ndarray:
+        """The eight points where a side meets an arc (curvature 0 to ``1/corner_radius``)."""
+        h, c = self.half_side, self.half_side - self.corner_radius
+        pts = [_rotate_point(x, y, k) for k in range(4) for x, y in ((h, -c), (h, c))]
+        return _turn(np.array(pts).T, self.angle).T
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
         return ok.SHAPE_ROUNDED, np.array([self.half_side, self.corner_radius,
@@ -595,7 +608,7 @@ def _geo_outline(path: Path, size: float) -> np.ndarray:
     """Ordered boundary nodes of the closed curve loop of a ``.geo`` file (gmsh 1D mesh)."""
     import gmsh
 
-    from .mesh import _GMSH_LOCK
+    from .gmsh_lock import GMSH_LOCK as _GMSH_LOCK
 
     with _GMSH_LOCK:
         gmsh.initialize(interruptible=False)
@@ -697,6 +710,29 @@ FILE_KINDS = ("polyline", "geo")
 SHAPES: dict[str, type[Shape]] = {cls.kind: cls for cls in (Circle, Ellipse, RoundedSquare,
                                                            Polygon, RegularPolygon,
                                                            PolylineFile, GeoFile)}
+
+
+def register_shape(cls: type[Shape]) -> type[Shape]:
+    """Add a shape class to :data:`SHAPES` under its ``kind`` (a class decorator); refuses a
+    kind that is taken or a class that is not a frozen dataclass :class:`Shape` with a
+    distance kernel (subclass :class:`Polygonal` to inherit the polygon's)."""
+    import dataclasses
+
+    if not (isinstance(cls, type) and issubclass(cls, Shape)):
+        raise TypeError(f"a shape must subclass flow.shapes.Shape, got {cls!r}")
+    kind = getattr(cls, "kind", None)
+    if not isinstance(kind, str) or not kind:
+        raise ValueError(f"{cls.__name__} needs a class attribute kind (its scene key)")
+    old = SHAPES.get(kind)
+    redefined = old is not None and (old.__module__, old.__qualname__) == (cls.__module__,
+                                                                          cls.__qualname__)
+    if old is not None and old is not cls and not redefined:  # a re-run script may redefine
+        raise ValueError(f"shape kind {kind!r} is taken by {old.__name__}")
+    if not (dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen):
+        raise TypeError(f"{cls.__name__} must be a frozen dataclass (shapes are hashed and "
+                        "compared by their parameters)")
+    SHAPES[kind] = cls
+    return cls
 
 
 def make_shape(kind: str = "circle", **params: Any) -> Shape:

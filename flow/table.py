@@ -75,10 +75,14 @@ def star_radius(shape, theta: np.ndarray) -> np.ndarray:
     """
     t = np.linspace(0.0, 2 * np.pi, 8192, endpoint=False)
     b = shape.boundary(t)
-    phi = np.unwrap(np.arctan2(b[1], b[0]))
-    if np.any(np.diff(phi) <= 0) or not math.isclose(phi[-1] - phi[0] + (phi[1] - phi[0]),
-                                                      2 * np.pi, rel_tol=1e-6):
-        raise ValueError("the flow table needs a pillar that is star-shaped about its centre")
+    angle = np.arctan2(b[1], b[0])
+    closed = np.unwrap(np.append(angle, angle[0]))  # once around, back to the first sample
+    phi = closed[:-1]
+    if np.any(np.diff(closed) <= 0) or not math.isclose(closed[-1] - closed[0], 2 * np.pi,
+                                                         rel_tol=1e-9):
+        raise ValueError("the flow table needs a pillar that is star-shaped about its centre "
+                         "(every ray from the centre crosses the boundary once; the table's "
+                         "wall band is x = (R(theta) + rho) e(theta))")
     phi0 = np.arctan2(b[1, 0], b[0, 0])
     target = phi0 + (np.asarray(theta) - phi0) % (2 * np.pi)
     tt = np.interp(target, np.append(phi, phi[0] + 2 * np.pi), np.append(t, 2 * np.pi))
@@ -156,11 +160,13 @@ def sample_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_INTERPOLATION,
-          bem_settings=None, method: str | None = None, fem_sizes=None) -> FlowTable:
+          bem_settings=None, method: str | None = None, fem_sizes=None,
+          solution=None) -> FlowTable:
     """Solve the cell and tabulate the unit solves (see the module docstring).
 
     ``method`` (default :func:`table_method`) is ``bem`` (``bem_settings``) or ``fem``
-    (``fem_sizes``, default :func:`fem_table_sizes`).
+    (``fem_sizes``, default :func:`fem_table_sizes`). ``solution``: a FEM solve of this
+    lattice on ``fem_sizes`` already at hand (a convergence study tabulates its own solves).
     """
     from .solution import signed_distance
 
@@ -182,7 +188,9 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         from . import fem
 
         sizes = fem_sizes or fem_table_sizes()
-        sol = fem.solve(lattice, sizes=sizes)
+        sol = fem.solve(lattice, sizes=sizes) if solution is None else solution
+        if solution is not None and (solution.lattice != lattice or solution.h != sizes.h):
+            raise ValueError("solution must be the FEM solve of this lattice on fem_sizes")
         settings = {"fem": asdict(sizes), "dofs": sol.dofs,
                     "divergence_error": sol.divergence_error}
     check_stencils(lattice, n)

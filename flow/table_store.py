@@ -103,7 +103,7 @@ def cache_dir() -> Path:
 #: every flow module that flow.table imports, directly or through others).
 TABLE_SOURCES = ("table", "table_kernels", "field", "lattice", "shapes", "obstacle_kernels",
                  "bem", "bem_kernels", "bem_quadrature", "bem_solution", "solution", "fem",
-                 "fem_probe", "mesh")
+                 "fem_probe", "mesh", "gmsh_lock")
 
 
 def sources_hash() -> str:

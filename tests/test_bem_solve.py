@@ -89,5 +89,6 @@ def test_non_smooth_pillars_refused_or_flagged():
     for shape in (Polygon(), RoundedSquare()):  # corners; curvature jumps (C1 only)
         with pytest.raises(ValueError, match="smooth"):
             bem.solve(Lattice(1.5, shape))
-        with pytest.raises(ValueError, match="smooth"):
-            build(Lattice(1.5, shape), 32, bem_settings=bem.BEMSettings(n_boundary=64))
+        with pytest.raises(ValueError, match="smooth"):  # asked for by name
+            build(Lattice(1.5, shape), 32, bem_settings=bem.BEMSettings(n_boundary=64),
+                  method="bem")

@@ -24,7 +24,9 @@ def test_random_scenes_are_reproducible_and_in_range():
 
 
 def test_quick_subset_completes_without_penetration():
-    _assert_all_hold(run_sweep(12, QUICK_GEOMETRIES))
+    rows = run_sweep(12, QUICK_GEOMETRIES)
+    assert {r["shape"] for r in rows} == {g[0]["shape"] for g in QUICK_GEOMETRIES}
+    _assert_all_hold(rows)
 
 
 @pytest.mark.slow

@@ -48,3 +48,23 @@ def test_readme_gives_the_pip_route_beside_the_two_commands():
     assert "pip install ." in head
     named = re.search(r"postarray scenes copy (\S+)", head).group(1)
     assert named in shipped()
+
+
+def test_readme_adds_an_obstacle_shape(tmp_path, monkeypatch):
+    """The README's "Adding an obstacle shape" example runs as written: a new shape class
+    registered, named in a scene, its FEM flow table built and a lattice run done."""
+    from flow import shapes
+
+    text = README.read_text()
+    section = text[text.index("## Adding an obstacle shape"):]
+    block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    namespace: dict = {}
+    try:
+        exec(compile(block, "README.md", "exec"), namespace)
+    finally:
+        shapes.SHAPES.pop("truncated_triangle", None)  # the registration is this test's only
+    traj = namespace["trajectory"]
+    assert traj.x.shape[0] == 2 and traj.x.shape[2] == 16
+    shape = namespace["scene"].obstacles.obstacle
+    assert shape.kind == "truncated_triangle" and not shape.smooth
+    assert len(shape.corners()) == 6  # every vertex a convex corner (turning 60 degrees)

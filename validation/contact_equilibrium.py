@@ -135,12 +135,31 @@ QUANTITIES = {
 
 def _node_gaps(x: np.ndarray, shape, spacing: float) -> np.ndarray:
     """Gaps of nodes ``x (..., 2)`` from the shape's NumPy signed distance, each node folded
-    into the cell around its nearest pillar (shapes fitting a cell, mirror symmetric)."""
+    into the cell around its nearest lattice point: that pillar alone for a shape with both
+    mirror symmetries (it is then the nearest), else the least over it and its eight
+    neighbours (a pillar inside its cell is nearer than any two cells away)."""
     pts = np.asarray(x, dtype=float).reshape(-1, 2)
     if math.isfinite(spacing):
         pts = pts - spacing * np.round(pts / spacing)
     g, _ = shape.signed_distance(pts)
+    if math.isfinite(spacing) and not shape.mirror_symmetric:
+        for i in (-1, 0, 1):
+            for j in (-1, 0, 1):
+                if i or j:
+                    g = np.minimum(g, shape.signed_distance(pts - spacing * np.array([i, j]))[0])
     return g.reshape(np.shape(x)[:-1])
+
+
+def case_obstacles(case: dict) -> dict:
+    """The ``[obstacles]`` pillars of a case (its ``obstacles`` entry; default the circles of
+    diameter ``a`` at ``lambda/a = 1.2``)."""
+    return case.get("obstacles", {"shape": "circle", "diameter": DIAMETER, "spacing": SPACING})
+
+
+def _case_shape(case: dict):
+    ob = dict(case_obstacles(case))
+    spacing = float(ob.pop("spacing"))
+    return make_shape(ob.pop("shape"), **ob), spacing
 
 
 def _free_chain(rng: np.random.Generator, count: int, nodes: int, ell: float, lp: float,
@@ -180,16 +199,16 @@ def _reference(case: dict, n_accept: int, seed: int) -> dict:
     """``n_accept`` exact draws of the restricted measure: their ``R^2/L^2`` and smallest gap,
     the number of free-chain draws it took and the wall time."""
     t0 = time.perf_counter()
-    shape = make_shape("circle", diameter=DIAMETER)
+    shape, spacing = _case_shape(case)
     ell, nodes = case["L_over_a"], case["nodes"]
     lp = case["lp_over_L"] * ell
     rng = np.random.default_rng(seed)
     ree2, gaps, tries = [], [], 0
     kept = 0
     while kept < n_accept:
-        x = _restricted_draws(rng, REF_BATCH, nodes, ell, lp, shape, SPACING)
+        x = _restricted_draws(rng, REF_BATCH, nodes, ell, lp, shape, spacing)
         tries += REF_BATCH
-        s = _frame_stats(x, ell, shape, SPACING)
+        s = _frame_stats(x, ell, shape, spacing)
         ree2.append(s["ree2"])
         gaps.append(s["min_gap"])
         kept += len(x)
@@ -209,8 +228,7 @@ def _scene(case: dict, members: int, rule: str, scheme: str = "auto", dt: float 
                        "save_every": max(1, round(SAVE_EVERY * DT / dt)),
                        "seed": case["seed"]},
         "ensemble": {"size": members},
-        "obstacles": {"shape": "circle", "diameter": DIAMETER, "spacing": SPACING,
-                      "rule": rule, "scheme": scheme},
+        "obstacles": {**case_obstacles(case), "rule": rule, "scheme": scheme},
     })
 
 
@@ -227,8 +245,8 @@ def _simulate(case: dict, members: int, rule: str, scheme: str = "auto",
     t0 = time.perf_counter()
     traj = run_states(stepper, q0, m, i.n_steps, i.save_every)
     wall = time.perf_counter() - t0
-    shape = make_shape("circle", diameter=DIAMETER)
-    s = _frame_stats(traj.x, case["L_over_a"], shape, SPACING)
+    shape, spacing = _case_shape(case)
+    s = _frame_stats(traj.x, case["L_over_a"], shape, spacing)
     st = stepper.stats
     acc, rej = float(st["accepted"].sum()), float(st["rejected"].sum())
     info = {"rule": rule, "scheme": scheme, "members": members, "dt_max": dt, "t_end": t_end,
@@ -331,7 +349,7 @@ def _case_checks(name: str, cmp: dict, sim_info: dict, ref: dict, wall: float,
                  case: dict | None = None, prefix: str = "contact.equilibrium") -> list:
     case = CASES[name] if case is None else case
     common = {"case": name, **{k: case[k] for k in ("L_over_a", "lp_over_L", "nodes")},
-              "spacing": SPACING, "rule": "hard", "members": sim_info["members"],
+              "obstacles": case_obstacles(case), "rule": "hard", "members": sim_info["members"],
               "dt_max": sim_info["dt_max"], "t_end": sim_info["t_end"], "frames_from_t": TAU1,
               "ref_accepted": int(ref["ree2"].size), "ref_acceptance": ref["acceptance"],
               "ref_wall_s": ref["wall_s"], "sim_wall_s": sim_info["wall_s"],
@@ -416,4 +434,4 @@ def run_equilibrium(quick: bool) -> tuple[list, dict]:
     return checks, data
 
 
-__all__ = ["restricted_gibbs", "run_equilibrium"]
+__all__ = ["case_obstacles", "restricted_gibbs", "run_equilibrium"]

@@ -3,8 +3,9 @@
 Each scene draws (one seeded generator, scene ``k`` from its own stream): ``L/a`` uniform in
 ``[0.5, 3]``, ``l_p/L`` log-uniform in ``[0.5, 50]``, ``mu_bar`` log-uniform in ``[1e2, 1e5]``,
 ``Theta`` uniform in ``[0, pi/4]``, ``N`` in ``{16, 24, 32}``, and a pillar lattice from
-:data:`GEOMETRIES` (circle or ellipse of semi-axes ``0.5 a, 0.35 a``; ``lambda/a`` from four
-values spanning ``[1.15, 2]`` -- one BEM flow table per geometry, built once and cached). The
+:data:`GEOMETRIES` (circle; ellipse of semi-axes ``0.5 a, 0.35 a``, along the axes and turned
+by 45 degrees; rounded square; triangle; ``lambda/a`` from four values spanning
+``[1.15, 2]`` -- one flow table per geometry, BEM or FEM, built once and cached). The
 filament starts straight along x in the channel between two pillar rows (``y = lambda / 2``),
 at ``dt = 1e-3 / mu_bar`` (a node moves at most about ``0.01 a`` per step in the gap flow),
 for :data:`STEPS` steps, two members. A scene passes when every member completes (no ``dt``
@@ -26,10 +27,14 @@ from fiber.scene import Scene
 #: Pillar lattices of the sweep: (shape table, spacing).
 CIRCLE = {"shape": "circle", "diameter": 1.0}
 ELLIPSE = {"shape": "ellipse", "semi_x": 0.5, "semi_y": 0.35}
+ELLIPSE_TURNED = {**ELLIPSE, "angle": 0.7853981633974483}
+ROUNDED_SQUARE = {"shape": "rounded_square", "half_side": 0.45, "corner_radius": 0.1}
+TRIANGLE = {"shape": "regular_polygon", "sides": 3, "diameter": 1.0}
 GEOMETRIES = tuple((shape, spacing) for spacing in (1.15, 1.2, 1.5, 2.0)
-                   for shape in (CIRCLE, ELLIPSE))
-#: The geometries of the quick subset (the flow tables the rest of the suite builds anyway).
-QUICK_GEOMETRIES = ((CIRCLE, 1.2), (ELLIPSE, 1.2))
+                   for shape in (CIRCLE, ELLIPSE, ELLIPSE_TURNED, ROUNDED_SQUARE, TRIANGLE))
+#: The geometries of the quick subset (the flow tables the rest of the suite builds anyway:
+#: the triangle's is the shipped triangle scene's).
+QUICK_GEOMETRIES = ((CIRCLE, 1.2), (ELLIPSE, 1.2), (TRIANGLE, 1.2))
 STEPS, SAVE_EVERY, MEMBERS = 2000, 100, 2
 SEED = 2026
 

@@ -27,6 +27,7 @@ VALIDATION_MODULES = [
     "validation.contact",
     "validation.transport",
     "validation.nonlocal_sbt",
+    "validation.shapes",
 ]
 
 

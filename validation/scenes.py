@@ -77,7 +77,6 @@ def get(name: str) -> ShippedScene:
 def load(name: str):
     """The shipped scene ``name`` as a :class:`fiber.scene.Scene` or tracer scene."""
     from fiber.run import scene_from_dict
-
     from fiber.scene import resolve_files
 
     scene = get(name)
