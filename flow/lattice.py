@@ -29,14 +29,23 @@ class Lattice:
         s = self.spacing
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0:
             raise ValueError(f"spacing (lambda/a) must be a finite number > 0, got {s!r}")
-        if self.min_gap <= 0:
-            need = self.touching_spacing()
+        hx, hy = self.shape.half_extent()
+        need = 2 * max(hx, hy)
+        if s <= need or self.min_gap <= 0:
             raise ValueError(
-                f"spacing (lambda/a) must exceed {need:.6g} so that pillars do not touch or "
-                f"overlap (allowed: spacing > {need:.6g}), got {s!r}")
+                f"spacing (lambda/a) must exceed the pillar's width {need:g}: the cell "
+                f"[-S/2, S/2]^2 must hold its pillar, so that pillars do not touch or overlap "
+                f"and the cell solvers and flow tables see one pillar per cell (allowed: "
+                f"spacing > {need:g}), got {s!r}")
 
     def touching_spacing(self) -> float:
-        """Smallest spacing at which neighbouring pillars do not overlap (they touch there)."""
+        """Smallest spacing at which neighbouring pillars do not overlap (they touch there).
+
+        Geometry only: a lattice needs the larger spacing at which each pillar lies inside its
+        own cell (``2 max(half_extent)``), which the cell solvers, the flow table's wall band
+        and the contact's neighbour search assume. For a turned equilateral triangle the two
+        differ: it touches its neighbours at area fraction 0.539, but leaves its cell above
+        0.38 or so, depending on its turn."""
         if self.shape.mirror_symmetric:
             hx, hy = self.shape.half_extent()
             return 2 * max(hx, hy)

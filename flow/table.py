@@ -43,7 +43,11 @@ DEFAULT_GRID = 256
 #: Default interpolation (see :data:`flow.table_kernels.INTERPOLANTS`).
 DEFAULT_INTERPOLATION = "bicubic-band"
 #: Band geometry in units of the Cartesian spacing ``h``: lookup threshold, extent, spacing.
+#: These are the default; a pillar whose sides meet the rays from its centre at a shallow angle
+#: (sharp tips) gets a wider band, the first of :data:`BAND_WIDTHS` whose Cartesian stencils
+#: stay in the fluid (:func:`band_for`), with ``extent = w + BAND_EXTENT - BAND_W``.
 BAND_W, BAND_EXTENT, BAND_DR = 5.0, 7.0, 0.5
+BAND_WIDTHS = (5.0, 6.0, 8.0, 10.0, 12.0, 16.0)
 #: Largest BEM no-slip residual (``|u| / U`` on the wall) accepted for building a table.
 TABLE_NO_SLIP = 1e-8
 #: Samples of the star-shaped radius ``R(theta)`` over a full turn.
@@ -125,8 +129,13 @@ class FlowTable:
         return self.lattice.spacing / (2 * self.n)
 
     @property
+    def band_geometry(self) -> dict:
+        """The band's geometry in units of ``h`` (``w``, ``extent``, ``drho``)."""
+        return self.metadata.get("band", {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR})
+
+    @property
     def nrho(self) -> int:
-        return round(BAND_EXTENT / BAND_DR)
+        return round(self.band_geometry["extent"] / self.band_geometry["drho"])
 
     @property
     def interpolation(self) -> str:
@@ -141,9 +150,11 @@ def quadrant_domain(lattice: Lattice) -> bool:
     return lattice.shape.mirror_symmetric
 
 
-def sample_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
+def sample_nodes(lattice: Lattice, n: int, extent: float = BAND_EXTENT
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Cartesian and band nodes: quadrant ``(n+1, n+1, 2)``, ``(2n+1, nrho+1, 2)``, or whole
-    cell ``(2n, 2n, 2)``, ``(8n, nrho+1, 2)`` (periodic, no repeated end nodes)."""
+    cell ``(2n, 2n, 2)``, ``(8n, nrho+1, 2)`` (periodic, no repeated end nodes); the band
+    reaches ``extent h`` from the wall."""
     h = lattice.spacing / (2 * n)
     if quadrant_domain(lattice):
         q = np.arange(n + 1) * h
@@ -152,7 +163,7 @@ def sample_nodes(lattice: Lattice, n: int) -> tuple[np.ndarray, np.ndarray]:
         q = -lattice.spacing / 2 + np.arange(2 * n) * h
         th = np.arange(8 * n) * np.pi / (4 * n)
     cart = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
-    rho = np.arange(round(BAND_EXTENT / BAND_DR) + 1) * BAND_DR * h
+    rho = np.arange(round(extent / BAND_DR) + 1) * BAND_DR * h
     R = star_radius(lattice.shape, th)
     r = R[:, None] + rho[None, :]
     band = np.stack([r * np.cos(th)[:, None], r * np.sin(th)[:, None]], axis=-1)
@@ -193,8 +204,8 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
             raise ValueError("solution must be the FEM solve of this lattice on fem_sizes")
         settings = {"fem": asdict(sizes), "dofs": sol.dofs,
                     "divergence_error": sol.divergence_error}
-    check_stencils(lattice, n)
-    cart_x, band_x = sample_nodes(lattice, n)
+    band_geometry = band_for(lattice, n)
+    cart_x, band_x = sample_nodes(lattice, n, band_geometry["extent"])
     g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
     fluid = g > 0
     if quadrant_domain(lattice) and lattice.shape.fourfold:
@@ -207,19 +218,39 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         c = np.zeros((fluid.size, 2))
         c[fluid] = sol.field_velocity(f, cart_x.reshape(-1, 2)[fluid])
         cart[k] = c.reshape(cart_x.shape)
+    band_pts = sol.wrap(band_x[:, 1:].reshape(-1, 2))  # a band may reach past the cell's side
     for k, f in enumerate(stored):
-        band[k, :, 1:] = sol.field_velocity(f, band_x[:, 1:].reshape(-1, 2)).reshape(
-            band_x[:, 1:].shape)
+        band[k, :, 1:] = sol.field_velocity(f, band_pts).reshape(band_x[:, 1:].shape)
     mean = np.column_stack([f.mean_velocity for f in sol.unit_fields()])
     wall = time.perf_counter() - t0
-    meta = _metadata(lattice, n, interpolation, sol, wall, method, settings)
+    meta = _metadata(lattice, n, interpolation, sol, wall, method, settings, band_geometry)
     log.info("table spacing=%g n=%d (%s) built in %.1fs", lattice.spacing, n, method, wall)
     return FlowTable(lattice, n, cart, band, mean, meta)
 
 
-def check_stencils(lattice: Lattice, n: int) -> None:
-    """Raise unless every Cartesian cell that may hold a point beyond the band (``rho >= w``)
-    has its whole 4 x 4 cubic stencil in the fluid (corners within ``2 h`` of ``w`` count)."""
+def band_for(lattice: Lattice, n: int) -> dict:
+    """The narrowest band of :data:`BAND_WIDTHS` that passes :func:`check_stencils` (and fits
+    the gap): ``{"w", "extent", "drho"}`` in units of ``h``; raises with the last failure."""
+    h = lattice.spacing / (2 * n)
+    err = None
+    for w in BAND_WIDTHS:
+        extent = w + BAND_EXTENT - BAND_W
+        if extent * h >= lattice.min_gap:
+            break
+        try:
+            check_stencils(lattice, n, w)
+        except RuntimeError as exc:
+            err = exc
+            continue
+        return {"w": w, "extent": extent, "drho": BAND_DR}
+    raise err or RuntimeError(f"no band of {BAND_WIDTHS} h fits the gap {lattice.min_gap:g} "
+                              f"at grid n={n}")
+
+
+def check_stencils(lattice: Lattice, n: int, w: float = BAND_W) -> None:
+    """Raise unless every Cartesian cell that may hold a point beyond the band (``rho >= w``,
+    ``w`` in units of ``h``) has its whole 4 x 4 cubic stencil in the fluid (corners within
+    ``2 h`` of ``w`` count)."""
     from numpy.lib.stride_tricks import sliding_window_view as windows
 
     S, h = lattice.spacing, lattice.spacing / (2 * n)
@@ -230,16 +261,16 @@ def check_stencils(lattice: Lattice, n: int) -> None:
     rho = np.hypot(X, Y) - np.interp(np.arctan2(Y, X) % (2 * np.pi), thr, np.append(R, R[0]))
     corner_max = windows(rho[1:-1, 1:-1], (2, 2)).max(axis=(-1, -2))
     stencil_min = windows(rho, (4, 4)).min(axis=(-1, -2))
-    suspect = np.argwhere((corner_max >= (BAND_W - 2) * h) & (stencil_min <= 0))
+    suspect = np.argwhere((corner_max >= (w - 2) * h) & (stencil_min <= 0))
     sub = (np.arange(9) + 0.5) / 9 * h  # those cells: do points with rho >= w really occur?
     px = -S / 2 + suspect[:, :1, None] * h + sub[None, :, None] + 0 * sub[None, None, :]
     py = -S / 2 + suspect[:, 1:, None] * h + 0 * sub[None, :, None] + sub[None, None, :]
     sr = np.hypot(px, py) - np.interp(np.arctan2(py, px) % (2 * np.pi), thr, np.append(R, R[0]))
-    bad = (sr >= BAND_W * h).any(axis=(1, 2))
+    bad = (sr >= w * h).any(axis=(1, 2))
     if np.any(bad):
         raise RuntimeError(f"{int(bad.sum())} grid cell(s) outside the wall band have cubic stencils "
                            f"reaching into the pillar (shape too eccentric for band width "
-                           f"{BAND_W:g} h)")
+                           f"{w:g} h)")
 
 
 def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
@@ -255,7 +286,7 @@ def _check_table_args(lattice: Lattice, n: int, interpolation: str) -> None:
 
 
 def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float, method: str,
-              settings: dict) -> dict:
+              settings: dict, band: dict) -> dict:
     from datetime import UTC, datetime
 
     from .version import code_version
@@ -266,7 +297,7 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float, me
         **({"outline": lattice.shape._v.tolist()} if lattice.shape.kind in FILE_KINDS else {}),
         "method": method, **settings,
         "domain": "quadrant" if quadrant_domain(lattice) else "cell",
-        "resolution": n, "band": {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR},
+        "resolution": n, "band": band,
         "interpolation": interpolation, "drag": sol.drag,
         "created": datetime.now(UTC).isoformat(timespec="seconds"), "build_s": wall,
     }
@@ -339,7 +370,9 @@ def pack(table: FlowTable, theta: float) -> np.ndarray:
     offsets = np.cumsum([TK.HEADER] + [p.size for p in parts])[:-1]
     head = np.zeros(TK.HEADER)
     head[:TK.H_CUX] = [table.lattice.spacing, table.n, h, 2 * table.n, np.pi / (4 * table.n),
-                       table.nrho, BAND_DR * h, BAND_W * h, N_RADIUS, 2 * np.pi / N_RADIUS]
+                       table.nrho, table.band_geometry["drho"] * h,
+                       table.band_geometry["w"] * h, N_RADIUS,
+                       2 * np.pi / N_RADIUS]
     head[TK.H_CUX:TK.H_RAD + 1] = offsets
     return np.concatenate([head] + parts)
 

@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import os
+import uuid
 import zipfile
 from dataclasses import asdict
 from pathlib import Path
@@ -50,7 +51,8 @@ def save(table, path: str | Path) -> Path:
     meta = dict(table.metadata)
     meta["content_sha256"] = content_hash(arrays, meta)
     table.metadata = meta
-    tmp = path.with_name(path.name + ".part")
+    # a name of its own: two processes building the same new table must not share one
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part")
     with open(tmp, "wb") as fh:
         np.savez_compressed(fh, metadata=np.array(json.dumps(meta, sort_keys=True)), **arrays)
     os.replace(tmp, path)

@@ -76,6 +76,10 @@ def test_required_validations_follow_the_scene():
     assert gate.required_for(Scene.from_dict(lattice), transport=True)[-1] == "transport"
     free = Scene.from_dict({**lattice, "obstacles": {"spacing": 1.2, "rule": "none"}})
     assert gate.required_for(free) == ["flow-crosscheck", "equilibrium"]
+    triangle = Scene.from_dict({**lattice, "obstacles": {"shape": "regular_polygon",
+                                                         "spacing": 1.2}})
+    assert gate.required_for(triangle) == ["flow-crosscheck", "equilibrium", "contact",
+                                           "shapes"]  # its FEM flow table
     shear = Scene.from_dict({"filament": {}, "flow": {"kind": "shear", "mu_bar": 1.0}})
     assert gate.required_for(shear) == []
     nonlocal_ = Scene.from_dict({"filament": {"hydrodynamics": "nonlocal"},

@@ -60,7 +60,7 @@ def test_readme_adds_an_obstacle_shape(tmp_path, monkeypatch):
     block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     namespace: dict = {}
     try:
-        exec(compile(block, "README.md", "exec"), namespace)
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 (the README's own code)
     finally:
         shapes.SHAPES.pop("truncated_triangle", None)  # the registration is this test's only
     traj = namespace["trajectory"]

@@ -130,3 +130,21 @@ def test_cached_fem_table_rejects_a_changed_outline(tmp_path, monkeypatch):
     outline.write_text("0.45 0\n0 0.4\n-0.5 0\n0 -0.4\n")
     with pytest.raises(TS.TableFileError, match="the outline file changed"):
         TS.load(path, expect=Lattice(1.5, PolylineFile(str(outline))))
+
+
+def test_sharp_tips_get_a_wider_band():
+    """A large triangle (area pi/4 at eps = 0.66) fails the default band's stencil check; the
+    build takes the next width, records it, and the lookup still reproduces its solve."""
+    side = math.sqrt(math.pi / math.sqrt(3))
+    lattice = Lattice(math.sqrt(math.pi / 4 / 0.34),
+                      RegularPolygon(3, 2 * side / math.sqrt(3), math.radians(15)))
+    with pytest.raises(RuntimeError, match="stencils"):
+        T.check_stencils(lattice, 256)
+    band = T.band_for(lattice, 256)
+    assert band["w"] > T.BAND_W and band["extent"] == band["w"] + 2
+    table = T.build(lattice, 256, fem_sizes=COARSE)
+    assert table.band_geometry == band and table.band.shape[2] == table.nrho + 1
+    sol = fem.solve(lattice, sizes=COARSE)
+    pts = _fluid_points(lattice, 1000, seed=3, gap=0.01)
+    err = np.abs(T.LatticeFlow(table, 0.5).velocity(pts) - sol.velocity(pts, 0.5)).max(axis=1)
+    assert np.median(err) < 1e-4

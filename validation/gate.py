@@ -43,6 +43,7 @@ FILAMENT = "equilibrium"
 CONTACT = "contact"
 TRANSPORT = "transport"
 NONLOCAL = "nonlocal"
+SHAPES = "shapes"
 #: Packages whose sources make up the code version (and the shipped scenes).
 SOURCE_PACKAGES = ("flow", "fiber", "transport", "validation", "studies")
 #: Dependencies whose versions are part of the code version.
@@ -196,8 +197,9 @@ def required_for(scene, transport: bool = False) -> list[str]:
     for a lattice flow; for filaments among pillars (a lattice flow's own, or ``[obstacles]``
     in any flow) the equilibrium and contact validations; transport for tracers and for
     ``transport`` outputs (sweeps, studies); the non-local operator's for a filament with
-    ``hydrodynamics = "nonlocal"``. Otherwise empty for a scene without pillars (free
-    filaments in shear or extension: the gate is for lattice and obstacle scenes)."""
+    ``hydrodynamics = "nonlocal"``; the shapes validation for a lattice flow among pillars
+    other than circles (their FEM flow tables). Otherwise empty for a scene without pillars
+    (free filaments in shear or extension: the gate is for lattice and obstacle scenes)."""
     from fiber.tracer import TracerScene
 
     lattice = scene.flow.kind == "lattice"
@@ -206,6 +208,8 @@ def required_for(scene, transport: bool = False) -> list[str]:
     contact = scene.obstacles is not None and scene.obstacles.rule != "none"
     names = ([FLOW_TABLE] if lattice else []) + ([FILAMENT] if lattice or contact else [])
     names += [CONTACT] if contact else []
+    ob = scene.obstacles
+    names += [SHAPES] if lattice and ob is not None and ob.shape != "circle" else []
     names += [TRANSPORT] if transport and names else []
     if getattr(scene.filament, "hydrodynamics", "local") == "nonlocal":
         names.append(NONLOCAL)

@@ -115,7 +115,7 @@ REPORT_STUDIES = ("uncertainty", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9a"
 #: sorting studies and the non-local one, whose quick runs (2, 3 and about 6 min on 2 cores,
 #: 4 and 6 min for the first two in the report's one process) the quick report's 10 minutes do
 #: not hold.
-FULL_STUDIES = REPORT_STUDIES + ("fig10", "bandpass", "fig11")
+FULL_STUDIES = REPORT_STUDIES + ("fig10", "bandpass", "fig11", "shapes")
 #: The report's runs of the lattice studies, under its output folder.
 STUDY_RUNS = "lattice-runs"
 

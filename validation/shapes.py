@@ -35,6 +35,7 @@ Quick mode: the triangle and the turned ellipse, at coarser meshes (ladder ``h =
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from importlib.resources import as_file, files
@@ -47,7 +48,7 @@ from flow.shapes import make_shape
 from flow.table import DEFAULT_GRID, LatticeFlow, build, fem_table_sizes
 
 from .check import compare
-from .registry import Figure, Outcome, register  # noqa: F401 (Figure: plot's type)
+from .registry import Figure, Outcome, register
 
 THETA = 0.3
 CORNER_ZONE = 0.05
@@ -139,13 +140,13 @@ def _flux(flow: LatticeFlow, lattice: Lattice, theta: float) -> float:
     inside = g > 0  # fluid intervals along the side (the pillar's neighbours may reach it)
     edges = np.flatnonzero(np.diff(inside.astype(int)) != 0)
     bounds = np.concatenate([[y[0]], y[edges] + (y[1] - y[0]) / 2, [y[-1]]])
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in itertools.pairwise(bounds):
         mid = 0.5 * (a + b)
         if lattice.shape.signed_distance(np.array([[S / 2, mid]]))[0][0] <= 0:
             continue
         k = 64
         sub = np.linspace(a, b, k + 1)
-        for c, d in zip(sub[:-1], sub[1:]):
+        for c, d in itertools.pairwise(sub):
             yy = 0.5 * (d - c) * gl + 0.5 * (c + d)
             u = flow.velocity(np.column_stack([np.full_like(yy, S / 2), yy]))
             total += 0.5 * (d - c) * float(w @ u[:, 0])

@@ -19,7 +19,8 @@ from typing import Any
 
 #: Modules imported to populate the registry.
 STUDY_MODULES = ["transport.studies.tracer_dispersion", "transport.studies.figures",
-                 "transport.studies.sorting", "transport.studies.hydrodynamics"]
+                 "transport.studies.sorting", "transport.studies.hydrodynamics",
+                 "transport.studies.shapes"]
 
 
 @dataclass(frozen=True)

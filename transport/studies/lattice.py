@@ -72,14 +72,15 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
                  members: int | None = None, cells: float | None = None,
                  flow_term: str = FLOW_TERM, flow_tolerance: float = 0.0,
                  lp_over_L: float = LP_OVER_L, physical: dict | None = None,
-                 dt_mu_floor: float = 0.0) -> dict:
+                 dt_mu_floor: float = 0.0, obstacles: dict | None = None) -> dict:
     """The TOML tables of one lattice scene (module docstring for the choices).
 
     ``physical``: a ``[physical]`` table (:mod:`fiber.physical`); it sets ``ell``, ``c``,
     ``lp_over_L`` and ``mu_bar`` (the values given for those are ignored) and the scene
     records both forms. ``dt_mu_floor``: the step is ``DT_MU / max(mu_bar, dt_mu_floor)``, so
     that in a weak flow it stays short against the bending relaxation (a length sweep at fixed
-    flow reaches small ``mu_bar``); 0 keeps ``DT_MU / mu_bar``."""
+    flow reaches small ``mu_bar``); 0 keeps ``DT_MU / mu_bar``. ``obstacles``: the pillar's
+    shape table (``shape`` and its parameters; default the circle of diameter ``a``)."""
     s = SETTINGS[quick]
     c = None
     if physical is not None:
@@ -104,8 +105,8 @@ def scene_tables(quick: bool, theta: float = PAPER_THETA, mu_bar: float = MU_BAR
     if physical is not None:
         tables["filament"]["c"] = c
         tables["physical"] = dict(physical)
-    if rule != "hard":
-        tables["obstacles"] = {"spacing": spacing, "rule": rule}
+    if rule != "hard" or obstacles is not None:
+        tables["obstacles"] = {**(obstacles or {}), "spacing": spacing, "rule": rule}
     if flow_term != "euler":  # the scene default is euler
         tables["integrator"]["flow_term"] = flow_term
     if flow_tolerance:
