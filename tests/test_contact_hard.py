@@ -287,9 +287,10 @@ def test_corner_linearisation_is_conservative_outside_a_convex_pillar():
 @pytest.mark.parametrize("tip_angle", [0.0, 0.02])
 def test_filament_pressed_onto_a_triangle_tip(tip_angle):
     """Uniform flow drives a stiff filament broadside onto the upstream tip of a triangle
-    (exactly onto the corner, and just beside it, so it slides off one side): it completes
-    at the scene's dt with contacts active, no node or saved frame inside, and a step that
-    never collapses."""
+    (exactly onto the corner, and just beside it): it completes at the scene's dt with
+    contacts active, no node or saved frame inside, and a step that never collapses. (That it
+    then stays on the tip rather than sliding off, as it does off a small circle, is the open
+    defect of the corner contact in issue 15's notes; this test does not assert either.)"""
     d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 17, "angle": math.pi / 2,
                       "center": [-0.55, 0.0]},
          "flow": {"kind": "uniform", "mu_bar": 1e4},
