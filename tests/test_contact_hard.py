@@ -289,8 +289,9 @@ def test_filament_pressed_onto_a_triangle_tip(tip_angle):
     """Uniform flow drives a stiff filament broadside onto the upstream tip of a triangle
     (exactly onto the corner, and just beside it): it completes at the scene's dt with
     contacts active, no node or saved frame inside, and a step that never collapses. (That it
-    then stays on the tip rather than sliding off, as it does off a small circle, is the open
-    defect of the corner contact in issue 15's notes; this test does not assert either.)"""
+    then hangs on the tip, the tip hooked between two nodes, rather than sliding off as it does
+    off a small circle, is the open defect of node-only contact at sharp corners in issue 15's
+    notes; this test asserts neither.)"""
     d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 17, "angle": math.pi / 2,
                       "center": [-0.55, 0.0]},
          "flow": {"kind": "uniform", "mu_bar": 1e4},

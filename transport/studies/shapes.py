@@ -16,11 +16,15 @@ inside each cell ``[-S/2, S/2]^2``, which a centred triangle of area ``pi/4`` fi
 ``eps = 0.652`` (turned by 15 degrees, its best). It runs at ``TRIANGLE_EPS = 0.66`` (gap
 0.30 a) beside a circle at the same porosity, which is its reference.
 
-**Known defect (open).** At a sharp convex corner the hard contact pins a filament pressed
-onto it: a stiff filament pushed broadside onto a triangle's tip in uniform flow stays there,
-where it slides off a circle of diameter ``0.2 a`` at once, and the triangle's tips rounded to
-``0.03 a`` free the filaments of this study (measured; the closing note of issue 15). Until the
-corner contact is mended the triangle's row measures that defect, not the triangle.
+**Known defect (open).** The hard contact constrains nodes only (physics.md s.4a). On a
+smooth pillar a segment between two outside nodes cuts the wall by at most its sagitta
+``ds^2 / (8 R)``; a sharp convex corner (``R = 0``) can pass right between two nodes, and a
+filament pressed onto it by the flow hangs on it there, the two arms on the two faces and the
+corner hooked inside the segment between them (measured: a stiff filament pushed broadside onto
+a triangle's tip in uniform flow stays for good with the tip 0.055 a inside a segment, where it
+slides off a circle of diameter ``0.2 a`` at once; rounding this study's triangle's tips to
+``0.03 a`` frees its filaments). Until segments get corner rows the triangle's row measures
+that hooking, not the triangle.
 
 Per shape, at the flow angle ``Theta = pi/6`` and the studies' settings (quick: 16 filaments
 over 60 cells; full: 150 over 700):
@@ -178,8 +182,9 @@ def run_shapes(out: Path, quick: bool, workers=None, attrs=None, progress=True, 
             "settings": dict(lat.SETTINGS[quick]), "theta": THETA, "eps": EPS,
             "triangle_eps": TRIANGLE_EPS, "triangle_touching_area_fraction": 0.5387,
             "triangle_in_cell_area_fraction": 0.3481,
-            "caveats": ["triangle: the hard contact pins filaments at sharp convex corners "
-                        "(open defect); its row measures that, not the triangle"],
+            "caveats": ["triangle: sharp tips hook filaments between two nodes (the contact "
+                        "constrains nodes only; open defect): its row measures that, not the "
+                        "triangle"],
             "units": {"length": "a", "time": "a/u_inf", "D_max": "a u_inf",
                       "U": "u_inf"},
             "table": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()
