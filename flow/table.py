@@ -218,7 +218,10 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         c = np.zeros((fluid.size, 2))
         c[fluid] = sol.field_velocity(f, cart_x.reshape(-1, 2)[fluid])
         cart[k] = c.reshape(cart_x.shape)
-    band_pts = sol.wrap(band_x[:, 1:].reshape(-1, 2))  # a band may reach past the cell's side
+    band_pts = band_x[:, 1:].reshape(-1, 2)
+    half = 0.5 * lattice.spacing
+    out = np.any(np.abs(band_pts) >= half, axis=1)  # a band may reach past the cell's side:
+    band_pts = np.where(out[:, None], sol.wrap(band_pts), band_pts)  # only those move
     for k, f in enumerate(stored):
         band[k, :, 1:] = sol.field_velocity(f, band_pts).reshape(band_x[:, 1:].shape)
     mean = np.column_stack([f.mean_velocity for f in sol.unit_fields()])
