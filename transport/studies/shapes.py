@@ -182,9 +182,9 @@ def run_shapes(out: Path, quick: bool, workers=None, attrs=None, progress=True, 
             "settings": dict(lat.SETTINGS[quick]), "theta": THETA, "eps": EPS,
             "triangle_eps": TRIANGLE_EPS, "triangle_touching_area_fraction": 0.5387,
             "triangle_in_cell_area_fraction": 0.3481,
-            "caveats": ["triangle: sharp tips hook filaments between two nodes (the contact "
-                        "constrains nodes only; open defect): its row measures that, not the "
-                        "triangle"],
+            "caveats": [("triangle: sharp tips hook filaments between two nodes (the contact "
+                         "constrains nodes only; open defect): its row measures that, not the "
+                         "triangle")],
             "units": {"length": "a", "time": "a/u_inf", "D_max": "a u_inf",
                       "U": "u_inf"},
             "table": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()
