@@ -33,14 +33,19 @@ def _run(scene: Scene):
 @pytest.mark.parametrize("name", ["shapes/triangle_lattice", "shapes/teardrop_lattice",
                                   "shapes/dshape_lattice"])
 def test_shipped_shape_scene_runs(name, tmp_path):
-    scene = scenes.load(name)
+    scene = shipped = scenes.load(name)
     assert scene.obstacles.shape in ("regular_polygon", "polyline", "geo")
+    if scene.obstacles.shape == "geo":  # coarser chords: a cheaper FEM table, same path
+        ob = dataclasses.replace(scene.obstacles, shape_params=tuple(
+            (k, 0.02 if k == "resolution" else v) for k, v in scene.obstacles.shape_params))
+        scene = dataclasses.replace(scene, obstacles=ob)
+        assert scene.obstacles.obstacle.resolution == 0.02
     _run(scene)
     written = scenes.copy(name, tmp_path)  # the outline travels with the scene
     assert len(written) == (1 if name.startswith("shapes/triangle") else 2)
     from fiber.run import load_scene
 
-    assert load_scene(written[0]).obstacles.obstacle.digest() == scene.obstacles.obstacle.digest()
+    assert load_scene(written[0]).obstacles.obstacle.digest() == shipped.obstacles.obstacle.digest()
 
 
 @pytest.mark.parametrize("obstacles", [

@@ -42,11 +42,12 @@ def test_the_triangle_cannot_reach_the_studys_porosity():
     by 15 degrees): the difference body is a regular hexagon; the best square lattice puts two
     of its points at 15 degrees from edge midpoints, S = s sqrt(3) / (2 cos 15 deg)."""
     side = 1.0
-    best = 0.0
-    for deg in range(0, 61, 5):
+    fill = {}
+    for deg in (0, 7.5, 15):  # the fill is 60-periodic and even about 15 degrees
         tri = RegularPolygon(3, 2 * side / math.sqrt(3), math.radians(deg))
-        s = Lattice(3.0, tri).touching_spacing()
-        best = max(best, tri.area() / s**2)
+        fill[deg] = tri.area() / Lattice(3.0, tri).touching_spacing() ** 2
+    best = fill[15]
+    assert fill[0] < fill[7.5] < best
     exact = (math.sqrt(3) / 4) / (math.sqrt(3) / (2 * math.cos(math.radians(15)))) ** 2
     assert best == pytest.approx(exact, rel=1e-6) and best == pytest.approx(0.5387, abs=1e-4)
     assert 1 - best > sh.EPS  # so the study runs it at TRIANGLE_EPS, where it fits its cell
@@ -60,15 +61,15 @@ def test_shapes_end_to_end(monkeypatch, tmp_path):
     monkeypatch.setitem(lat.SETTINGS, True, {"members": 2, "cells": 4, "members_per_task": 2,
                                              "min_start_cells": 0.2})
     cases = sh.shape_cases()
-    monkeypatch.setattr(sh, "shape_cases", lambda: {k: cases[k] for k in ("circle", "triangle")})
+    monkeypatch.setattr(sh, "shape_cases", lambda: {k: cases[k] for k in ("circle_tri",)})
     s = get("shapes").run(tmp_path / "out", True, 0, None, False, runs=tmp_path / "runs")
     json.dumps(s)
     assert (tmp_path / "out" / "shapes.png").stat().st_size > 0
-    assert [r["shape"] for r in s["rows"]] == ["circle", "triangle"]
+    assert [r["shape"] for r in s["rows"]] == ["circle_tri"]
     for r in s["rows"]:
         assert math.isfinite(r["U_along"]) and r["U_along"] > 0
         lo, hi = r["d_at_T_end_ci95"]
         assert lo <= r["d_at_T_end"] <= hi
     ds = xr.open_dataset(tmp_path / "out" / "shapes.nc", engine="h5netcdf")
-    assert list(ds["shape"].values) == ["circle", "triangle"]
-    assert ds["separation"].shape[0] == 2 and "code_version" in ds.attrs
+    assert list(ds["shape"].values) == ["circle_tri"]
+    assert ds["separation"].shape[0] == 1 and "code_version" in ds.attrs

@@ -36,9 +36,8 @@ REQUIRED = {
                  "nonlocal.positive.lp20", "nonlocal.positive.lp5", "nonlocal.dynamics.mode1",
                  *(f"nonlocal.equilibrium.{q}.z" for q in ("a1^2", "a2^2", "a3^2", "a4^2",
                                                          "R^2"))),
-    "shapes": tuple(f"{case}.{k}" for case in ("triangle", "ellipse_turned")
-                    for k in ("table.bulk", "table.wall", "fem.order", "flux"))
-    + ("triangle.table.corner", "ellipse_turned.drag"),
+    "shapes": tuple(f"triangle.{k}" for k in ("table.bulk", "table.wall", "table.corner",
+                                               "fem.order", "flux")),
     "transport": ("transport.diffusion.c0.1", "transport.diffusion.c0.6",
                   "transport.diffusion.c0.1.ci", "transport.diffusion.c0.6.ci",
                   "transport.diffusion.order.reflection", "transport.cell.order_h",

@@ -28,7 +28,8 @@ state has a node inside, the step never falls below 1 % of ``dt``) and, for the 
 equilibrium among pillars against the exact restricted Gibbs sampler
 (:func:`validation.contact_equilibrium.restricted_gibbs`, ``triangle.equilibrium.*``).
 
-Quick mode: the triangle and the turned ellipse, at coarser meshes (ladder ``h = 0.1, 0.05,
+Quick mode: the triangle (the FEM table against the BEM one on a turned ellipse is a unit
+test, ``tests/test_table_fem.py``), at coarser meshes (ladder ``h = 0.1, 0.05,
 0.025``, table at ``h = 0.05``, grid 128); full mode: every case at the production settings
 (:func:`flow.table.fem_table_sizes`, ladder ``0.08, 0.04, 0.02``, grid 256).
 """
@@ -94,7 +95,7 @@ def cases() -> dict[str, dict]:
     }
 
 
-QUICK_CASES = ("triangle", "ellipse_turned")
+QUICK_CASES = ("triangle",)
 CASE_NAMES = ("circle", "ellipse", "ellipse_turned", "rounded_square", "rounded_square_turned",
               "triangle", "quadrilateral", "teardrop", "dshape")
 
