@@ -36,7 +36,6 @@ test, ``tests/test_table_fem.py``), at coarser meshes (ladder ``h = 0.1, 0.05,
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import time
 from importlib.resources import as_file, files
@@ -132,26 +131,12 @@ def _points(lattice: Lattice, n: int, seed: int) -> tuple[np.ndarray, np.ndarray
 
 
 def _flux(flow: LatticeFlow, lattice: Lattice, theta: float) -> float:
-    """Flux through ``x = S/2`` (its fluid part; Gauss-Legendre) over ``S cos theta``."""
+    """Flux through ``x = S/2`` (its fluid part; :func:`validation.flow_crosscheck.line_flux`)
+    over ``S cos theta``."""
+    from .flow_crosscheck import line_flux
+
     S = lattice.spacing
-    y = np.linspace(-S / 2, S / 2, 4001)
-    g, _ = lattice.shape.signed_distance(np.column_stack([np.full_like(y, S / 2), y]))
-    gl, w = np.polynomial.legendre.leggauss(12)
-    total = 0.0
-    inside = g > 0  # fluid intervals along the side (the pillar's neighbours may reach it)
-    edges = np.flatnonzero(np.diff(inside.astype(int)) != 0)
-    bounds = np.concatenate([[y[0]], y[edges] + (y[1] - y[0]) / 2, [y[-1]]])
-    for a, b in itertools.pairwise(bounds):
-        mid = 0.5 * (a + b)
-        if lattice.shape.signed_distance(np.array([[S / 2, mid]]))[0][0] <= 0:
-            continue
-        k = 64
-        sub = np.linspace(a, b, k + 1)
-        for c, d in itertools.pairwise(sub):
-            yy = 0.5 * (d - c) * gl + 0.5 * (c + d)
-            u = flow.velocity(np.column_stack([np.full_like(yy, S / 2), yy]))
-            total += 0.5 * (d - c) * float(w @ u[:, 0])
-    return total / (S * math.cos(theta))
+    return line_flux(flow.velocity, lattice, 0, S / 2) / (S * math.cos(theta))
 
 
 def _ladder(quick: bool) -> tuple[float, float, float]:
