@@ -15,9 +15,12 @@ asserts they agree. ``params`` layouts:
   precision (the reference: plain bisection)
 - rounded square: ``[half_side, corner_radius, cos, sin]``  (turned like the ellipse) ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
   with ``q = (|x|, |y|) - (half_side - r)`` (exact for a convex rounded box)
-- polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}]`` (counter-clockwise) exact distance to the
-  nearest side; inside a side the sign is the side of its line, at a vertex it is + for a
-  convex and - for a reflex vertex (the reference uses the even-odd crossing rule instead)
+- polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}, k, corners...]`` (counter-clockwise; from
+  :func:`polygon_params`) exact distance to the nearest side; inside a side the sign is the
+  side of its line, at a vertex it is + for a convex and - for a reflex vertex (the reference
+  uses the even-odd crossing rule instead). The ``k`` convex vertices follow, eight numbers
+  each (:data:`CORNER_WIDTH`): the vertex, its outward bisector and the unit directions of its
+  two sides, for :func:`segment_corner` (a segment between two outside nodes can cut a corner)
 
 A turned shape is evaluated in its body frame: the point turned back by the angle, the normal
 turned forward (:func:`_to_body`, :func:`_from_body`).
@@ -327,6 +330,141 @@ def gaps(kind, params, pts, g, normal):
     """Signed distance and normal of every row of ``pts`` ``(n, 2)`` into ``g``, ``normal``."""
     for i in range(pts.shape[0]):
         g[i], normal[i, 0], normal[i, 1] = shape_gap(kind, params, pts[i, 0], pts[i, 1])
+
+
+#: Numbers per convex corner in the polygon's params (:func:`polygon_params`).
+CORNER_WIDTH = 8
+#: A corner row needs the segment's normal this far (sine) inside the corner's normal cone, and
+#: its foot this far (fraction of the segment) from either end: a segment along a side, or with
+#: its end at the corner, is the node rows' (a row that repeats them would make the Delassus
+#: matrix singular). A cut is found whatever the margins (:func:`segment_corner`).
+CONE_MARGIN, FOOT_MARGIN = 1e-3, 1e-3
+
+
+def polygon_params(vertices: np.ndarray) -> np.ndarray:
+    """The polygon's kernel params (module docstring) from its counter-clockwise vertices
+    ``(n, 2)``: the vertices, then every convex vertex with its outward bisector and the unit
+    directions from it to the previous and the next vertex."""
+    v = np.asarray(vertices, dtype=float)
+    n = len(v)
+    prev, nxt = np.roll(v, 1, axis=0) - v, np.roll(v, -1, axis=0) - v
+    u = prev / np.hypot(prev[:, 0], prev[:, 1])[:, None]
+    w = nxt / np.hypot(nxt[:, 0], nxt[:, 1])[:, None]
+    convex = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0] < 0.0  # counter-clockwise: left turn
+    v, u, w = v[convex], u[convex], w[convex]
+    m = -(u + w)
+    m /= np.hypot(m[:, 0], m[:, 1])[:, None]
+    corners = np.hstack([v, m, u, w])
+    return np.concatenate([[n], np.asarray(vertices, dtype=float).ravel(), [len(corners)],
+                           corners.ravel()])
+
+
+@njit(cache=True)
+def segment_corner(params, ax, ay, bx, by, radius):
+    """The polygon ``params``'s corner that constrains the segment ``a -> b``.
+
+    Returns ``(h, nx, ny, s)``: a unit normal ``n`` of the segment, the signed distance
+    ``h = n . (a - v)`` of the segment's line from a vertex ``v`` along it, and the point
+    ``P = (1 - s) a + s b`` of the segment the constraint acts on; ``h = inf`` if nothing
+    constrains the segment.
+
+    - The segment cuts the pillar (it crosses a side inside its length; exact for any polygon):
+      ``h < 0`` is the shorter of the two ways out along the segment's normals, ``v`` the
+      vertex farthest across on that side and ``s`` its foot, kept inside the segment.
+    - Else the convex corner nearest across the segment among those within ``radius`` of it,
+      with its foot inside the segment and ``n`` (pointing away from it) inside its normal
+      cone: the pillar lies in ``n . (x - v) <= 0``, so a segment point with
+      ``n . (P - v) > 0`` is outside it. A corner whose foot lies beyond an end is the end
+      node's (the node's row keeps it away). A cut begins with a corner touching the
+      segment (``h = 0``, the segment a supporting line there) or a node touching a side, so
+      these ``h >= 0`` and the nodes' rows keep the segment out.
+    """
+    n = int(params[0])
+    base = 1 + 2 * n
+    best, bnx, bny, bs = np.inf, 0.0, 0.0, 0.0
+    tx, ty = bx - ax, by - ay
+    ell = math.hypot(tx, ty)
+    if not ell > 0.0:
+        return best, bnx, bny, bs
+    tx, ty = tx / ell, ty / ell
+    nx0, ny0 = -ty, tx
+    cx, cy = 0.5 * (ax + bx), 0.5 * (ay + by)
+    lim = (0.5 * ell + radius) ** 2
+    # 1. does the segment cross a side? (d: the vertices' signed distances from its line)
+    dmin, dmax, imin, imax, cut = np.inf, -np.inf, 0, 0, False
+    px, py = params[1 + 2 * (n - 1)], params[2 + 2 * (n - 1)]
+    dp = nx0 * (px - ax) + ny0 * (py - ay)
+    for i in range(n):
+        qx, qy = params[1 + 2 * i], params[2 + 2 * i]
+        dq = nx0 * (qx - ax) + ny0 * (qy - ay)
+        if dq < dmin:
+            dmin, imin = dq, i
+        if dq > dmax:
+            dmax, imax = dq, i
+        if (dp > 0.0) != (dq > 0.0):
+            f = dp / (dp - dq)
+            se = (tx * (px + f * (qx - px) - ax) + ty * (py + f * (qy - py) - ay)) / ell
+            if 0.0 < se < 1.0:
+                cut = True
+        px, py, dp = qx, qy, dq
+    if cut:
+        if dmax < -dmin:  # the part of the pillar on the +n0 side is the shallower
+            i, best, bnx, bny = imax, -dmax, nx0, ny0
+        else:
+            i, best, bnx, bny = imin, dmin, -nx0, -ny0
+        vx, vy = params[1 + 2 * i], params[2 + 2 * i]
+        s = (tx * (vx - ax) + ty * (vy - ay)) / ell
+        return best, bnx, bny, min(1.0 - FOOT_MARGIN, max(FOOT_MARGIN, s))
+    # 2. the convex corners near the segment, on its outer side
+    if params.shape[0] <= base:
+        return best, bnx, bny, bs
+    for c in range(int(params[base])):
+        o = base + 1 + CORNER_WIDTH * c
+        vx, vy = params[o], params[o + 1]
+        if (vx - cx) ** 2 + (vy - cy) ** 2 > lim:
+            continue
+        s = ((vx - ax) * tx + (vy - ay) * ty) / ell
+        if not FOOT_MARGIN < s < 1.0 - FOOT_MARGIN:
+            continue
+        nx, ny = nx0, ny0
+        if nx * params[o + 2] + ny * params[o + 3] < 0.0:
+            nx, ny = -nx0, -ny0
+        if (nx * params[o + 4] + ny * params[o + 5] > -CONE_MARGIN
+                or nx * params[o + 6] + ny * params[o + 7] > -CONE_MARGIN):
+            continue
+        h = nx * (ax - vx) + ny * (ay - vy)
+        if 0.0 <= h < best:  # h < 0 without a crossing: the corner is beside the segment
+            best, bnx, bny, bs = h, nx, ny, s
+    return best, bnx, bny, bs
+
+
+@njit(cache=True)
+def lattice_segment_corner(kind, params, spacing, reach, radius, ax, ay, bx, by):
+    """:func:`segment_corner` over the lattice of :func:`lattice_gap` (the pillars of the cell
+    of the segment's middle and, ``reach = 1``, of the 8 around it that lie within ``radius``
+    plus half the segment); ``h = inf`` for shapes without corners."""
+    if kind != SHAPE_POLYGON:
+        return np.inf, 0.0, 0.0, 0.0
+    if not math.isfinite(spacing):
+        return segment_corner(params, ax, ay, bx, by, radius)
+    cx, cy = 0.5 * (ax + bx), 0.5 * (ay + by)
+    i, j = math.floor(cx / spacing + 0.5), math.floor(cy / spacing + 0.5)
+    sx, sy = i * spacing, j * spacing
+    best = segment_corner(params, ax - sx, ay - sy, bx - sx, by - sy, radius)
+    if reach > 0:
+        h = 0.5 * spacing
+        lim = radius + 0.5 * math.hypot(bx - ax, by - ay)
+        lx, ly = cx - sx, cy - sy
+        for di in range(-1, 2):
+            for dj in range(-1, 2):
+                bxd = 0.0 if di == 0 else max(0.0, h - di * lx)
+                byd = 0.0 if dj == 0 else max(0.0, h - dj * ly)
+                if (di != 0 or dj != 0) and math.hypot(bxd, byd) < lim:
+                    ox, oy = sx + di * spacing, sy + dj * spacing
+                    cand = segment_corner(params, ax - ox, ay - oy, bx - ox, by - oy, radius)
+                    if cand[0] < best[0]:
+                        best = cand
+    return best
 
 
 @njit(cache=True)

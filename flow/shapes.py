@@ -450,7 +450,7 @@ class Polygonal(Shape):
         return self._reference_distance(ok.polygon_gap_reference, points)
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
-        return ok.SHAPE_POLYGON, np.concatenate([[len(self._v)], self._v.ravel()])
+        return ok.SHAPE_POLYGON, ok.polygon_params(self._v)
 
     def digest(self) -> str:
         """Hash of the vertices alone: a polygon is the same geometry whatever it was read

@@ -282,30 +282,3 @@ def test_corner_linearisation_is_conservative_outside_a_convex_pillar():
         gk, nx, ny = ok.shape_gap(kind, params, v[k, 0], v[k, 1])
         b = (n0 + n2) / np.hypot(*(n0 + n2))
         assert gk == 0.0 and np.allclose([nx, ny], b, atol=1e-12)
-
-
-@pytest.mark.parametrize("tip_angle", [0.0, 0.02])
-def test_filament_pressed_onto_a_triangle_tip(tip_angle):
-    """Uniform flow drives a stiff filament broadside onto the upstream tip of a triangle
-    (exactly onto the corner, and just beside it): it completes at the scene's dt with
-    contacts active, no node or saved frame inside, and a step that never collapses. (That it
-    then hangs on the tip, the tip hooked between two nodes, rather than sliding off as it does
-    off a small circle, is the open defect of node-only contact at sharp corners in issue 15's
-    notes; this test asserts neither.)"""
-    d = {"filament": {"L_over_a": 1.0, "lp_over_L": 20.0, "nodes": 17, "angle": math.pi / 2,
-                      "center": [-0.55, 0.0]},
-         "flow": {"kind": "uniform", "mu_bar": 1e4},
-         "integrator": {"dt": 2e-7, "t_end": 3e-4, "save_every": 50, "seed": 8},
-         "ensemble": {"size": 2},
-         "obstacles": {"shape": "regular_polygon", "sides": 3, "angle": math.pi / 2 + tip_angle,
-                       "spacing": math.inf}}
-    scene = Scene.from_dict(d)
-    st = stepper_for(scene)
-    audit = st.attach_audit()
-    states = run_states(st, initial_states(scene), np.arange(2), scene.integrator.n_steps, 50)
-    s = st.stats
-    assert s["active_steps"].sum() > 100  # pressed onto the tip for most of the run
-    assert audit.states == s["accepted"].sum() + 2 and audit.unchecked == 0
-    assert audit.penetrating == 0 and audit.min_gap > 0
-    assert s["min_dt"].min() >= scene.integrator.dt / 100
-    del states

@@ -8,7 +8,11 @@ independent rejection sampler written here in NumPy (it shares no code with
 ``Delta theta_j ~ N(0, ds / l_p)`` i.i.d. (``ds = (L/a) / (N - 1)``, ``l_p`` in units of ``a``),
 nodes by cumulative sums, centre of mass (mean of the nodes) uniform over one cell
 ``[0, lambda)^2`` -- kept when every node has a positive gap by the NumPy signed distance of
-:mod:`flow.shapes` (nodes folded into the cell around their nearest pillar).
+:mod:`flow.shapes` (nodes folded into the cell around their nearest pillar). Among pillars
+with corners the hard contact also keeps every segment off the corners
+(:mod:`fiber.contact.hard`), and the sampler keeps only draws with no segment across a pillar
+(:meth:`fiber.contact.audit.StateAudit.cut_depth`, golden-section search on the same NumPy
+distance).
 
 Cases: no flow, circular pillars of diameter ``a`` on a square lattice ``lambda/a = 1.2``;
 ``long``: ``L/a = 1.7``, ``l_p/L = 5``, ``N = 24``; ``short``: ``L/a = 0.7``, ``l_p/L = 1``,
@@ -50,7 +54,8 @@ smallest, 1e-4 with the covariance form). Both single-scale p-values are kept in
 
 Caveat (physics.md s.4a): only nodes are constrained; a segment between two outside nodes can
 cut a pillar's edge by at most about ``ds^2 / (4 a)`` (1.4e-3 a long, 5.4e-4 a short). Both the
-reference and the simulation constrain nodes only, so this does not enter the comparison.
+reference and the simulation constrain nodes only (on smooth pillars), so this does not
+enter the comparison.
 
 Measured (quick: 64 members, 5e4 reference draws, ``T_END = 0.016``; 2 cores). Projection (the
 LCP's forces put an overshooting node on the wall) over-weights the wall, and the excess shrinks
@@ -86,6 +91,7 @@ import numpy as np
 from scipy.stats import chi2
 from scipy.stats import f as f_dist
 
+from fiber.contact.audit import StateAudit
 from fiber.integrate import run_states
 from fiber.run import initial_states, stepper_for
 from fiber.scene import Scene
@@ -183,9 +189,16 @@ def _free_chain(rng: np.random.Generator, count: int, nodes: int, ell: float, lp
 
 def _restricted_draws(rng: np.random.Generator, count: int, nodes: int, ell: float, lp: float,
                       shape, spacing: float) -> np.ndarray:
-    """The draws among ``count`` free chains with every node outside every pillar."""
+    """The draws among ``count`` free chains with every node outside every pillar and, among
+    pillars with corners, no segment across one (the hard contact's admissible set there,
+    :mod:`fiber.contact.hard`; the cut measured by the audit's golden-section search on the
+    shape's NumPy signed distance)."""
     x = _free_chain(rng, count, nodes, ell, lp, spacing)
-    return x[_node_gaps(x, shape, spacing).min(axis=1) > 0.0]
+    x = x[_node_gaps(x, shape, spacing).min(axis=1) > 0.0]
+    if len(shape.corners()) and len(x):
+        audit = StateAudit(shape, spacing, ell / (nodes - 1))
+        x = x[audit.cut_depth(x) == 0.0]
+    return x
 
 
 def _frame_stats(x: np.ndarray, ell: float, shape, spacing: float) -> dict[str, np.ndarray]:

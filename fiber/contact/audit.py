@@ -123,6 +123,13 @@ class StateAudit:
         self.segment_depth = max(self.segment_depth, float(depth.max()))
         self.wall_s += time.perf_counter() - t0
 
+    def cut_depth(self, nodes: np.ndarray) -> np.ndarray:
+        """Deepest cut of any segment of each chain ``nodes (K, N, 2)`` into a pillar
+        (``(K,)``, 0 where none cuts), without accumulating anything."""
+        nodes = np.asarray(nodes, dtype=float)
+        g = self._gap(self._fold(nodes.reshape(-1, 2))).reshape(nodes.shape[:2])
+        return self._segment_depth(nodes, g).max(axis=1)
+
     def _segment_depth(self, nodes: np.ndarray, g: np.ndarray) -> np.ndarray:
         """``max(0, -min_t g(P(t)))`` of every segment ``(K, N - 1)``."""
         a, b = nodes[:, :-1].reshape(-1, 2), nodes[:, 1:].reshape(-1, 2)

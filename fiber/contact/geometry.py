@@ -1,14 +1,18 @@
 """Geometry queries of a filament among pillars: node positions and their gaps (numba).
 
 Gaps and outward normals come from the shape's signed distance folded over the lattice
-(:func:`flow.obstacle_kernels.lattice_gap`).
+(:func:`flow.obstacle_kernels.lattice_gap`). Among pillars with corners the straight segment
+between two outside nodes can still cut a pillar at a convex corner (by up to about half its
+length at a sharp tip; on a smooth pillar only by the sagitta ``ds^2 / (8 R)``):
+:func:`segment_gaps` measures it (:func:`flow.obstacle_kernels.lattice_segment_corner`), and
+the hard contact constrains it (:mod:`fiber.contact.hard`).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from flow.obstacle_kernels import lattice_gap
+from flow.obstacle_kernels import SHAPE_POLYGON, lattice_gap, lattice_segment_corner
 
 
 @njit(cache=True)
@@ -36,5 +40,33 @@ def node_gaps(okind, oparams, spacing, reach, x, g, p):
         g[i], p[i, 0], p[i, 1] = lattice_gap(okind, oparams, spacing, reach, x[i, 0], x[i, 1])
         if not g[i] >= best:  # also catches nan
             best = g[i]
+    return best
+
+
+
+@njit(cache=True)
+def segment_gaps(okind, oparams, spacing, reach, radius, x, g, sh, sp, ss):
+    """Corner gaps of the segments ``(x_j, x_{j+1})`` of nodes ``x`` (gaps ``g``): ``sh[j]``
+    the signed distance of the segment's line from the convex corner nearest across it,
+    ``sp[j]`` the segment's normal away from it, ``ss[j]`` the corner's foot on the segment
+    (:func:`flow.obstacle_kernels.segment_corner`); ``inf`` where no corner lies within
+    ``radius`` (segments whose nodes are too far for one, by ``|grad g| = 1``: along the
+    segment ``g >= (g_j + g_{j+1} - l) / 2``, are skipped) and for shapes without corners.
+    Returns the smallest."""
+    best = np.inf
+    n = x.shape[0]
+    if okind != SHAPE_POLYGON:
+        sh[:n - 1] = np.inf
+        return best
+    for j in range(n - 1):
+        ell = np.hypot(x[j + 1, 0] - x[j, 0], x[j + 1, 1] - x[j, 1])
+        sh[j] = np.inf
+        if 0.5 * (g[j] + g[j + 1] - ell) < radius:
+            sh[j], sp[j, 0], sp[j, 1], ss[j] = lattice_segment_corner(
+                okind, oparams, spacing, reach, radius, x[j, 0], x[j, 1], x[j + 1, 0],
+                x[j + 1, 1])
+            if sh[j] > radius:
+                sh[j] = np.inf
+        best = min(best, sh[j])
     return best
 

@@ -16,6 +16,16 @@ One attempted step from an accepted state ``q0`` (every node outside every pilla
    rows has the solution of the LCP over every candidate, at one back-substitution per row
    instead of per candidate (measured at the paper's point: 22 candidates and 3 rows per step
    on average).
+   Among pillars with corners (polygons) the segments are candidates too: physics.md 4a
+   constrains nodes only, and a straight segment between two outside nodes can then lie across
+   a sharp convex corner (by up to about half its length), which hooks the filament on the
+   tip. A segment with a convex corner within ``search_radius`` across it
+   (:func:`fiber.contact.geometry.segment_gaps`: ``h`` the distance of the segment's line from
+   the corner along its normal ``p``, which lies in the corner's normal cone, so the half-plane
+   ``p . (x - v) >= delta`` is outside the pillar) gets a row on its point at the corner's foot
+   ``(1 - s) x_j + s x_{j+1}``, whose velocity and unit response are the two nodes' shared as
+   ``(1 - s, s)``; the LCP below is unchanged. On smooth pillars segments are left to the
+   sagitta bound (``ds^2 / (8 R)``) and nothing here runs.
 3. Contact forces ``f = sum_r lam_r p_r e_{i_r}`` (``lam >= 0``): nodal velocities
    ``V = V0 + sum_r lam_r V^r``, ``V^r`` the constrained-chain response to a unit force ``p_r``
    on node ``i_r`` (one back-substitution with the same factors). With the Delassus matrix
@@ -66,10 +76,11 @@ from numba import njit
 
 from .. import kernels as fk
 from .. import nonlocal_step as nls
-from .geometry import node_gaps, node_positions
+from .geometry import node_gaps, node_positions, segment_gaps
 
-#: Contact rows one member can hold per node (a node between two pillars has two).
-ROWS_PER_NODE = 2
+#: Contact rows one member can hold per node (a node between two pillars has two, and the
+#: segment after it one at a corner).
+ROWS_PER_NODE = 3
 #: Repair passes of one step before it is left to the caller's reject-and-retry.
 MAX_REPAIRS = 4
 #: LCP outcome codes.
@@ -81,17 +92,26 @@ SAME_PILLAR_COS = 0.9
 
 
 @njit(cache=True)
-def unit_response(ab, rhs, i, px, py, n, out, dense=False):
-    """Nodal velocities ``out (n, 2)`` of the chain under a unit force ``(px, py)`` on node
-    ``i`` (scaled units), from the factors in ``ab``; ``dense``: ``ab`` is the response matrix
-    ``J P^-1 J^T (2N, 2N)`` itself (the non-local step, :func:`hard_step_nonlocal`)."""
+def unit_response(ab, rhs, i, px, py, s, n, out, dense=False):
+    """Nodal velocities ``out (n, 2)`` of the chain under a unit force ``(px, py)`` at the
+    point ``(1 - s) x_i + s x_{i+1}`` (``s = 0``: on node ``i``; the force is shared as
+    ``(1 - s, s)`` by the segment's nodes), scaled units, from the factors in ``ab``;
+    ``dense``: ``ab`` is the response matrix ``J P^-1 J^T (2N, 2N)`` itself (the non-local
+    step, :func:`hard_step_nonlocal`)."""
     if dense:
         for k in range(n):
             out[k, 0] = ab[2 * k, 2 * i] * px + ab[2 * k, 2 * i + 1] * py
             out[k, 1] = ab[2 * k + 1, 2 * i] * px + ab[2 * k + 1, 2 * i + 1] * py
+            if s != 0.0:
+                ux = ab[2 * k, 2 * i + 2] * px + ab[2 * k, 2 * i + 3] * py
+                uy = ab[2 * k + 1, 2 * i + 2] * px + ab[2 * k + 1, 2 * i + 3] * py
+                out[k, 0] += s * (ux - out[k, 0])
+                out[k, 1] += s * (uy - out[k, 1])
         return
     rhs[:] = 0.0
-    rhs[3 * i], rhs[3 * i + 1] = px, py
+    rhs[3 * i], rhs[3 * i + 1] = (1.0 - s) * px, (1.0 - s) * py
+    if s != 0.0:
+        rhs[3 * i + 3], rhs[3 * i + 4] = s * px, s * py
     fk.band_back(ab, rhs, fk.BAND)
     for k in range(n):
         out[k, 0], out[k, 1] = rhs[3 * k], rhs[3 * k + 1]
@@ -181,17 +201,29 @@ def solve_lcp(M, b, k, lam, max_iter):
 
 
 @njit(cache=True)
-def _add_row(i, px, py, h, ri, rp, rh, rt, delta, k, ab, rhs, n, V, W, dense):
-    """Append row ``k`` (node ``i``, normal, gap ``h``, target ``delta``) with its response and
+def _along(A, i, s, px, py):
+    """``p . ((1 - s) A_i + s A_{i+1})``: the normal component of the velocities ``A (n, 2)``
+    at a row's point (``s = 0``: node ``i``)."""
+    vx, vy = A[i, 0], A[i, 1]
+    if s != 0.0:
+        vx += s * (A[i + 1, 0] - vx)
+        vy += s * (A[i + 1, 1] - vy)
+    return px * vx + py * vy
+
+
+@njit(cache=True)
+def _add_row(i, px, py, s, h, ri, rp, rh, rt, delta, k, ab, rhs, n, V, W, dense):
+    """Append row ``k`` (point ``(1 - s) x_i + s x_{i+1}``: node ``i`` for ``s = 0``, else a
+    segment's point at a corner; normal, gap ``h``, target ``delta``) with its response and
     its Delassus entries; returns ``k + 1`` (unchanged when the row capacity is full)."""
     if k >= ri.shape[0]:
         return k
-    ri[k], rp[k, 0], rp[k, 1], rh[k], rt[k] = i, px, py, h, delta
-    unit_response(ab, rhs, i, px, py, n, V[k], dense)
-    for s in range(k + 1):
-        wv = rp[s, 0] * V[k, ri[s], 0] + rp[s, 1] * V[k, ri[s], 1]
-        W[s, k] = wv
-        W[k, s] = wv
+    ri[k], rp[k, 0], rp[k, 1], rp[k, 2], rh[k], rt[k] = i, px, py, s, h, delta
+    unit_response(ab, rhs, i, px, py, s, n, V[k], dense)
+    for r in range(k + 1):
+        wv = _along(V[k], ri[r], rp[r, 2], rp[r, 0], rp[r, 1])
+        W[r, k] = wv
+        W[k, r] = wv
     return k + 1
 
 
@@ -216,11 +248,48 @@ def _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, scale, ri, rp, r
             if not add:
                 k += 1
                 continue
-            kk = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W,
-                          dense)
+            kk = _add_row(i, p[i, 0], p[i, 1], 0.0, g[i], ri, rp, rh, rt, delta, k, ab, rhs, n,
+                          V, W, dense)
             crow[i] = kk - 1 if kk > k else -2  # -2: no room left for its row
             k = kk
     return k
+
+
+@njit(cache=True)
+def _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, k, V, scale, ri, rp, rh, rt,
+                           ab, rhs, n, W, add, dense):
+    """:func:`_add_violated` for the segments' corner candidates (``sw[j, 0] < radius``,
+    ``srow[j] = -1``; gap ``sw[j, 0]``, normal ``sw[j, 1:3]``, foot ``sw[j, 3]``): a row on
+    the segment's point at the corner's foot."""
+    k0 = k
+    for j in range(n - 1):
+        if srow[j] != -1 or not sw[j, 0] < radius:
+            continue
+        px, py, s = sw[j, 1], sw[j, 2], sw[j, 3]
+        vn = _along(v0, j, s, px, py)
+        for r in range(k0):
+            if lam[r] != 0.0:
+                vn += scale * lam[r] * _along(V[r], j, s, px, py)
+        if sw[j, 0] + dt * vn < delta:
+            if not add:
+                k += 1
+                continue
+            kk = _add_row(j, px, py, s, sw[j, 0], ri, rp, rh, rt, delta, k, ab, rhs, n, V, W,
+                          dense)
+            srow[j] = kk - 1 if kk > k else -2
+            k = kk
+    return k
+
+
+@njit(cache=True)
+def filament_gap(okind, oparams, spacing, reach, radius, x, g, p, sw):
+    """Smallest gap of the filament with nodes ``x``: of its nodes (gaps ``g`` and normals
+    ``p`` filled) and, among pillars with corners, of its segments at the corners
+    (:func:`fiber.contact.geometry.segment_gaps` into ``sw[:, 0:4]``: gap, normal, foot)."""
+    gmin = node_gaps(okind, oparams, spacing, reach, x, g, p)
+    gs = segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
+                      sw[:, 3])
+    return gmin if math.isnan(gmin) else min(gmin, gs)
 
 
 @njit(cache=True)
@@ -241,8 +310,8 @@ def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
 
 
 @njit(cache=True)
-def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, w, ab, rhs,
-                  gnoise, rate_n, rate, xn, gn, pn):
+def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, radius, w,
+                  ab, rhs, gnoise, rate_n, rate, xn, gn, pn, sw):
     """The ``hold`` scheme's verdict on the unconstrained trial ``q``: ``TRIAL_ADMISSIBLE``
     (every node outside; nodes, gaps and normals of ``q`` in ``xn``, ``gn``, ``pn``), ``HOLD``
     (a node inside, but not without the step's noise: the penetration is the noise's, and the
@@ -255,12 +324,13 @@ def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, 
     grid modes ``dt`` leaves unresolved; projecting or mirroring a redraw of those modes instead
     puts too much or too little weight on the wall. A trial whose deterministic part (flow,
     bending, tension, drift) penetrates is left to the contact forces (a pressed filament
-    slides). Frames of ``keep`` in ``w``, factors in ``ab``.
+    slides). Frames of ``keep`` in ``w``, factors in ``ab``. Admissible: every node outside
+    and no segment across a corner (:func:`filament_gap`; ``sw (N, 4)`` work).
     """
     ds = par[1]
     ns = q.shape[0] - 2
     node_positions(q, ds, xn)
-    if node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0:
+    if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0:
         return TRIAL_ADMISSIBLE
     gnoise[:] = 0.0
     fk._load(keep, z, par, flags, fkind, data, w, gnoise, False, True)
@@ -270,7 +340,8 @@ def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, 
     for k in range(q.shape[0]):
         rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
     node_positions(rate_n, ds, xn)
-    return HOLD if node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0 else CONTACT
+    return HOLD if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0 \
+        else CONTACT
 
 
 @njit(cache=True)
@@ -304,13 +375,15 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
     the multipliers (scaled force units); ``held``: the step was held (``hold``, see
     :func:`_hold_verdict`; ``q`` is then ``keep``); ``err``: the flow term's error estimate
     (:func:`fiber.kernels.step`; 0 for the Euler term). Row work (``R = ROWS_PER_NODE * N``):
-    ``ri (R,)``, ``rp (R, 2)``, ``rh``, ``rt``, ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``,
+    ``ri (R,)``, ``rp (R, 3)`` (normal, and the weight ``s`` of node ``ri + 1`` in a
+    segment row's point; 0 for a node row), ``rh``, ``rt``, ``b``, ``lam (R,)``, ``V (R, N, 2)``, ``W``,
     ``M (R, R)``; ``dV``, ``v0 (N, 2)``; ``gw`` at least ``(6, N + 1)``.
     """
     err = fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     if hold:
+        sw = np.empty((x.shape[0], 4))
         verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach,
-                                w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn)
+                                radius, w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn, sw)
         if verdict != CONTACT:
             return _no_contact(q, keep, verdict, x, g, p, xn, gn, pn, err)
     gmin, k, active, repairs, status = resolve(
@@ -352,14 +425,15 @@ def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, op
         q[k] = keep[k] + dt * rate[k]
     if hold:
         verdict = TRIAL_ADMISSIBLE
+        sw = np.empty((x.shape[0], 4))
         node_positions(q, par[1], xn)
-        if not node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0:
+        if not filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0:
             # the deterministic part alone (the noise's rate taken out): held if admissible
             for k in range(q.shape[0]):
                 rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
             node_positions(rate_n, par[1], xn)
-            verdict = HOLD if node_gaps(okind, oparams, spacing, reach, xn, gn, pn) > 0.0 \
-                else CONTACT
+            verdict = HOLD if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn,
+                                           sw) > 0.0 else CONTACT
         if verdict != CONTACT:
             return _no_contact(q, keep, verdict, x, g, p, xn, gn, pn, err)
     ns = q.shape[0] - 2
@@ -377,7 +451,13 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
     """Steps 2-4 of the module docstring for the unconstrained rate ``rate`` from ``keep``
     (frames ``cs``, ``sn`` of ``keep``; unit responses from ``ab``, banded factors or, with
     ``dense``, the response matrix): rows, LCP, ``q``, repairs. Returns ``(gmin, rows,
-    active, repairs, lcp)``."""
+    active, repairs, lcp)``; ``gmin`` is :func:`filament_gap` of the result (nodes, and
+    segments at corners).
+
+    Among pillars with corners the segments' corner candidates of ``keep``
+    (:func:`fiber.contact.geometry.segment_gaps`) enter like the nodes': a row on the point of
+    the segment at the corner's foot, its response the segment's nodes' shared as ``(1 - s,
+    s)``; a result whose segment lies across a corner is repaired the same way."""
     ds, dt = par[1], par[4]
     n = x.shape[0]
     vx, vy = rate[0], rate[1]  # nodal velocities of the unconstrained step, V0 = J rate
@@ -386,6 +466,10 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
             vx -= ds * rate[1 + i] * sn[i - 1]
             vy += ds * rate[1 + i] * cs[i - 1]
         v0[i, 0], v0[i, 1] = vx, vy
+    # segments' corner candidates of keep (columns 0-3) and of the result (4-7)
+    sw = np.empty((n, 8))
+    segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3], sw[:, 3])
+    srow = np.full(n, -1, dtype=np.int64)
     # candidates: nodes within the search radius; a candidate is made a row only when the
     # step would violate it: the first pass of _add_violated (no rows, lam = 0) takes those
     # the unconstrained step violates, later passes those the rows' forces leave violated
@@ -397,8 +481,7 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
         while True:  # rows for the candidates the current contact forces leave violated
             if k > 0:
                 for r in range(k):
-                    i = ri[r]
-                    b[r] = rh[r] + dt * (rp[r, 0] * v0[i, 0] + rp[r, 1] * v0[i, 1]) - rt[r]
+                    b[r] = rh[r] + dt * _along(v0, ri[r], rp[r, 2], rp[r, 0], rp[r, 1]) - rt[r]
                     for s in range(k):
                         M[r, s] = dt * W[r, s]
                 status = solve_lcp(M, b, k, lam, 50 + 10 * k)
@@ -406,14 +489,19 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                     return np.nan, k, 0, repairs, status
             k_new = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 1.0, ri, rp,
                                   rh, rt, ab, rhs, n, W, True, dense)
+            k_new = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, k_new, V, 1.0,
+                                           ri, rp, rh, rt, ab, rhs, n, W, True, dense)
             if k_new == k:
                 break
             k = k_new
         if k > 0:
             if reflect:
                 _reflect(M, b, k, lam)
-                if _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 2.0, ri, rp,
-                                 rh, rt, ab, rhs, n, W, False, dense) > k:
+                more = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 2.0, ri, rp,
+                                     rh, rt, ab, rhs, n, W, False, dense)
+                more = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, more, V, 2.0,
+                                              ri, rp, rh, rt, ab, rhs, n, W, False, dense)
+                if more > k:
                     for r in range(k):  # the mirror image crosses a candidate: project
                         lam[r] *= 0.5
             _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV)
@@ -423,6 +511,10 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                 return np.nan, k, 0, repairs, status
         node_positions(q, ds, xn)
         gmin = node_gaps(okind, oparams, spacing, reach, xn, gn, pn)
+        gseg = segment_gaps(okind, oparams, spacing, reach, radius, xn, gn, sw[:, 4],
+                            sw[:, 5:7], sw[:, 7])
+        if gseg < gmin:  # noqa: PLR1730 (a nan gmin, a node not finite, stays nan)
+            gmin = gseg
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
             break
         repairs += 1
@@ -431,19 +523,22 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                 continue
             hit = -1
             for r in range(k):
-                if ri[r] == i and rp[r, 0] * pn[i, 0] + rp[r, 1] * pn[i, 1] > SAME_PILLAR_COS:
+                if (ri[r] == i and rp[r, 2] == 0.0
+                        and rp[r, 0] * pn[i, 0] + rp[r, 1] * pn[i, 1] > SAME_PILLAR_COS):
                     hit = r
             if hit >= 0:
                 rt[hit] += delta - gn[i]
             elif (crow[i] == -1 and g[i] < radius
                   and p[i, 0] * pn[i, 0] + p[i, 1] * pn[i, 1] > SAME_PILLAR_COS):
                 # the candidate row of this pillar, left out so far, with the raised target
-                k = _add_row(i, p[i, 0], p[i, 1], g[i], ri, rp, rh, rt, 2.0 * delta - gn[i],
-                             k, ab, rhs, n, V, W, dense)
+                k = _add_row(i, p[i, 0], p[i, 1], 0.0, g[i], ri, rp, rh, rt,
+                             2.0 * delta - gn[i], k, ab, rhs, n, V, W, dense)
                 crow[i] = k - 1
             else:  # supporting line of the pillar entered, as seen from the old position
                 h = gn[i] + pn[i, 0] * (x[i, 0] - xn[i, 0]) + pn[i, 1] * (x[i, 1] - xn[i, 1])
-                k = _add_row(i, pn[i, 0], pn[i, 1], h, ri, rp, rh, rt, delta, k, ab, rhs, n,
+                k = _add_row(i, pn[i, 0], pn[i, 1], 0.0, h, ri, rp, rh, rt, delta, k, ab, rhs,
+                             n, V, W, dense)
+        k = _repair_segments(sw, srow, x, xn, gn, radius, delta, k, ri, rp, rh, rt, ab, rhs, n,
                              V, W, dense)
     active = 0
     if solved:
@@ -451,3 +546,47 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
             if lam[r] > 0.0:
                 active += 1
     return gmin, k, active, repairs, status
+
+
+@njit(cache=True)
+def _repair_segments(sw, srow, x, xn, gn, radius, delta, k, ri, rp, rh, rt, ab, rhs, n, V, W,
+                     dense):
+    """The repair of :func:`resolve` for segments the result leaves short of a corner
+    (``sw[j, 4] < delta / 2``) with both nodes outside (a node inside is repaired first: the
+    segment's corner gap means nothing then). The segment's row on that corner gets its
+    target raised by the shortfall; a candidate of ``keep`` left out so far gets its row with
+    the raised target; otherwise a new row on the corner (the result's normal and foot) with
+    the gap as seen from ``keep``: along the normal where ``keep``'s segment lay on the
+    outside of the corner, else (the corner lay beyond the segment's end, and came under it
+    in the step) its distance from ``keep``'s segment. Returns the row count."""
+    for j in range(n - 1):
+        hn = sw[j, 4]
+        if not hn < 0.5 * delta or gn[j] < 0.5 * delta or gn[j + 1] < 0.5 * delta:
+            continue
+        nx, ny, s = sw[j, 5], sw[j, 6], sw[j, 7]
+        hit = -1
+        for r in range(k):
+            if (ri[r] == j and rp[r, 2] != 0.0
+                    and rp[r, 0] * nx + rp[r, 1] * ny > SAME_PILLAR_COS):
+                hit = r
+        if hit >= 0:
+            rt[hit] += delta - hn
+        elif (srow[j] == -1 and sw[j, 0] < radius
+              and sw[j, 1] * nx + sw[j, 2] * ny > SAME_PILLAR_COS):
+            k = _add_row(j, sw[j, 1], sw[j, 2], sw[j, 3], sw[j, 0], ri, rp, rh, rt,
+                         2.0 * delta - hn, k, ab, rhs, n, V, W, dense)
+            srow[j] = k - 1
+        else:
+            # the corner: the foot of the result's point, hn behind it along the normal
+            vx = (1.0 - s) * xn[j, 0] + s * xn[j + 1, 0] - hn * nx
+            vy = (1.0 - s) * xn[j, 1] + s * xn[j + 1, 1] - hn * ny
+            px = (1.0 - s) * x[j, 0] + s * x[j + 1, 0]
+            py = (1.0 - s) * x[j, 1] + s * x[j + 1, 1]
+            h = nx * (px - vx) + ny * (py - vy)
+            if h < 0.0:
+                ex, ey = x[j + 1, 0] - x[j, 0], x[j + 1, 1] - x[j, 1]
+                t = ((vx - x[j, 0]) * ex + (vy - x[j, 1]) * ey) / (ex * ex + ey * ey)
+                t = min(1.0, max(0.0, t))
+                h = math.hypot(x[j, 0] + t * ex - vx, x[j, 1] + t * ey - vy)
+            k = _add_row(j, nx, ny, s, h, ri, rp, rh, rt, delta, k, ab, rhs, n, V, W, dense)
+    return k

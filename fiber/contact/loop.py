@@ -158,7 +158,7 @@ def _node_work(n):
 @njit(cache=True)
 def _row_work(cap, n):
     """Per-member contact-row work of :func:`fiber.contact.hard.resolve` for ``cap`` rows."""
-    return (np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap),
+    return (np.empty(cap, np.int64), np.empty((cap, 3)), np.empty(cap), np.empty(cap),
             np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)), np.empty(cap),
             np.zeros(cap))
 

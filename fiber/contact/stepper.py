@@ -167,7 +167,7 @@ class ContactStepper:
         cg.node_gaps(self.okind, self.oparams, self.spacing, self.reach, x, g, p)
         qn, lam = np.array(q, dtype=float), np.zeros(cap)
         xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
-        ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 2)), np.empty(cap), np.empty(cap)
+        ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 3)), np.empty(cap), np.empty(cap)
         rows = (ri, rp, rh, rt, np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)),
                 np.empty(cap), lam, np.empty((n, 2)), np.empty((n, 2)),
                 self.ctl[cs.C_REFLECT] != 0.0, self.ctl[cs.C_HOLD] != 0.0)
@@ -189,13 +189,16 @@ class ContactStepper:
         ds = self.par[1]
         vx = np.r_[dq[0], dq[0] - ds * np.cumsum(dq[2:] * np.sin(q[2:]))]
         vy = np.r_[dq[1], dq[1] + ds * np.cumsum(dq[2:] * np.cos(q[2:]))]
-        h_lin = rh[:k] + rp[:k, 0] * vx[ri[:k]] + rp[:k, 1] * vy[ri[:k]]
+        # a row's point: node ri (weight rp[:, 2] = 0) or (1 - s) x_ri + s x_ri+1 at a corner
+        s, nxt = rp[:k, 2], np.minimum(ri[:k] + 1, n - 1)
+        h_lin = rh[:k] + rp[:k, 0] * ((1 - s) * vx[ri[:k]] + s * vx[nxt]) \
+            + rp[:k, 1] * ((1 - s) * vy[ri[:k]] + s * vy[nxt])
         cand = np.flatnonzero(g < self.ctl[cs.C_RADIUS])
         cand_h_lin = g[cand] + p[cand, 0] * vx[cand] + p[cand, 1] * vy[cand]
         return {"q": qn, "gmin": out[0], "rows": k, "active": out[2], "repairs": out[3],
                 "candidates": cand, "cand_h_lin": cand_h_lin,
                 "lcp": out[4], "held": out[5], "flow_error": out[6], "node": ri[:k].copy(),
-                "normal": rp[:k].copy(),
+                "normal": rp[:k, :2].copy(), "weight": rp[:k, 2].copy(),
                 "gap": rh[:k].copy(), "target": rt[:k].copy(), "lam": lam[:k].copy(),
                 "h_lin": h_lin, "x": x, "x_new": xn.copy(), "gaps_new": gn.copy()}
 
