@@ -15,6 +15,8 @@ asserts they agree. ``params`` layouts:
   precision (the reference: plain bisection)
 - rounded square: ``[half_side, corner_radius, cos, sin]``  (turned like the ellipse) ``g = |max(q, 0)| + min(max(q_x, q_y), 0) - r``
   with ``q = (|x|, |y|) - (half_side - r)`` (exact for a convex rounded box)
+- rounded polygon: ``[r, polygon...]`` a convex polygon's corners rounded by ``r``: the
+  polygon's ``g`` minus ``r`` (exact: the set within ``r`` of a convex polygon)
 - polygon: ``[n, x_0, y_0, ..., x_{n-1}, y_{n-1}, k, corners...]`` (counter-clockwise; from
   :func:`polygon_params`) exact distance to the nearest side; inside a side the sign is the
   side of its line, at a vertex it is + for a convex and - for a reflex vertex (the reference
@@ -304,11 +306,27 @@ def polygon_gap_reference(params, x, y):
     return sign * d, nx, ny
 
 
+@njit(cache=True)
+def rounded_polygon_gap(params, x, y):
+    """A convex polygon with its corners rounded by radius ``r``: the set within ``r`` of the
+    polygon ``params[1:]`` (a Minkowski sum with a disk), so ``g`` is the polygon's minus ``r``
+    and the normal is the polygon's (at a corner: from the corner, the arc's centre)."""
+    g, nx, ny = polygon_gap(params[1:], x, y)
+    return g - params[0], nx, ny
+
+
+def rounded_polygon_gap_reference(params, x, y):
+    g, nx, ny = polygon_gap_reference(params[1:], x, y)
+    return g - params[0], nx, ny
+
+
 #: Shape kinds of :func:`shape_gap` (``SHAPE_NONE``: no pillar, ``g = inf``).
-SHAPE_NONE, SHAPE_CIRCLE, SHAPE_ELLIPSE, SHAPE_ROUNDED, SHAPE_POLYGON = 0, 1, 2, 3, 4
+SHAPE_NONE, SHAPE_CIRCLE, SHAPE_ELLIPSE, SHAPE_ROUNDED, SHAPE_POLYGON, SHAPE_ROUNDED_POLYGON = \
+    0, 1, 2, 3, 4, 5
 #: Kind of each shape name (``[obstacles] shape``).
 SHAPE_KINDS = {"circle": SHAPE_CIRCLE, "ellipse": SHAPE_ELLIPSE,
-               "rounded_square": SHAPE_ROUNDED, "polygon": SHAPE_POLYGON}
+               "rounded_square": SHAPE_ROUNDED, "polygon": SHAPE_POLYGON,
+               "rounded_polygon": SHAPE_ROUNDED_POLYGON}
 
 
 @njit(cache=True)
@@ -322,6 +340,8 @@ def shape_gap(kind, params, x, y):
         return rounded_square_gap(params, x, y)
     if kind == SHAPE_POLYGON:
         return polygon_gap(params, x, y)
+    if kind == SHAPE_ROUNDED_POLYGON:
+        return rounded_polygon_gap(params, x, y)
     return np.inf, 0.0, 0.0
 
 
@@ -526,4 +546,5 @@ def lattice_gaps(kind, params, spacing, reach, pts, g, normal):
 #: NumPy reference kernel of each shape kind (vectorised, for :func:`lattice_gap_reference`).
 SHAPE_REFERENCES = {SHAPE_CIRCLE: circle_gap_reference, SHAPE_ELLIPSE: ellipse_gap_reference,
                     SHAPE_ROUNDED: rounded_square_gap_reference,
-                    SHAPE_POLYGON: polygon_gap_reference}
+                    SHAPE_POLYGON: polygon_gap_reference,
+                    SHAPE_ROUNDED_POLYGON: rounded_polygon_gap_reference}

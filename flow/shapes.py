@@ -394,6 +394,65 @@ class Polygonal(Shape):
     def _v(self) -> np.ndarray:
         return self._vertices()
 
+    @property
+    def _r(self) -> float:
+        """Radius the corners are rounded by (``rounding``, of :class:`Polygon` and
+        :class:`RegularPolygon`; 0: sharp)."""
+        return float(getattr(self, "rounding", 0.0))
+
+    def _check_rounding(self) -> None:
+        r = self._r
+        if not (math.isfinite(r) and r >= 0.0):
+            raise ValueError(f"rounding must be a finite radius >= 0 (units of a), got {r!r}")
+        if r > 0.0:
+            v = self._v
+            a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+            if np.any(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0.0):
+                raise ValueError(f"rounding = {r!r} needs a convex polygon (a reflex vertex has "
+                                 "no arc); round a non-convex outline in its drawing instead")
+
+    def _sides(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Side vectors ``e_i = v_{i+1} - v_i``, their lengths and outward unit normals."""
+        v = self._v
+        e = np.roll(v, -1, axis=0) - v
+        length = np.hypot(e[:, 0], e[:, 1])
+        return e, length, np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
+
+    def _arcs(self) -> np.ndarray:
+        """Turning angle of the arc at each vertex ``i + 1`` (from side ``i``'s normal to side
+        ``i + 1``'s)."""
+        _, _, nrm = self._sides()
+        nxt = np.roll(nrm, -1, axis=0)
+        return np.arctan2(nrm[:, 0] * nxt[:, 1] - nrm[:, 1] * nxt[:, 0],
+                          np.sum(nrm * nxt, axis=1))
+
+    def _rounded_boundary(self, t: np.ndarray, derivative: int) -> np.ndarray:
+        """:meth:`boundary` with rounded corners: side ``i`` moved out by ``r``, then the arc
+        of radius ``r`` around vertex ``i + 1``, by arc length from side 0's start."""
+        v, r = self._v, self._r
+        e, length, nrm = self._sides()
+        arc = r * self._arcs()
+        start = np.concatenate([[0.0], np.cumsum(length + arc)[:-1]])
+        total = float(np.sum(length + arc))
+        s = _arclength_map(t, total)
+        k = np.clip(np.searchsorted(start, s, side="right") - 1, 0, len(v) - 1)
+        u = s - start[k]
+        side = u < length[k]
+        a = np.arctan2(nrm[k, 1], nrm[k, 0]) + np.where(side, 0.0, (u - length[k]) / r)
+        cs, sn = np.cos(a), np.sin(a)
+        tang = e[k] / length[k][:, None]
+        speed = total / (2 * math.pi)
+        if derivative == 0:
+            on_side = v[k] + r * nrm[k] + np.where(side, u, 0.0)[:, None] * tang
+            on_arc = np.roll(v, -1, axis=0)[k] + r * np.column_stack([cs, sn])
+            return np.where(side[:, None], on_side, on_arc).T
+        if derivative == 1:
+            return speed * np.where(side[:, None], tang, np.column_stack([-sn, cs])).T
+        if derivative == 2:
+            k2 = np.where(side, 0.0, speed**2 / r)
+            return np.stack([-k2 * cs, -k2 * sn])
+        raise ValueError(f"derivative must be 0, 1 or 2 for a polygon, got {derivative!r}")
+
     def _check_polygon(self, name: str) -> None:
         v = self._v
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
@@ -405,15 +464,18 @@ class Polygonal(Shape):
             raise ValueError(f"{name} must be counter-clockwise (positive signed area)")
         if _self_intersecting(v):
             raise ValueError(f"{name} must form a simple polygon (sides must not cross)")
+        self._check_rounding()
         if self.signed_distance(np.zeros((1, 2)))[0][0] >= 0:
             raise ValueError(f"{name} must enclose the pillar centre (0, 0) strictly")
 
     @property
     def perimeter(self) -> float:
         e = np.roll(self._v, -1, axis=0) - self._v
-        return float(np.sum(np.hypot(e[:, 0], e[:, 1])))
+        return float(np.sum(np.hypot(e[:, 0], e[:, 1]))) + 2 * math.pi * self._r
 
     def boundary(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
+        if self._r > 0.0:
+            return self._rounded_boundary(t, derivative)
         v = self._v
         e = np.roll(v, -1, axis=0) - v
         length = np.hypot(e[:, 0], e[:, 1])
@@ -429,16 +491,30 @@ class Polygonal(Shape):
         raise ValueError(f"derivative must be 0, 1 or 2 for a polygon, got {derivative!r}")
 
     def half_extent(self) -> tuple[float, float]:
-        a = np.abs(self._v).max(axis=0)
+        a = np.abs(self._v).max(axis=0) + self._r
         return (float(a[0]), float(a[1]))
 
     def area(self) -> float:
-        return _shoelace(self._v)
+        r = self._r  # a convex polygon's r-neighbourhood: Steiner's formula
+        e = np.roll(self._v, -1, axis=0) - self._v
+        return _shoelace(self._v) + r * float(np.sum(np.hypot(e[:, 0], e[:, 1]))) \
+            + math.pi * r * r
 
     def min_curvature_radius(self) -> float:
-        return 0.0  # the corners
+        return self._r  # 0: the corners
+
+    def grading_points(self) -> np.ndarray:
+        """The convex corners; with rounding, where each arc meets its two sides (curvature 0
+        to ``1 / rounding``)."""
+        if self._r == 0.0:
+            return self.corners()
+        v, r = self._v, self._r
+        _, _, nrm = self._sides()
+        return np.concatenate([v + r * np.roll(nrm, 1, axis=0), v + r * nrm])
 
     def corners(self) -> np.ndarray:
+        if self._r > 0.0:
+            return np.zeros((0, 2))
         v = self._v
         a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
         turn = np.degrees(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
@@ -447,17 +523,39 @@ class Polygonal(Shape):
 
     def signed_distance(self, points: np.ndarray, samples: int = 512
                         ) -> tuple[np.ndarray, np.ndarray]:
+        if self._r > 0.0:
+            return self._reference_distance(ok.rounded_polygon_gap_reference, points)
         return self._reference_distance(ok.polygon_gap_reference, points)
 
     def distance_kernel(self) -> tuple[int, np.ndarray]:
+        if self._r > 0.0:
+            return ok.SHAPE_ROUNDED_POLYGON, np.concatenate([[self._r],
+                                                             ok.polygon_params(self._v)])
         return ok.SHAPE_POLYGON, ok.polygon_params(self._v)
 
     def digest(self) -> str:
-        """Hash of the vertices alone: a polygon is the same geometry whatever it was read
-        from (a copied outline file, or :class:`Polygon` of the same vertices)."""
+        """Hash of the vertices alone (and the rounding, where there is one): a polygon is the
+        same geometry whatever it was read from (a copied outline file, or :class:`Polygon` of
+        the same vertices)."""
+        if self._r > 0.0:
+            return _digest({"polygon": True, "rounding": self._r}, self._v)
         return _digest({"polygon": True}, self._v)
 
     def gmsh_curve_loop(self, occ, x0: float, y0: float, mesh_size: float) -> int:
+        if self._r > 0.0:  # sides moved out by r, joined by OCC circle arcs around the vertices
+            v, r = self._v, self._r
+            _, _, nrm = self._sides()
+            n = len(v)
+            a = [occ.addPoint(x0 + p[0], y0 + p[1], 0.0, mesh_size) for p in v + r * nrm]
+            b = [occ.addPoint(x0 + p[0], y0 + p[1], 0.0, mesh_size)
+                 for p in np.roll(v, -1, axis=0) + r * nrm]
+            c = [occ.addPoint(x0 + p[0], y0 + p[1], 0.0, mesh_size)
+                 for p in np.roll(v, -1, axis=0)]
+            tags = []
+            for i in range(n):
+                tags.append(occ.addLine(a[i], b[i]))
+                tags.append(occ.addCircleArc(b[i], c[i], a[(i + 1) % n]))
+            return occ.addCurveLoop(tags)
         pts = [occ.addPoint(x0 + x, y0 + y, 0.0, mesh_size) for x, y in self._v]
         n = len(pts)
         return occ.addCurveLoop([occ.addLine(pts[i], pts[(i + 1) % n]) for i in range(n)])
@@ -474,6 +572,9 @@ class Polygon(Polygonal):
     vertices: tuple[tuple[float, float], ...] = tuple(
         (0.5 * math.cos(a), 0.5 * math.sin(a)) for a in (math.pi / 2, 7 * math.pi / 6,
                                                           11 * math.pi / 6))
+    #: Corner radius (units of ``a``): the pillar is the set within ``rounding`` of the
+    #: polygon (convex polygons only), its corners arcs around the vertices.
+    rounding: float = 0.0
 
     def __post_init__(self) -> None:
         try:
@@ -490,7 +591,8 @@ class Polygon(Polygonal):
         return np.asarray(self.vertices, dtype=float)
 
     def params(self) -> dict[str, Any]:
-        return {"shape": self.kind, "vertices": [list(p) for p in self.vertices]}
+        extra = {"rounding": self.rounding} if self.rounding else {}
+        return {"shape": self.kind, "vertices": [list(p) for p in self.vertices], **extra}
 
 
 @dataclass(frozen=True)
@@ -503,6 +605,8 @@ class RegularPolygon(Polygonal):
     sides: int = 3
     diameter: float = 1.0
     angle: float = 0.0
+    #: Corner radius (units of ``a``), as :attr:`Polygon.rounding`.
+    rounding: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.sides, bool) or not isinstance(self.sides, (int, np.integer)) \
@@ -510,6 +614,13 @@ class RegularPolygon(Polygonal):
             raise ValueError(f"sides must be an integer in [3, 1000], got {self.sides!r}")
         _positive("diameter", self.diameter)
         _angle("angle", self.angle)
+        self._check_rounding()
+
+    def params(self) -> dict[str, Any]:
+        out = super().params()
+        if not self.rounding:  # sharp: the parameters (and keys) of before rounding existed
+            out.pop("rounding")
+        return out
 
     def _vertices(self) -> np.ndarray:
         a = math.pi / 2 + self.angle + 2 * math.pi * np.arange(self.sides) / self.sides

@@ -12,6 +12,9 @@ def _assert_all_hold(rows):
            or not r["min_gap"] > 0]
     assert not bad, bad
     assert min(r["min_dt_ratio"] for r in rows) >= 0.01
+    # among polygons (corners) no accepted state has a segment across a pillar
+    polygons = [r for r in rows if r["shape"] in ("regular_polygon", "polygon")]
+    assert all(r["segment_depth"] == 0.0 for r in polygons), polygons
 
 
 def test_random_scenes_are_reproducible_and_in_range():
@@ -26,6 +29,7 @@ def test_random_scenes_are_reproducible_and_in_range():
 def test_quick_subset_completes_without_penetration():
     rows = run_sweep(12, QUICK_GEOMETRIES)
     assert {r["shape"] for r in rows} == {g[0]["shape"] for g in QUICK_GEOMETRIES}
+    assert any(r["shape"] == "regular_polygon" and r["active_steps"] for r in rows)
     _assert_all_hold(rows)
 
 

@@ -13,7 +13,7 @@ SHAPES = [Circle(), Circle(0.3), Ellipse(), Ellipse(0.3, 0.45), Ellipse(0.5, 0.0
           RoundedSquare(), RoundedSquare(0.45, 0.44), Polygon(), Polygon(ARROW),
           Ellipse(0.6, 0.3, 0.7), Ellipse(0.2, 0.5, -2.0), RoundedSquare(0.45, 0.1, 0.4),
           RegularPolygon(3, 1.0, 0.26), RegularPolygon(6), example_shape("polyline"),
-          example_shape("geo")]
+          example_shape("geo"), RegularPolygon(3, 1.0, 0.26, rounding=0.04)]
 IDS = [f"{s.kind}{i}" for i, s in enumerate(SHAPES)]
 
 

@@ -27,7 +27,9 @@ SHAPE_CASES = [Circle(), Ellipse(), Ellipse(0.3, 0.45), RoundedSquare(), Rounded
                Polygon(), Polygon(ARROW), Polygon(((0.5, -0.5), (0.5, 0.5), (-0.5, 0.5),
                                                     (-0.5, -0.5))),
                Ellipse(0.6, 0.3, 0.7), RoundedSquare(0.45, 0.1, -0.4), RegularPolygon(5, 0.9, 0.2),
-               example_shape("polyline"), example_shape("geo")]
+               example_shape("polyline"), example_shape("geo"),
+               RegularPolygon(3, 1.0, 0.3, rounding=0.05), Polygon(ARROW[:2] + ((-0.2, 0.3),),
+                                                                   rounding=0.02)]
 IDS = [f"{s.kind}{i}" for i, s in enumerate(SHAPE_CASES)]
 N_DENSE = 40000
 
@@ -101,6 +103,42 @@ def test_parametrisation_periodic_ccw_and_consistent(shape):
     assert np.allclose(normal.T[away_from_corners], n[away_from_corners], atol=1e-9)
 
 
+def test_rounded_polygon_is_the_rounded_square_for_a_square():
+    """A square of half-side 0.5 rounded by 0.1 is the rounded square of half-side 0.6 and
+    corner radius 0.1, whose distance is its own closed form: distance, normal, area,
+    perimeter, extent, curvature radius and the points where the arcs begin all agree."""
+    sq = Polygon(((0.5, -0.5), (0.5, 0.5), (-0.5, 0.5), (-0.5, -0.5)), rounding=0.1)
+    rs = RoundedSquare(0.6, 0.1)
+    pts = _points(rs, 4000, seed=4)
+    g, n = sq.signed_distance(pts)
+    gr, nr = rs.signed_distance(pts)
+    outside = gr > 0  # inside, the polygon's distance is to its own sides, not the offset's
+    assert outside.sum() > 1000
+    np.testing.assert_allclose(g[outside], gr[outside], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(n[outside], nr[outside], rtol=0, atol=1e-12)
+    assert sq.area() == pytest.approx(rs.area(), rel=1e-14)
+    assert sq.perimeter == pytest.approx(rs.perimeter, rel=1e-14)
+    assert sq.half_extent() == pytest.approx(rs.half_extent(), rel=1e-14)
+    assert sq.min_curvature_radius() == 0.1 and len(sq.corners()) == 0
+    key = np.lexsort(sq.grading_points().T)
+    np.testing.assert_allclose(sq.grading_points()[key],
+                               rs.grading_points()[np.lexsort(rs.grading_points().T)],
+                               atol=1e-14)
+    kind, params = sq.distance_kernel()
+    gk = np.array([ok.shape_gap(kind, params, *p)[0] for p in pts[outside][:200]])
+    np.testing.assert_allclose(gk, gr[outside][:200], rtol=0, atol=1e-14)
+
+
+def test_rounding_needs_a_convex_polygon():
+    with pytest.raises(ValueError, match="convex"):
+        Polygon(ARROW, rounding=0.05)
+    with pytest.raises(ValueError, match="rounding"):
+        RegularPolygon(3, rounding=-0.1)
+    assert RegularPolygon(3).params() == {"shape": "regular_polygon", "sides": 3,
+                                          "diameter": 1.0, "angle": 0.0}  # keys as before
+    assert RegularPolygon(3, rounding=0.05).digest() != RegularPolygon(3).digest()
+
+
 def test_area_closed_forms():
     assert RoundedSquare(0.5, 0.2).area() == pytest.approx(1.0 - (4 - math.pi) * 0.04, rel=1e-15)
     assert Polygon(((0.5, -0.5), (0.5, 0.5), (-0.5, 0.5), (-0.5, -0.5))).area() == 1.0
@@ -150,14 +188,15 @@ def test_polygon_rejects_bad_input(vertices, words):
 
 
 @pytest.mark.parametrize("shape", [RoundedSquare(), RoundedSquare(0.4, 0.05), Polygon(),
-                                   Polygon(ARROW)], ids=["rs", "rs_sharp", "triangle", "arrow"])
+                                   Polygon(ARROW), RegularPolygon(3, rounding=0.05)],
+                         ids=["rs", "rs_sharp", "triangle", "arrow", "rounded_triangle"])
 def test_new_shapes_mesh(shape):
     """gmsh meshes the cell; the fluid area is ``S^2 - area`` (up to the chords of the arcs)."""
     cell = build_cell_mesh(Lattice(2.0, shape), MeshSizes(0.1))
     a = cell.p[:, cell.t]
     area = 0.5 * np.abs((a[0, 1] - a[0, 0]) * (a[1, 2] - a[1, 0])
                         - (a[0, 2] - a[0, 0]) * (a[1, 1] - a[1, 0])).sum()
-    tol = 1e-12 if isinstance(shape, Polygon) else 1e-3
+    tol = 1e-12 if isinstance(shape, Polygon) and not shape.rounding else 1e-3
     assert area == pytest.approx(4.0 - shape.area(), abs=tol)
 
 

@@ -195,7 +195,7 @@ def _restricted_draws(rng: np.random.Generator, count: int, nodes: int, ell: flo
     shape's NumPy signed distance)."""
     x = _free_chain(rng, count, nodes, ell, lp, spacing)
     x = x[_node_gaps(x, shape, spacing).min(axis=1) > 0.0]
-    if len(shape.corners()) and len(x):
+    if shape.min_curvature_radius() == 0.0 and len(x):  # a polygon: segments are constrained
         audit = StateAudit(shape, spacing, ell / (nodes - 1))
         x = x[audit.cut_depth(x) == 0.0]
     return x

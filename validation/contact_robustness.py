@@ -11,7 +11,8 @@ at ``dt = 1e-3 / mu_bar`` (a node moves at most about ``0.01 a`` per step in the
 for :data:`STEPS` steps, two members. A scene passes when every member completes (no ``dt``
 collapse) and no accepted state has a node inside a pillar: every accepted state is re-checked
 by :class:`fiber.contact.audit.StateAudit` (NumPy signed distance of the shape, independent of
-the kernels and of the loop's acceptance test).
+the kernels and of the loop's acceptance test); among polygons (sharp corners) the audit's
+deepest segment cut must be 0 too, since the contact constrains segments there.
 """
 from __future__ import annotations
 

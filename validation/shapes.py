@@ -2,8 +2,8 @@
 
 The flow table of a pillar without a smooth boundary is built from the finite-element solve
 (:func:`flow.table.table_method`). Per shape (:data:`CASES`: circle, an ellipse two ways, a
-rounded square two ways, the triangle, an irregular quadrilateral, a polyline outline and a
-gmsh outline) the checks are:
+rounded square two ways, the triangle sharp and with tips rounded by ``0.05 a``, an irregular
+quadrilateral, a polyline outline and a gmsh outline) the checks are:
 
 - ``<case>.table.bulk`` / ``.wall`` / ``.corner``: the largest velocity error of the FEM table
   (the lookup, ``u_inf`` units, at ``Theta = THETA``) at random fluid points, split into the
@@ -24,7 +24,9 @@ gmsh outline) the checks are:
 
 Full mode adds, per shape, the hard contact's robustness sweep
 (:mod:`validation.contact_robustness`, ``<case>.contact.*``: every scene completes, no accepted
-state has a node inside, the step never falls below 1 % of ``dt``) and, for the triangle, the
+state has a node inside, the step never falls below 1 % of ``dt``, and among polygons
+``<case>.contact.segment_cut``: no accepted state has a segment across a pillar) and, for the
+triangle, the
 equilibrium among pillars against the exact restricted Gibbs sampler
 (:func:`validation.contact_equilibrium.restricted_gibbs`, ``triangle.equilibrium.*``).
 
@@ -85,6 +87,8 @@ def cases() -> dict[str, dict]:
         "rounded_square_turned": {"shape": "rounded_square", "half_side": 0.4,
                                   "corner_radius": 0.1, "angle": math.pi / 8, "spacing": 1.3},
         "triangle": {"shape": "regular_polygon", "sides": 3, "diameter": 1.0, "spacing": 1.2},
+        "triangle_rounded": {"shape": "regular_polygon", "sides": 3, "diameter": 1.0,
+                             "rounding": 0.05, "spacing": 1.3},
         "quadrilateral": {"shape": "polygon", "vertices": [[0.45, -0.3], [0.2, 0.45],
                                                            [-0.4, 0.2], [-0.3, -0.35]],
                           "spacing": 1.3},
@@ -96,7 +100,7 @@ def cases() -> dict[str, dict]:
 
 QUICK_CASES = ("triangle",)
 CASE_NAMES = ("circle", "ellipse", "ellipse_turned", "rounded_square", "rounded_square_turned",
-              "triangle", "quadrilateral", "teardrop", "dshape")
+              "triangle", "triangle_rounded", "quadrilateral", "teardrop", "dshape")
 
 
 def lattice_of(ob: dict) -> Lattice:
@@ -219,6 +223,14 @@ def contact_checks(name: str, ob: dict, scenes: int) -> tuple[list, dict]:
         compare(f"{name}.contact.min_dt", "smallest step over dt", min(
             (r["min_dt_ratio"] for r in done), default=0.0), 0.01, src, 0.0, wall,
             mode="lower", **common)]
+    if make_shape(shape["shape"], **{k: v for k, v in shape.items()
+                                     if k != "shape"}).min_curvature_radius() == 0.0:
+        # corners: segments are constrained too, so no accepted state has one across a pillar
+        checks.append(compare(
+            f"{name}.contact.segment_cut", "deepest cut of a segment into a pillar (audit) / a",
+            max((r["segment_depth"] for r in done), default=math.inf), 0.0,
+            "hard contact at corners (fiber.contact.hard): no segment across a corner", 0.0,
+            wall, mode="abs", **common))
     return checks, {"rows": rows}
 
 

@@ -24,7 +24,9 @@ length ``l`` with both ends outside enters at most the sagitta ``rho - sqrt(rho^
 (the disk of radius ``rho`` tangent inside at the deepest point's foot must be crossed by the
 segment, whose length is then at least that disk's shortest chord through the point):
 :meth:`StateAudit.sagitta_bound`, the reference of the validation's segment check. Polygons
-(``rho = 0``, :meth:`flow.shapes.Shape.min_curvature_radius`) have no such bound: a segment may cut a corner by up to about half its length.
+(``rho = 0``, :meth:`flow.shapes.Shape.min_curvature_radius`) have no such bound (a segment
+may cut a corner by up to about half its length), so there the hard contact constrains the
+segments too (:mod:`fiber.contact.hard`) and the audit's ``segment_depth`` must be 0.
 """
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ area ``pi a^2 / 4``, so all share the spacing ``lambda = sqrt(pi / (4 (1 - eps))
 studies' porosity and cell-crossing time hold unchanged (:mod:`transport.studies.lattice`).
 Shapes (:func:`shape_cases`): the circle; an ellipse of aspect ratio ``ASPECT`` with its major
 axis along the mean flow and across it; a rounded square (corner radius ``0.1 a``); the
-equilateral triangle.
+equilateral triangle, with sharp tips and with its tips rounded by ``TIP_ROUNDING``.
 
 **The triangle cannot reach ``eps = 0.45``**, for two reasons. Geometry: an equilateral
 triangle's translates by a square (or rectangular) lattice fill at most ``c = 0.5387`` of the
@@ -16,15 +16,21 @@ inside each cell ``[-S/2, S/2]^2``, which a centred triangle of area ``pi/4`` fi
 ``eps = 0.652`` (turned by 15 degrees, its best). It runs at ``TRIANGLE_EPS = 0.66`` (gap
 0.30 a) beside a circle at the same porosity, which is its reference.
 
-**Known defect (open).** The hard contact constrains nodes only (physics.md s.4a). On a
-smooth pillar a segment between two outside nodes cuts the wall by at most its sagitta
-``ds^2 / (8 R)``; a sharp convex corner (``R = 0``) can pass right between two nodes, and a
-filament pressed onto it by the flow hangs on it there, the two arms on the two faces and the
-corner hooked inside the segment between them (measured: a stiff filament pushed broadside onto
-a triangle's tip in uniform flow stays for good with the tip 0.055 a inside a segment, where it
-slides off a circle of diameter ``0.2 a`` at once; rounding this study's triangle's tips to
-``0.03 a`` frees its filaments). Until segments get corner rows the triangle's row measures
-that hooking, not the triangle.
+**Sharp tips and the discrete filament.** The hard contact keeps every node outside and, at a
+polygon's corners, every segment off the corner (:mod:`fiber.contact.hard`; before the segment
+rows a tip passed between two nodes and hooked the segment). A sharp tip still holds a
+filament the flow wraps around it: the chain then kinks at the node on the tip, and the tip's
+normal cone lets the contact force lean anywhere within the kink, a friction that a smooth
+filament does not have and that vanishes only as the kink does (``ds`` well below the bending
+length ``(B / (zeta u))^(1/3)``). Measured with a stiff filament pressed broadside onto a
+triangle's tip in uniform flow, 0.05 a off its centre (``L/a = 1``): it slides off at
+``mu_bar = 100`` (17 and 33 nodes) and stays wrapped at ``1e3`` and ``1e4`` (17 and 33 nodes),
+where a circle of diameter ``0.2 a`` sheds it at once. With the tips rounded by ``0.05 a`` (an
+exact round, :attr:`flow.shapes.RegularPolygon.rounding`) both members slide off at ``1e4``
+and one of two at ``1e3``. The paper's filament (``mu_bar = 8e3``) is in the wrapped range, so
+the study runs the triangle both ways: ``triangle`` (sharp: what the discrete model gives) and
+``triangle_rounded`` (tips of radius ``TIP_ROUNDING``, the same area; fabricated posts are
+round at some radius, and this is the physically meaningful row).
 
 Per shape, at the flow angle ``Theta = pi/6`` and the studies' settings (quick: 16 filaments
 over 60 cells; full: 150 over 700):
@@ -52,6 +58,8 @@ from .sorting import PAIR, T_PAPER, _at
 
 EPS = 0.45
 TRIANGLE_EPS = 0.66
+#: Tip radius of the rounded triangle (units of ``a``).
+TIP_ROUNDING = 0.05
 ASPECT = 1.5
 THETA = math.pi / 6
 AREA = math.pi / 4
@@ -69,6 +77,10 @@ def shape_cases() -> dict[str, dict[str, Any]]:
     r = 0.1
     half = 0.5 * math.sqrt(AREA + (4 - math.pi) * r * r)
     side = math.sqrt(4 * AREA / math.sqrt(3))
+    # rounded by rho (Steiner: area + perimeter rho + pi rho^2), the same area
+    rho = TIP_ROUNDING
+    side_r = (-3 * rho + math.sqrt(9 * rho**2 - math.sqrt(3) * (math.pi * rho**2 - AREA))) \
+        / (math.sqrt(3) / 2)
     s45, s_tri = spacing_for(EPS), spacing_for(TRIANGLE_EPS)
     return {
         "circle": {"obstacles": {"shape": "circle", "diameter": 1.0}, "spacing": s45,
@@ -87,6 +99,13 @@ def shape_cases() -> dict[str, dict[str, Any]]:
                                    "angle": math.radians(15.0)},
                      "spacing": s_tri, "eps": TRIANGLE_EPS,
                      "label": f"triangle (ε = {TRIANGLE_EPS:g})"},
+        "triangle_rounded": {"obstacles": {"shape": "regular_polygon", "sides": 3,
+                                           "diameter": 2 * side_r / math.sqrt(3),
+                                           "angle": math.radians(15.0),
+                                           "rounding": TIP_ROUNDING},
+                             "spacing": s_tri, "eps": TRIANGLE_EPS,
+                             "label": f"triangle, tips r = {TIP_ROUNDING:g} (ε = "
+                                      f"{TRIANGLE_EPS:g})"},
         "circle_tri": {"obstacles": {"shape": "circle", "diameter": 1.0}, "spacing": s_tri,
                        "eps": TRIANGLE_EPS, "label": f"circle (ε = {TRIANGLE_EPS:g})"},
     }
@@ -182,9 +201,11 @@ def run_shapes(out: Path, quick: bool, workers=None, attrs=None, progress=True, 
             "settings": dict(lat.SETTINGS[quick]), "theta": THETA, "eps": EPS,
             "triangle_eps": TRIANGLE_EPS, "triangle_touching_area_fraction": 0.5387,
             "triangle_in_cell_area_fraction": 0.3481,
-            "caveats": [("triangle: sharp tips hook filaments between two nodes (the contact "
-                         "constrains nodes only; open defect): its row measures that, not the "
-                         "triangle")],
+            "caveats": [("triangle (sharp tips): a filament the flow wraps around a tip kinks "
+                         "at the node on it, and the tip's normal cone holds it there (a "
+                         "friction of the discrete chain that vanishes only with the kink); "
+                         "triangle_rounded (tips of radius "
+                         f"{TIP_ROUNDING:g} a) is the physically meaningful row")],
             "units": {"length": "a", "time": "a/u_inf", "D_max": "a u_inf",
                       "U": "u_inf"},
             "table": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()
@@ -199,15 +220,19 @@ def _plot(path: Path, names, cases, rows, seps, groups, quick) -> None:
     plt = _plt()
     fig, axes = plt.subplots(2, 3, figsize=(16, 9.5))
     ax = axes[0, 0]  # (a) the pillars, one cell of each lattice
+    pitch = 1.25 * max(cases[n]["spacing"] for n in names)  # cells side by side, apart
     for i, name in enumerate(names):
         sc = next(g for g in groups if g.tag == f"shapes-{name}-paper").sweep.scenes[0]
         S = cases[name]["spacing"]
-        off = np.array([i % 3, -(i // 3)]) * 1.6
+        off = np.array([i % 3, -(i // 3)]) * pitch
         _cell(ax, sc.obstacles.obstacle, off, S, f"C{i}")
-        ax.text(off[0], off[1] - 0.78, cases[name]["label"], ha="center", fontsize=7)
-    ax.annotate("", xy=(0.5 * math.cos(THETA) - 0.2, 0.9 + 0.5 * math.sin(THETA)),
-                xytext=(-0.2, 0.9), arrowprops={"arrowstyle": "->"})
-    ax.text(-0.75, 0.9, f"flow, Θ = {_deg(THETA)}", fontsize=7, va="center")
+        ax.text(off[0], off[1] - 0.5 * S - 0.08, cases[name]["label"].replace(" (", "\n("),
+                ha="center", va="top", fontsize=6)
+    row, col = divmod(len(names), 3)  # the first free place after the cells
+    x0, y0 = (col - 0.3) * pitch, -row * pitch
+    ax.annotate("", xy=(x0 + 0.5 * math.cos(THETA), y0 + 0.5 * math.sin(THETA)), xytext=(x0, y0),
+                arrowprops={"arrowstyle": "->"})
+    ax.text(x0 + 0.6, y0, f"flow, Θ = {_deg(THETA)}", fontsize=7, va="center")
     ax.set_aspect("equal")
     ax.axis("off")
     ax.set_title("(a) the pillars: equal area πa²/4, one cell each", fontsize=8)
