@@ -24,8 +24,11 @@ One attempted step from an accepted state ``q0`` (every node outside every pilla
    the corner along its normal ``p``, which lies in the corner's normal cone, so the half-plane
    ``p . (x - v) >= delta`` is outside the pillar) gets a row on its point at the corner's foot
    ``(1 - s) x_j + s x_{j+1}``, whose velocity and unit response are the two nodes' shared as
-   ``(1 - s, s)``; the LCP below is unchanged. On smooth pillars segments are left to the
-   sagitta bound (``ds^2 / (8 R)``) and nothing here runs.
+   ``(1 - s, s)``; the LCP below is unchanged. A segment that crosses a pillar's side within
+   its length (an exact test for any polygon, :func:`flow.obstacle_kernels.segment_corner`)
+   counts as a gap below zero: the step is repaired, or rejected, as for a node inside. On
+   smooth pillars segments are left to the sagitta bound (``ds^2 / (8 R)``) and nothing of
+   this runs.
 3. Contact forces ``f = sum_r lam_r p_r e_{i_r}`` (``lam >= 0``): nodal velocities
    ``V = V0 + sum_r lam_r V^r``, ``V^r`` the constrained-chain response to a unit force ``p_r``
    on node ``i_r`` (one back-substitution with the same factors). With the Delassus matrix
@@ -73,6 +76,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from flow.obstacle_kernels import SHAPE_POLYGON
 
 from .. import kernels as fk
 from .. import nonlocal_step as nls
@@ -287,6 +292,8 @@ def filament_gap(okind, oparams, spacing, reach, radius, x, g, p, sw):
     ``p`` filled) and, among pillars with corners, of its segments at the corners
     (:func:`fiber.contact.geometry.segment_gaps` into ``sw[:, 0:4]``: gap, normal, foot)."""
     gmin = node_gaps(okind, oparams, spacing, reach, x, g, p)
+    if okind != SHAPE_POLYGON:  # no corners: nodes only (``sw`` may be a dummy)
+        return gmin
     gs = segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
                       sw[:, 3])
     return gmin if math.isnan(gmin) else min(gmin, gs)
@@ -381,7 +388,7 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
     """
     err = fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     if hold:
-        sw = np.empty((x.shape[0], 4))
+        sw = np.empty((x.shape[0] if okind == SHAPE_POLYGON else 1, 4))
         verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach,
                                 radius, w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn, sw)
         if verdict != CONTACT:
@@ -425,7 +432,7 @@ def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, op
         q[k] = keep[k] + dt * rate[k]
     if hold:
         verdict = TRIAL_ADMISSIBLE
-        sw = np.empty((x.shape[0], 4))
+        sw = np.empty((x.shape[0] if okind == SHAPE_POLYGON else 1, 4))
         node_positions(q, par[1], xn)
         if not filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0:
             # the deterministic part alone (the noise's rate taken out): held if admissible
@@ -466,10 +473,14 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
             vx -= ds * rate[1 + i] * sn[i - 1]
             vy += ds * rate[1 + i] * cs[i - 1]
         v0[i, 0], v0[i, 1] = vx, vy
-    # segments' corner candidates of keep (columns 0-3) and of the result (4-7)
-    sw = np.empty((n, 8))
-    segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3], sw[:, 3])
-    srow = np.full(n, -1, dtype=np.int64)
+    # segments' corner candidates of keep (columns 0-3) and of the result (4-7); none (and no
+    # work beyond a dummy) without corners
+    corners = okind == SHAPE_POLYGON
+    sw = np.empty((n if corners else 1, 8))
+    srow = np.full(n if corners else 1, -1, dtype=np.int64)
+    if corners:
+        segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
+                     sw[:, 3])
     # candidates: nodes within the search radius; a candidate is made a row only when the
     # step would violate it: the first pass of _add_violated (no rows, lam = 0) takes those
     # the unconstrained step violates, later passes those the rows' forces leave violated
@@ -489,8 +500,9 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                     return np.nan, k, 0, repairs, status
             k_new = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 1.0, ri, rp,
                                   rh, rt, ab, rhs, n, W, True, dense)
-            k_new = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, k_new, V, 1.0,
-                                           ri, rp, rh, rt, ab, rhs, n, W, True, dense)
+            if corners:
+                k_new = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, k_new, V,
+                                               1.0, ri, rp, rh, rt, ab, rhs, n, W, True, dense)
             if k_new == k:
                 break
             k = k_new
@@ -499,8 +511,10 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                 _reflect(M, b, k, lam)
                 more = _add_violated(g, p, radius, delta, dt, v0, lam, k, V, crow, 2.0, ri, rp,
                                      rh, rt, ab, rhs, n, W, False, dense)
-                more = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, more, V, 2.0,
-                                              ri, rp, rh, rt, ab, rhs, n, W, False, dense)
+                if corners:
+                    more = _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, more, V,
+                                                  2.0, ri, rp, rh, rt, ab, rhs, n, W, False,
+                                                  dense)
                 if more > k:
                     for r in range(k):  # the mirror image crosses a candidate: project
                         lam[r] *= 0.5
@@ -511,10 +525,11 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                 return np.nan, k, 0, repairs, status
         node_positions(q, ds, xn)
         gmin = node_gaps(okind, oparams, spacing, reach, xn, gn, pn)
-        gseg = segment_gaps(okind, oparams, spacing, reach, radius, xn, gn, sw[:, 4],
-                            sw[:, 5:7], sw[:, 7])
-        if gseg < gmin:  # noqa: PLR1730 (a nan gmin, a node not finite, stays nan)
-            gmin = gseg
+        if corners:
+            gseg = segment_gaps(okind, oparams, spacing, reach, radius, xn, gn, sw[:, 4],
+                                sw[:, 5:7], sw[:, 7])
+            if gseg < gmin:  # noqa: PLR1730 (a nan gmin, a node not finite, stays nan)
+                gmin = gseg
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
             break
         repairs += 1
@@ -538,8 +553,9 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
                 h = gn[i] + pn[i, 0] * (x[i, 0] - xn[i, 0]) + pn[i, 1] * (x[i, 1] - xn[i, 1])
                 k = _add_row(i, pn[i, 0], pn[i, 1], 0.0, h, ri, rp, rh, rt, delta, k, ab, rhs,
                              n, V, W, dense)
-        k = _repair_segments(sw, srow, x, xn, gn, radius, delta, k, ri, rp, rh, rt, ab, rhs, n,
-                             V, W, dense)
+        if corners:
+            k = _repair_segments(sw, srow, x, xn, gn, radius, delta, k, ri, rp, rh, rt, ab, rhs,
+                                 n, V, W, dense)
     active = 0
     if solved:
         for r in range(k):

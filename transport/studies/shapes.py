@@ -21,14 +21,16 @@ polygon's corners, every segment off the corner (:mod:`fiber.contact.hard`; befo
 rows a tip passed between two nodes and hooked the segment). A sharp tip still holds a
 filament the flow wraps around it: the chain then kinks at the node on the tip, and the tip's
 normal cone lets the contact force lean anywhere within the kink, a friction that a smooth
-filament does not have and that vanishes only as the kink does (``ds`` well below the bending
-length ``(B / (zeta u))^(1/3)``). Measured with a stiff filament pressed broadside onto a
-triangle's tip in uniform flow, 0.05 a off its centre (``L/a = 1``): it slides off at
-``mu_bar = 100`` (17 and 33 nodes) and stays wrapped at ``1e3`` and ``1e4`` (17 and 33 nodes),
-where a circle of diameter ``0.2 a`` sheds it at once. With the tips rounded by ``0.05 a`` (an
-exact round, :attr:`flow.shapes.RegularPolygon.rounding`) both members slide off at ``1e4``
-and one of two at ``1e3``. The paper's filament (``mu_bar = 8e3``) is in the wrapped range, so
-the study runs the triangle both ways: ``triangle`` (sharp: what the discrete model gives) and
+filament does not have. Measured with a stiff filament pressed broadside onto a
+triangle's tip in uniform flow, 0.05 a off its centre (``L/a = 1``, two members): it slides
+off at ``mu_bar = 100`` (17 and 33 nodes); at ``1e3`` it stays wrapped at 17, 33 and 129 nodes
+and slides off at 65; at ``1e4`` it stays at 17, 33 and 65. A circle of diameter ``0.2 a``
+sheds it at once. The sharp tip's outcome does not converge in the node count. With the tips
+rounded by ``0.05 a`` (an exact round, :attr:`flow.shapes.RegularPolygon.rounding`) it slides
+off at ``1e3`` and ``1e4`` whenever the segments are shorter than the radius (33 and 65 nodes;
+at 17, ``ds = 0.0625 > 0.05``, one member of two stays at ``1e3``). The study's filaments have
+32 nodes: ``ds = 0.023 a`` (``L/a = 0.7``) and ``0.055 a`` (``1.7``). The paper's filament
+(``mu_bar = 8e3``) is in the wrapped range, so the study runs the triangle both ways: ``triangle`` (sharp: what the discrete model gives) and
 ``triangle_rounded`` (tips of radius ``TIP_ROUNDING``, the same area; fabricated posts are
 round at some radius, and this is the physically meaningful row).
 
@@ -203,7 +205,7 @@ def run_shapes(out: Path, quick: bool, workers=None, attrs=None, progress=True, 
             "triangle_in_cell_area_fraction": 0.3481,
             "caveats": [("triangle (sharp tips): a filament the flow wraps around a tip kinks "
                          "at the node on it, and the tip's normal cone holds it there (a "
-                         "friction of the discrete chain that vanishes only with the kink); "
+                         "friction of the discrete chain, not converged in the node count); "
                          "triangle_rounded (tips of radius "
                          f"{TIP_ROUNDING:g} a) is the physically meaningful row")],
             "units": {"length": "a", "time": "a/u_inf", "D_max": "a u_inf",
