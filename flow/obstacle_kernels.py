@@ -459,6 +459,19 @@ def segment_corner(params, ax, ay, bx, by, radius):
 
 
 @njit(cache=True)
+def _neighbour_within(di, dj, lx, ly, spacing, lim):
+    """Whether the neighbouring cell ``(di, dj) != (0, 0)`` of a point at ``(lx, ly)`` from its
+    home pillar comes nearer than ``lim`` (its pillar lies inside it, so a farther cell's
+    pillar is farther still)."""
+    if di == 0 and dj == 0:
+        return False
+    h = 0.5 * spacing
+    bx = 0.0 if di == 0 else max(0.0, h - di * lx)
+    by = 0.0 if dj == 0 else max(0.0, h - dj * ly)
+    return math.hypot(bx, by) < lim
+
+
+@njit(cache=True)
 def lattice_segment_corner(kind, params, spacing, reach, radius, ax, ay, bx, by):
     """:func:`segment_corner` over the lattice of :func:`lattice_gap` (the pillars of the cell
     of the segment's middle and, ``reach = 1``, of the 8 around it that lie within ``radius``
@@ -472,14 +485,10 @@ def lattice_segment_corner(kind, params, spacing, reach, radius, ax, ay, bx, by)
     sx, sy = i * spacing, j * spacing
     best = segment_corner(params, ax - sx, ay - sy, bx - sx, by - sy, radius)
     if reach > 0:
-        h = 0.5 * spacing
         lim = radius + 0.5 * math.hypot(bx - ax, by - ay)
-        lx, ly = cx - sx, cy - sy
         for di in range(-1, 2):
             for dj in range(-1, 2):
-                bxd = 0.0 if di == 0 else max(0.0, h - di * lx)
-                byd = 0.0 if dj == 0 else max(0.0, h - dj * ly)
-                if (di != 0 or dj != 0) and math.hypot(bxd, byd) < lim:
+                if _neighbour_within(di, dj, cx - sx, cy - sy, spacing, lim):
                     ox, oy = sx + di * spacing, sy + dj * spacing
                     cand = segment_corner(params, ax - ox, ay - oy, bx - ox, by - oy, radius)
                     if cand[0] < best[0]:
@@ -506,13 +515,10 @@ def lattice_gap(kind, params, spacing, reach, x, y):
     lx, ly = x - i * spacing, y - j * spacing
     g, nx, ny = shape_gap(kind, params, lx, ly)
     if reach > 0:
-        h = 0.5 * spacing
         for di in range(-1, 2):
             for dj in range(-1, 2):
                 # a neighbour's pillar lies in its cell: skip cells farther than the best gap
-                bx = 0.0 if di == 0 else max(0.0, h - di * lx)
-                by = 0.0 if dj == 0 else max(0.0, h - dj * ly)
-                if (di != 0 or dj != 0) and math.hypot(bx, by) < g:
+                if _neighbour_within(di, dj, lx, ly, spacing, g):
                     gg, mx, my = shape_gap(kind, params, lx - di * spacing, ly - dj * spacing)
                     if gg < g:
                         g, nx, ny = gg, mx, my

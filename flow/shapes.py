@@ -404,12 +404,9 @@ class Polygonal(Shape):
         r = self._r
         if not (math.isfinite(r) and r >= 0.0):
             raise ValueError(f"rounding must be a finite radius >= 0 (units of a), got {r!r}")
-        if r > 0.0:
-            v = self._v
-            a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
-            if np.any(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0.0):
-                raise ValueError(f"rounding = {r!r} needs a convex polygon (a reflex vertex has "
-                                 "no arc); round a non-convex outline in its drawing instead")
+        if r > 0.0 and np.any(self._arcs() < 0.0):  # a right turn: a reflex vertex
+            raise ValueError(f"rounding = {r!r} needs a convex polygon (a reflex vertex has "
+                             "no arc); round a non-convex outline in its drawing instead")
 
     def _sides(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Side vectors ``e_i = v_{i+1} - v_i``, their lengths and outward unit normals."""
@@ -470,8 +467,7 @@ class Polygonal(Shape):
 
     @property
     def perimeter(self) -> float:
-        e = np.roll(self._v, -1, axis=0) - self._v
-        return float(np.sum(np.hypot(e[:, 0], e[:, 1]))) + 2 * math.pi * self._r
+        return float(np.sum(self._sides()[1])) + 2 * math.pi * self._r
 
     def boundary(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         if self._r > 0.0:
@@ -496,9 +492,7 @@ class Polygonal(Shape):
 
     def area(self) -> float:
         r = self._r  # a convex polygon's r-neighbourhood: Steiner's formula
-        e = np.roll(self._v, -1, axis=0) - self._v
-        return _shoelace(self._v) + r * float(np.sum(np.hypot(e[:, 0], e[:, 1]))) \
-            + math.pi * r * r
+        return _shoelace(self._v) + r * float(np.sum(self._sides()[1])) + math.pi * r * r
 
     def min_curvature_radius(self) -> float:
         return self._r  # 0: the corners

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flow.obstacle_kernels import SHAPE_POLYGON, lattice_gap, lattice_segment_corner
+from flow.obstacle_kernels import lattice_gap, lattice_segment_corner
 
 
 @njit(cache=True)
@@ -43,7 +43,6 @@ def node_gaps(okind, oparams, spacing, reach, x, g, p):
     return best
 
 
-
 @njit(cache=True)
 def segment_gaps(okind, oparams, spacing, reach, radius, x, g, sh, sp, ss):
     """Corner gaps of the segments ``(x_j, x_{j+1})`` of nodes ``x`` (gaps ``g``): ``sh[j]``
@@ -55,9 +54,6 @@ def segment_gaps(okind, oparams, spacing, reach, radius, x, g, sh, sp, ss):
     Returns the smallest."""
     best = np.inf
     n = x.shape[0]
-    if okind != SHAPE_POLYGON:
-        sh[:n - 1] = np.inf
-        return best
     for j in range(n - 1):
         ell = np.hypot(x[j + 1, 0] - x[j, 0], x[j + 1, 1] - x[j, 1])
         sh[j] = np.inf

@@ -524,12 +524,7 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
             if not math.isfinite(q[j]):
                 return np.nan, k, 0, repairs, status
         node_positions(q, ds, xn)
-        gmin = node_gaps(okind, oparams, spacing, reach, xn, gn, pn)
-        if corners:
-            gseg = segment_gaps(okind, oparams, spacing, reach, radius, xn, gn, sw[:, 4],
-                                sw[:, 5:7], sw[:, 7])
-            if gseg < gmin:  # noqa: PLR1730 (a nan gmin, a node not finite, stays nan)
-                gmin = gseg
+        gmin = filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw[:, 4:])
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
             break
         repairs += 1
