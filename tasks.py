@@ -50,7 +50,11 @@ def main(argv: list[str]) -> int:
     if task == "report":
         cmd = [str(PY), "-m", "validation.cli", "report", "--quick", "--out", "report", *rest]
     else:
-        cmd = [str(PY), "-m", "pytest", "-m", "not slow", "-q", *rest]
+        # one pytest worker per core (pytest-xdist; the longest tests are handed out first,
+        # tests/conftest.py); ``-n 0`` among the arguments runs them in this process
+        workers = [] if any(a.startswith(("-n", "--numprocesses", "no:xdist")) for a in rest) \
+            else ["-n", "auto"]
+        cmd = [str(PY), "-m", "pytest", "-m", "not slow", "-q", *workers, *rest]
     return subprocess.call(cmd)
 
 
