@@ -78,7 +78,7 @@ def track(q: np.ndarray, ds: float) -> dict[str, np.ndarray]:
     (mean of the nodes), ``end_to_end (M, 2)`` (last node minus first) and ``orientation
     (M,)``, the angle from the x axis of the gyration tensor's dominant eigenvector, in
     ``(-pi/2, pi/2]`` (physics.md section 5 measures it from the flow direction: subtract
-    ``flow.theta``)."""
+    ``flow.theta``, or :attr:`fiber.scene.Flow.array_theta` in a tilted array)."""
     return _shape_track(positions(q, ds))
 
 

@@ -95,8 +95,15 @@ class Flow:
     kind: str = "none"
     #: Elastoviscous number ``tau u_inf / a`` (uniform, lattice) or rate times ``tau``.
     mu_bar: float = 0.0
-    #: Mean-flow direction (radians), uniform and lattice flows.
+    #: Mean-flow direction (radians from the laboratory's x axis), uniform and lattice flows.
     theta: float = 0.0
+    #: A tilted array (sorting devices tilt the array against the flow): the array's axes are
+    #: turned by ``tilt`` (radians, counter-clockwise) against the laboratory's. Positions, the
+    #: saved paths and the pillars (at ``(i, j) spacing``) are in the array's frame, in which the
+    #: flow runs at :attr:`array_theta` ``= theta - tilt``: a tilted array is exactly the
+    #: untilted one at that angle. :meth:`transport.observables.Track.in_lab` turns results into
+    #: the laboratory frame. Uniform and lattice flows; written into a scene only when set.
+    tilt: float = 0.0
     #: Lattice spacing ``lambda/a`` (lattice flow).
     spacing: float = 1.2
     #: Lattice flow: the table's grid, intervals per quadrant side (:mod:`flow.table`; the
@@ -107,6 +114,10 @@ class Flow:
         _check(self.kind in FLOW_KINDS, "flow.kind", f"one of {FLOW_KINDS}", self.kind)
         _check(0 <= self.mu_bar < math.inf, "flow.mu_bar", ">= 0 and finite", self.mu_bar)
         _check(math.isfinite(self.theta), "flow.theta", "finite", self.theta)
+        _check(-math.pi <= self.tilt <= math.pi, "flow.tilt", "in [-pi, pi] (radians)", self.tilt)
+        _check(self.tilt == 0.0 or self.kind in ("uniform", "lattice"), "flow.tilt",
+               "0 unless flow.kind is 'uniform' or 'lattice' (the flows with a direction)",
+               self.tilt)
         _check(self.spacing > 0.0, "flow.spacing", "> 0 (and wide enough that pillars do not "
                "overlap: obstacles.spacing, which must equal it, is checked against the shape)",
                self.spacing)
@@ -118,6 +129,12 @@ class Flow:
     def active(self) -> bool:
         return self.kind != "none" and self.mu_bar > 0
 
+    @property
+    def array_theta(self) -> float:
+        """The mean-flow direction in the array's frame, the one simulated: ``theta - tilt``
+        (``theta`` itself when the array is not tilted)."""
+        return self.theta - self.tilt if self.tilt else self.theta
+
     def field(self, lattice=None) -> VelocityField:
         """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations).
 
@@ -126,7 +143,7 @@ class Flow:
         """
         if self.kind == "lattice":
             return _lattice_field(self, lattice)
-        return {"none": NoFlow(), "uniform": Uniform(1.0, self.theta), "shear": Shear(1.0),
+        return {"none": NoFlow(), "uniform": Uniform(1.0, self.array_theta), "shear": Shear(1.0),
                 "extension": Extension(1.0)}[self.kind]
 
 
@@ -137,7 +154,7 @@ def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
     from flow.table_store import cached_table
 
     return LatticeFlow(cached_table(lattice or Lattice(flow.spacing), flow.table_grid),
-                       flow.theta)
+                       flow.array_theta)
 
 
 def resolve_files(d: dict[str, Any], base: Path) -> dict[str, Any]:
@@ -286,7 +303,7 @@ class Scene:
 _OPTIONAL = ("obstacles", "physical")
 #: Keys added after scenes were first written, left out of a scene's tables at their default
 #: so that every earlier scene keeps its text (and its runs their content-named directories).
-_OMIT_DEFAULT = {("filament", "hydrodynamics", "local")}
+_OMIT_DEFAULT = {("filament", "hydrodynamics", "local"), ("flow", "tilt", 0.0)}
 
 
 def _section(cls, name: str, values: dict[str, Any]):

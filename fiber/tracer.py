@@ -187,6 +187,8 @@ class TracerScene:
                       for g in fields(getattr(self, name))}
                for name in ("tracer", "flow", "integrator", "ensemble")}
         del out["flow"]["mu_bar"]
+        if out["flow"]["tilt"] == 0.0:  # added later: earlier scenes keep their text
+            del out["flow"]["tilt"]
         if self.obstacles is not None:
             full = self.obstacles.to_dict()
             shape_keys = set(full) - {"spacing", "rule", "delta", "search_radius", "scheme",
@@ -335,7 +337,7 @@ class TracerStepper:
         self.flow_kind, self.fdata = FLOW_ZERO, np.zeros(1)
         if pe > 0 and fl.kind == "uniform":
             self.flow_kind = FLOW_UNIFORM
-            self.fdata = np.array([math.cos(fl.theta), math.sin(fl.theta)])
+            self.fdata = np.array([math.cos(fl.array_theta), math.sin(fl.array_theta)])
         elif pe > 0 and fl.kind == "lattice":
             field_ = lattice_field(scene)
             self.flow_kind, self.fdata = field_.kernel()
@@ -375,7 +377,7 @@ def lattice_field(scene: TracerScene):
     from flow.table_store import cached_table
 
     return LatticeFlow(cached_table(scene.obstacles.lattice(), scene.flow.table_grid),
-                       scene.flow.theta)
+                       scene.flow.array_theta)
 
 
 def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:

@@ -90,7 +90,7 @@ class Frames:
     members: np.ndarray       # (M,)
     ell: float                # L / a
     mu_bar: float             # u_inf in a / tau
-    theta: float
+    theta: float              # the flow's direction in the array's frame (flow.array_theta)
     spacing: float
 
     @property
@@ -129,7 +129,9 @@ def load_frames(paths) -> Frames:
     return Frames(time, *(cat[k][order] for k in ("com", "end_to_end", "gap", "gap_other",
                                                    "pillar", "member")),
                   ell=float(attrs["filament.L_over_a"]), mu_bar=mu_bar,
-                  theta=float(attrs["flow.theta"]), spacing=float(attrs["obstacles.spacing"]))
+                  # the flow's direction in the array's frame, the frame of the paths
+                  theta=float(attrs["flow.theta"]) - float(attrs.get("flow.tilt", 0.0)),
+                  spacing=float(attrs["obstacles.spacing"]))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

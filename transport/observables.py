@@ -31,7 +31,7 @@ are not): the per-member statistics are resampled, never the frames.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +55,8 @@ PLATEAU_Z = 3.0
 #: Agreement of the half-window slopes that accepts a fit window (standard errors).
 LINEARITY_Z = 3.0
 ESTIMATORS = ("time-averaged", "ensemble")
+#: Frames of a :class:`Track` (and of :func:`summarize`): the array's, or the laboratory's.
+FRAMES = ("array", "lab")
 #: Time origins of the time-averaged MSD at lag ``k`` frames: every ``max(1, k // 8)``-th.
 ORIGIN_STRIDE = 8
 #: Times (evenly spaced frames) at which the ensemble estimator evaluates ``Sigma(t)``.
@@ -73,16 +75,38 @@ class Track:
     #: Lattice spacing (``None`` without a lattice): cell bookkeeping.
     spacing: float | None = None
     attrs: dict[str, Any] = field(default_factory=dict)
+    #: The frame of ``com``: ``array`` (as simulated and saved: pillars at ``(i, j) spacing``)
+    #: or ``lab`` (turned by the array's :attr:`tilt`, :meth:`in_lab`).
+    frame: str = "array"
+
+    def __post_init__(self):
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
 
     @property
     def duration(self) -> float:
         return float(self.time[-1] - self.time[0])
 
+    @property
+    def tilt(self) -> float:
+        """The array's tilt against the laboratory axes (``flow.tilt``, radians; 0 if untilted)."""
+        return float(self.attrs.get("flow.tilt", 0.0))
+
+    def in_lab(self) -> Track:
+        """This track in the laboratory frame: ``com`` turned by :attr:`tilt`. Every figure
+        computed from it (mean velocity, dispersion tensor, ``D_max`` and its direction) then
+        reads against the laboratory's axes, along which a tilted array's flow is given; the
+        cell bookkeeping turns back. The same track if the array is not tilted."""
+        if self.frame == "lab":
+            return self
+        return replace(self, com=rotate(self.com, self.tilt), frame="lab")
+
     def cells(self) -> np.ndarray:
         """Cell index ``(M, T, 2)`` of every frame (pillar ``(i, j)`` at ``(i, j) spacing``)."""
         if self.spacing is None:
             raise ValueError("this run has no lattice: no cells to count")
-        return cell_index(self.com, self.spacing)
+        com = self.com if self.frame == "array" else rotate(self.com, -self.tilt)
+        return cell_index(com, self.spacing)
 
     def cells_traversed(self) -> float:
         """Mean over members of the distance from start to end in units of the spacing
@@ -98,8 +122,17 @@ class Track:
         if k >= len(self.time) - 2:
             raise ValueError(f"skip = {t!r} leaves fewer than 3 frames (run lasts "
                              f"{self.duration:g} {self.time_unit})")
-        return Track(self.time[k:], self.com[:, k:], self.members, self.time_unit,
-                     self.length_unit, self.spacing, self.attrs)
+        return replace(self, time=self.time[k:], com=self.com[:, k:])
+
+
+def rotate(xy: np.ndarray, angle: float) -> np.ndarray:
+    """Vectors ``xy (..., 2)`` turned counter-clockwise by ``angle`` (radians); ``xy`` itself
+    for a zero angle."""
+    if angle == 0.0:
+        return xy
+    c, s = math.cos(angle), math.sin(angle)
+    xy = np.asarray(xy)
+    return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
 
 
 def cell_index(com: np.ndarray, spacing: float) -> np.ndarray:
@@ -151,8 +184,7 @@ def _regular(track: Track) -> Track:
     the save interval) is dropped; other irregular spacing is refused."""
     gaps = np.diff(track.time)
     if len(gaps) > 1 and not np.allclose(gaps[-1], gaps[0], rtol=1e-9):
-        track = Track(track.time[:-1], track.com[:, :-1], track.members, track.time_unit,
-                      track.length_unit, track.spacing, track.attrs)
+        track = replace(track, time=track.time[:-1], com=track.com[:, :-1])
         gaps = gaps[:-1]
     if not np.allclose(gaps, gaps[0], rtol=1e-9):
         raise ValueError("frames are not evenly spaced in time (the lag arithmetic needs it)")
@@ -409,9 +441,15 @@ class _WindowSearch:
 
 def summarize(paths_or_track, estimator: str = "time-averaged", skip: float = 0.0,
               window: tuple[float, float] | None = None,
-              min_start: float = 0.0) -> dict[str, Any]:
-    """The transport figures of an ensemble (``postarray transport --json``)."""
+              min_start: float = 0.0, frame: str = "array") -> dict[str, Any]:
+    """The transport figures of an ensemble (``postarray transport --json``), in the array's
+    frame or (``frame="lab"``) the laboratory's (:meth:`Track.in_lab`; the same for an
+    untilted array)."""
+    if frame not in FRAMES:
+        raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
     track = paths_or_track if isinstance(paths_or_track, Track) else load_track(paths_or_track)
+    if frame == "lab":
+        track = track.in_lab()
     if skip > 0:
         track = track.skip(skip)
     return summary(track, *fit_both(track, estimator, window, min_start))
@@ -441,6 +479,7 @@ def summary(track: Track, fit: DispersionFit, other: DispersionFit) -> dict[str,
             "linearity": {"z": fit.linearity_z, "linear": fit.linear,
                           "threshold": LINEARITY_Z},
             "cells_traversed": track.cells_traversed(), "spacing": track.spacing,
+            "frame": track.frame, "tilt": track.tilt,
             "other_estimator": {"estimator": other.estimator, "dispersion": other.D.tolist(),
                                 "dispersion_stderr": other.stderr.tolist(),
                                 "fit_window": list(other.window), "d_max": other.d_max,

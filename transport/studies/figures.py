@@ -469,7 +469,7 @@ def _psds(refs: list[tuple[Group, int]], root: Path) -> list[dict]:
     for group, p in refs:
         scene = group.sweep.scenes[p]
         phi, t = load_orientation(group.point_paths(root, p))
-        res.append(orientation_psd(phi, float(np.median(np.diff(t))), scene.flow.theta,
+        res.append(orientation_psd(phi, float(np.median(np.diff(t))), scene.flow.array_theta,
                                    scene.flow.mu_bar))
     return res
 

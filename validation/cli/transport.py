@@ -1,4 +1,5 @@
-"""``postarray transport RUN.nc [RUN2.nc ...] --json OUT [--figure PNG]``: transport figures."""
+"""``postarray transport RUN.nc [RUN2.nc ...] --json OUT [--figure PNG] [--frame lab]``:
+transport figures."""
 from __future__ import annotations
 
 import argparse
@@ -14,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", default=None, metavar="OUT", help="write the figures here")
     p.add_argument("--figure", default=None, metavar="PNG",
                    help="Sigma(t) with its 95%% band and the fitted MSD (default: beside --json)")
+    p.add_argument("--frame", choices=("array", "lab"), default="array",
+                   help="axes of the figures: the array's (as simulated) or, for a tilted "
+                   "array (flow.tilt), the laboratory's (default: %(default)s)")
     add_fit_arguments(p)
     p.set_defaults(func=_transport)
 
@@ -27,6 +31,8 @@ def _transport(args: argparse.Namespace) -> int:
     if args.skip < 0:
         raise ValueError(f"--skip must be >= 0, got {args.skip!r}")
     track = load_track(args.runs)
+    if args.frame == "lab":
+        track = track.in_lab()
     if args.skip > 0:
         track = track.skip(args.skip)
     fits = fit_both(track, args.estimator, min_start=args.min_start)
