@@ -218,6 +218,10 @@ def solve(lattice: Lattice, settings: BEMSettings | None = None):
     if not lattice.shape.smooth:
         raise ValueError(f"shape {lattice.shape.kind!r} is not smooth: the BEM solve needs a smooth "
                          "pillar curve (its trapezoid rule is spectral only then); use the FEM solve")
+    if not lattice.square:
+        raise ValueError(f"spacing_y = {lattice.spacing_y!r}: the BEM solve's periodic sums are "
+                         "those of a square cell (spacing_y unset); use the FEM solve "
+                         "(a flow table picks it for rectangular cells)")
     settings = settings or BEMSettings()
     t0 = time.perf_counter()
     b, proxies, M, rhs = _assemble(lattice, settings)

@@ -120,7 +120,7 @@ def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None
     bu = Basis(mesh, ElementVector(ElementTriP2()), intorder=5)
     bp = bu.with_element(ElementTriP1())
     system = _System.assemble(bu, bp, lattice)
-    rotate = lattice.shape.fourfold and use_symmetry
+    rotate = lattice.shape.fourfold and lattice.square and use_symmetry
     directions = [np.array([1.0, 0.0])] + ([] if rotate else [np.array([0.0, 1.0])])
     fields = [system.solve(d) for d in directions]
     wall = time.perf_counter() - t0
@@ -133,36 +133,43 @@ def solve(lattice: Lattice, h: float = DEFAULT_H, sizes: MeshSizes | None = None
 def _quadratic_mesh(cell: CellMesh) -> MeshTri2:
     """P2 geometry: the nodes of pillar edges (midside ones especially) put on the exact curve."""
     m2 = MeshTri2.from_mesh(MeshTri1(cell.p, cell.t))
-    dofs = m2.dofs.get_facet_dofs(_pillar_facets(m2, cell.lattice.spacing)).flatten()
+    dofs = m2.dofs.get_facet_dofs(_pillar_facets(m2, cell.lattice.periods)).flatten()
     doflocs = m2.doflocs.copy()
     g, n = cell.lattice.shape.signed_distance(doflocs[:, dofs].T)
     doflocs[:, dofs] -= (g[:, None] * n).T
     return replace(m2, doflocs=doflocs)
 
 
-def _pillar_facets(mesh, spacing: float) -> np.ndarray:
-    """Boundary facets that are not on the cell sides."""
+def _pillar_facets(mesh, periods) -> np.ndarray:
+    """Boundary facets that are not on the cell sides (``periods``: the sides, or one side of
+    a square cell)."""
+    sx, sy = _sides(periods)
     facets = mesh.boundary_facets()
     mid = mesh.p[:, mesh.facets[:, facets]].mean(axis=1)
-    tol = 1e-9 * spacing
-    on_side = (np.abs(np.abs(mid[0]) - spacing / 2) < tol) | (np.abs(np.abs(mid[1]) - spacing / 2) < tol)
+    tol = 1e-9 * sx
+    on_side = (np.abs(np.abs(mid[0]) - sx / 2) < tol) | (np.abs(np.abs(mid[1]) - sy / 2) < tol)
     return facets[~on_side]
 
 
-def periodic_map(doflocs: np.ndarray, component: np.ndarray, spacing: float) -> np.ndarray:
+def _sides(periods) -> tuple[float, float]:
+    return (float(periods), float(periods)) if np.isscalar(periods) else tuple(periods)
+
+
+def periodic_map(doflocs: np.ndarray, component: np.ndarray, periods) -> np.ndarray:
     """Master index of every degree of freedom after identifying opposite cell sides.
 
     Right-side dofs map to the left-side dof with the same ``y`` and component, top to bottom;
     corners end on the bottom-left corner. Raises if a side dof has no partner (a mesh whose
     sides are not periodic).
     """
+    sides = _sides(periods)
     master = np.arange(doflocs.shape[1])
-    tol = 1e-9 * spacing
+    tol = 1e-9 * sides[0]
     for axis in (0, 1):
         other = 1 - axis
         x = doflocs[:, master]  # positions of current masters
-        lo = np.nonzero(np.abs(x[axis] + spacing / 2) < tol)[0]
-        hi = np.nonzero(np.abs(x[axis] - spacing / 2) < tol)[0]
+        lo = np.nonzero(np.abs(x[axis] + sides[axis] / 2) < tol)[0]
+        hi = np.nonzero(np.abs(x[axis] - sides[axis] / 2) < tol)[0]
         keys = list(zip(component.tolist(), np.rint(x[other] / tol).astype(np.int64).tolist()))
         partner = {keys[i]: master[i] for i in lo}
         try:
@@ -212,7 +219,8 @@ class _System:
     Pu: sp.csr_matrix
     Pp: sp.csr_matrix
     lu: object
-    spacing: float
+    #: The cell's area (the mean velocity's denominator).
+    area: float
     K: sp.csc_matrix
 
     @property
@@ -221,7 +229,7 @@ class _System:
 
     @classmethod
     def assemble(cls, bu: Basis, bp: Basis, lattice: Lattice) -> _System:
-        S = lattice.spacing
+        S = lattice.periods
         comp = np.zeros(bu.N, dtype=np.int64)
         comp[bu.split_indices()[1]] = 1
         wall = bu.get_dofs(_pillar_facets(bu.mesh, S)).flatten()
@@ -232,7 +240,8 @@ class _System:
         A = Pu.T @ asm(_viscous, bu) @ Pu
         B = Pp.T @ asm(_pressure_div, bu, bp) @ Pu
         K = sp.bmat([[A, B.T], [B, None]], format="csc")
-        return cls(bu, bp, Pu, Pp, _factorise(K, symmetric=True), S, K)
+        area = lattice.spacing**2 if lattice.square else lattice.cell_area
+        return cls(bu, bp, Pu, Pp, _factorise(K, symmetric=True), area, K)
 
     def solve(self, direction: np.ndarray) -> FEMField:
         e = np.asarray(direction, dtype=float)
@@ -246,7 +255,7 @@ class _System:
         nu = self.Pu.shape[1]
         u, p = self.Pu @ x[:nu], self.Pp @ x[nu:]
         uh = self.bu.interpolate(u)
-        mean = asm(_mean_velocity, self.bu, u=uh) / self.spacing**2
+        mean = asm(_mean_velocity, self.bu, u=uh) / self.area
         div2 = asm(Functional(lambda w: div(w["u"]) ** 2), self.bu, u=uh)
         grad2 = asm(Functional(lambda w: ddot(grad(w["u"]), grad(w["u"]))), self.bu, u=uh)
         return FEMField(e, u, p, mean, float(np.sqrt(div2 / grad2)))

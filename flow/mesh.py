@@ -1,4 +1,5 @@
-"""gmsh mesh of the periodic unit cell: a square of side ``spacing`` minus the pillar.
+"""gmsh mesh of the periodic unit cell: a square of side ``spacing`` (a rectangle ``spacing`` x
+``spacing_y``) minus the pillar.
 
 The cell is ``[-S/2, S/2]^2`` with the pillar centred at the origin. Opposite sides carry
 periodic mesh constraints (``setPeriodic``), so their nodes coincide after translation; the size
@@ -58,7 +59,8 @@ class MeshSizes:
 
     def far(self, lattice: Lattice) -> tuple[float, float]:
         """Largest size and the distance from the pillar where it is reached."""
-        return self.h * max(1.0, lattice.spacing / 3), max(self.grade, lattice.spacing / 3)
+        side = max(lattice.periods)
+        return self.h * max(1.0, side / 3), max(self.grade, side / 3)
 
 
 @dataclass(frozen=True)
@@ -77,12 +79,13 @@ def build_cell_mesh(lattice: Lattice, sizes: MeshSizes) -> CellMesh:
     """Mesh the fluid region of one cell with gmsh; errors say what was being meshed."""
     if not (math.isfinite(sizes.h) and sizes.h > 0):
         raise ValueError(f"h (mesh size) must be a finite number > 0, got {sizes.h!r}")
-    if sizes.h > lattice.spacing:
-        raise ValueError(f"h (mesh size) must not exceed the cell side {lattice.spacing:g} "
+    if sizes.h > min(lattice.periods):
+        raise ValueError(f"h (mesh size) must not exceed the cell side {min(lattice.periods):g} "
                          f"(allowed: 0 < h <= spacing), got {sizes.h!r}")
     import gmsh
 
-    what = f"unit cell spacing={lattice.spacing:g}, shape={lattice.shape.params()}, h={sizes.h:g}"
+    cell = f"{lattice.spacing:g}" + ("" if lattice.square else f" x {lattice.period_y:g}")
+    what = f"unit cell spacing={cell}, shape={lattice.shape.params()}, h={sizes.h:g}"
     with _GMSH_LOCK:
         gmsh.initialize(interruptible=False)
         try:
@@ -100,8 +103,8 @@ def build_cell_mesh(lattice: Lattice, sizes: MeshSizes) -> CellMesh:
 
 
 def _geometry(gmsh, lattice: Lattice, sizes: MeshSizes) -> None:
-    occ, S = gmsh.model.occ, lattice.spacing
-    rect = occ.addRectangle(-S / 2, -S / 2, 0.0, S, S)
+    occ, (S, Sy) = gmsh.model.occ, lattice.periods
+    rect = occ.addRectangle(-S / 2, -Sy / 2, 0.0, S, Sy)
     loop = lattice.shape.gmsh_curve_loop(occ, 0.0, 0.0, sizes.near(lattice))
     hole = occ.addPlaneSurface([loop])
     fluid, _ = occ.cut([(2, rect)], [(2, hole)])
@@ -116,9 +119,9 @@ def _geometry(gmsh, lattice: Lattice, sizes: MeshSizes) -> None:
             sides["left"].append(tag)
         elif abs(xmin - S / 2) < eps and abs(xmax - S / 2) < eps:
             sides["right"].append(tag)
-        elif abs(ymin + S / 2) < eps and abs(ymax + S / 2) < eps:
+        elif abs(ymin + Sy / 2) < eps and abs(ymax + Sy / 2) < eps:
             sides["bottom"].append(tag)
-        elif abs(ymin - S / 2) < eps and abs(ymax - S / 2) < eps:
+        elif abs(ymin - Sy / 2) < eps and abs(ymax - Sy / 2) < eps:
             sides["top"].append(tag)
         else:
             pillar.append(tag)
@@ -127,7 +130,7 @@ def _geometry(gmsh, lattice: Lattice, sizes: MeshSizes) -> None:
     gmsh.model.mesh.setPeriodic(1, sides["right"], sides["left"],
                                 [1, 0, 0, S, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])
     gmsh.model.mesh.setPeriodic(1, sides["top"], sides["bottom"],
-                                [1, 0, 0, 0, 0, 1, 0, S, 0, 0, 1, 0, 0, 0, 0, 1])
+                                [1, 0, 0, 0, 0, 1, 0, Sy, 0, 0, 1, 0, 0, 0, 0, 1])
     gmsh.model.addPhysicalGroup(2, [surf], name="fluid")
     gmsh.model.addPhysicalGroup(1, pillar, name="pillar")
     for name, tags in sides.items():

@@ -28,6 +28,7 @@ def _fem_summary(lattice: Lattice, h, export, n_boundary) -> dict[str, Any]:
         fem.export(sol, export)
     return {
         "spacing": lattice.spacing,
+        **({} if lattice.square else {"spacing_y": lattice.spacing_y}),
         "area_fraction": lattice.area_fraction,
         "method": "fem",
         "drag": sol.drag,

@@ -66,9 +66,9 @@ def fem_table_sizes():
 
 
 def table_method(lattice: Lattice) -> str:
-    """``bem`` for a smooth pillar (its trapezoid rule is spectral only on smooth curves),
-    ``fem`` otherwise."""
-    return "bem" if lattice.shape.smooth else "fem"
+    """``bem`` for a smooth pillar in a square cell (its trapezoid rule is spectral only on
+    smooth curves, its periodic sums are a square cell's), ``fem`` otherwise."""
+    return "bem" if lattice.shape.smooth and lattice.square else "fem"
 
 
 def star_radius(shape, theta: np.ndarray) -> np.ndarray:
@@ -129,6 +129,15 @@ class FlowTable:
         return self.lattice.spacing / (2 * self.n)
 
     @property
+    def n_y(self) -> int:
+        """Grid intervals per quadrant side along y (``n`` in a square cell)."""
+        return grid_y(self.lattice, self.n)
+
+    @property
+    def h_y(self) -> float:
+        return self.lattice.period_y / (2 * self.n_y)
+
+    @property
     def band_geometry(self) -> dict:
         """The band's geometry in units of ``h`` (``w``, ``extent``, ``drho``)."""
         return self.metadata.get("band", {"w": BAND_W, "extent": BAND_EXTENT, "drho": BAND_DR})
@@ -150,19 +159,33 @@ def quadrant_domain(lattice: Lattice) -> bool:
     return lattice.shape.mirror_symmetric
 
 
+def grid_y(lattice: Lattice, n: int) -> int:
+    """Intervals per quadrant side along y: ``n`` in a square cell; in a rectangular one the
+    nearest to the x grid's spacing, ``round(n S_y / S_x)``."""
+    return n if lattice.square else max(1, round(n * lattice.period_y / lattice.spacing))
+
+
+def _rotated_y(lattice: Lattice) -> bool:
+    """Is the y solve the x solve turned by 90 degrees (4-fold pillar, square cell)?"""
+    return lattice.shape.fourfold and lattice.square
+
+
 def sample_nodes(lattice: Lattice, n: int, extent: float = BAND_EXTENT
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Cartesian and band nodes: quadrant ``(n+1, n+1, 2)``, ``(2n+1, nrho+1, 2)``, or whole
-    cell ``(2n, 2n, 2)``, ``(8n, nrho+1, 2)`` (periodic, no repeated end nodes); the band
-    reaches ``extent h`` from the wall."""
+    """Cartesian and band nodes: quadrant ``(n+1, m+1, 2)``, ``(2n+1, nrho+1, 2)``, or whole
+    cell ``(2n, 2m, 2)``, ``(8n, nrho+1, 2)`` (periodic, no repeated end nodes; ``m`` =
+    :func:`grid_y`, ``n`` in a square cell); the band reaches ``extent h`` from the wall."""
     h = lattice.spacing / (2 * n)
+    m = grid_y(lattice, n)
+    hy = lattice.period_y / (2 * m)
     if quadrant_domain(lattice):
-        q = np.arange(n + 1) * h
+        q, qy = np.arange(n + 1) * h, np.arange(m + 1) * hy
         th = np.linspace(0.0, np.pi / 2, 2 * n + 1)
     else:
         q = -lattice.spacing / 2 + np.arange(2 * n) * h
+        qy = -lattice.period_y / 2 + np.arange(2 * m) * hy
         th = np.arange(8 * n) * np.pi / (4 * n)
-    cart = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+    cart = np.stack(np.meshgrid(q, qy, indexing="ij"), axis=-1)
     rho = np.arange(round(extent / BAND_DR) + 1) * BAND_DR * h
     R = star_radius(lattice.shape, th)
     r = R[:, None] + rho[None, :]
@@ -208,7 +231,7 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
     cart_x, band_x = sample_nodes(lattice, n, band_geometry["extent"])
     g, _ = signed_distance(lattice.shape, cart_x.reshape(-1, 2))
     fluid = g > 0
-    if quadrant_domain(lattice) and lattice.shape.fourfold:
+    if quadrant_domain(lattice) and _rotated_y(lattice):
         stored = sol.fields[:1]
     else:
         stored = sol.unit_fields()
@@ -219,7 +242,7 @@ def build(lattice: Lattice, n: int = DEFAULT_GRID, interpolation: str = DEFAULT_
         c[fluid] = sol.field_velocity(f, cart_x.reshape(-1, 2)[fluid])
         cart[k] = c.reshape(cart_x.shape)
     band_pts = band_x[:, 1:].reshape(-1, 2)
-    half = 0.5 * lattice.spacing
+    half = 0.5 * np.array(lattice.periods)
     out = np.any(np.abs(band_pts) >= half, axis=1)  # a band may reach past the cell's side:
     band_pts = np.where(out[:, None], sol.wrap(band_pts), band_pts)  # only those move
     for k, f in enumerate(stored):
@@ -257,8 +280,12 @@ def check_stencils(lattice: Lattice, n: int, w: float = BAND_W) -> None:
     from numpy.lib.stride_tricks import sliding_window_view as windows
 
     S, h = lattice.spacing, lattice.spacing / (2 * n)
+    Sy, m = lattice.period_y, grid_y(lattice, n)
+    hy = Sy / (2 * m)
     x = -S / 2 + h * np.arange(-1, 2 * n + 2)
-    X, Y = (np.array(np.meshgrid(x, x, indexing="ij")) + S / 2) % S - S / 2
+    y = -Sy / 2 + hy * np.arange(-1, 2 * m + 2)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    X, Y = (X + S / 2) % S - S / 2, (Y + Sy / 2) % Sy - Sy / 2
     thr = np.arange(N_RADIUS + 1) * 2 * np.pi / N_RADIUS
     R = star_radius(lattice.shape, thr[:-1])
     rho = np.hypot(X, Y) - np.interp(np.arctan2(Y, X) % (2 * np.pi), thr, np.append(R, R[0]))
@@ -267,7 +294,7 @@ def check_stencils(lattice: Lattice, n: int, w: float = BAND_W) -> None:
     suspect = np.argwhere((corner_max >= (w - 2) * h) & (stencil_min <= 0))
     sub = (np.arange(9) + 0.5) / 9 * h  # those cells: do points with rho >= w really occur?
     px = -S / 2 + suspect[:, :1, None] * h + sub[None, :, None] + 0 * sub[None, None, :]
-    py = -S / 2 + suspect[:, 1:, None] * h + 0 * sub[None, :, None] + sub[None, None, :]
+    py = -Sy / 2 + suspect[:, 1:, None] * hy + 0 * sub[None, :, None] + sub[None, None, :] * hy / h
     sr = np.hypot(px, py) - np.interp(np.arctan2(py, px) % (2 * np.pi), thr, np.append(R, R[0]))
     bad = (sr >= w * h).any(axis=(1, 2))
     if np.any(bad):
@@ -296,6 +323,8 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float, me
 
     return {
         "format": FORMAT, "code_version": code_version(), "spacing": lattice.spacing,
+        **({} if lattice.square else {"spacing_y": lattice.spacing_y,
+                                      "resolution_y": grid_y(lattice, n)}),
         "shape": lattice.shape.params(), "shape_digest": lattice.shape.digest(),
         **({"outline": lattice.shape._v.tolist()} if lattice.shape.kind in FILE_KINDS else {}),
         "method": method, **settings,
@@ -307,13 +336,15 @@ def _metadata(lattice: Lattice, n: int, interpolation: str, sol, wall: float, me
 
 
 def _unfold_cart(q: np.ndarray, odd: int) -> np.ndarray:
-    """Quadrant ``(n+1, n+1, 2)`` -> padded full cell ``(2n+3, 2n+3, 2)``; component ``odd``
+    """Quadrant ``(n+1, m+1, 2)`` -> padded full cell ``(2n+3, 2m+3, 2)``; component ``odd``
     changes sign under each mirror."""
-    n = q.shape[0] - 1
-    ix = (np.arange(2 * n + 3) - 1) % (2 * n) - n
-    a, sgn = np.abs(ix), np.where(ix < 0, -1.0, 1.0)
-    full = q[a][:, a].copy()
-    full[..., odd] *= sgn[:, None] * sgn[None, :]
+    def mirror(n):
+        ix = (np.arange(2 * n + 3) - 1) % (2 * n) - n
+        return np.abs(ix), np.where(ix < 0, -1.0, 1.0)
+
+    (a, sgn), (b, sgn_y) = mirror(q.shape[0] - 1), mirror(q.shape[1] - 1)
+    full = q[a][:, b].copy()
+    full[..., odd] *= sgn[:, None] * sgn_y[None, :]
     return full
 
 
@@ -377,6 +408,7 @@ def pack(table: FlowTable, theta: float) -> np.ndarray:
                        table.band_geometry["w"] * h, N_RADIUS,
                        2 * np.pi / N_RADIUS]
     head[TK.H_CUX:TK.H_RAD + 1] = offsets
+    head[TK.H_SY:TK.H_HY + 1] = [table.lattice.period_y, table.n_y, table.h_y]
     return np.concatenate([head] + parts)
 
 

@@ -22,7 +22,10 @@ from numba import njit
 
 H_S, H_N, H_H, H_M, H_DT, H_NR, H_DR, H_W, H_NRAD, H_DRAD = range(10)
 H_CUX, H_CUY, H_BUX, H_BUY, H_RAD = range(10, 15)
-HEADER = 16
+#: A rectangular cell's side, intervals and spacing along y (a square cell's: ``H_S``,
+#: ``H_N`` and ``H_H`` again).
+H_SY, H_NY, H_HY = range(15, 18)
+HEADER = 20
 
 
 @njit(cache=True)
@@ -35,7 +38,8 @@ def _lagrange(s):
 @njit(cache=True)
 def _wrap(data, x, y):
     S = data[H_S]
-    return x - S * math.floor(x / S + 0.5), y - S * math.floor(y / S + 0.5)
+    Sy = data[H_SY]
+    return x - S * math.floor(x / S + 0.5), y - Sy * math.floor(y / Sy + 0.5)
 
 
 @njit(cache=True)
@@ -88,14 +92,13 @@ def bicubic_band(data, x, y):
         k = min(max(int(s) - 1, 0), nr - 3)
         return _tensor4(data, int(data[H_BUX]), int(data[H_BUY]), nr + 1, q, th / dt - q + 1,
                         k, s - k)
-    h = data[H_H]
     n2 = 2 * int(data[H_N])
-    S = data[H_S]
-    fx = (x + S / 2) / h
-    fy = (y + S / 2) / h
+    m2 = 2 * int(data[H_NY])
+    fx = (x + data[H_S] / 2) / data[H_H]
+    fy = (y + data[H_SY] / 2) / data[H_HY]
     i = min(int(fx), n2 - 1)
-    j = min(int(fy), n2 - 1)
-    return _tensor4(data, int(data[H_CUX]), int(data[H_CUY]), n2 + 3, i, fx - i + 1, j, fy - j + 1)
+    j = min(int(fy), m2 - 1)
+    return _tensor4(data, int(data[H_CUX]), int(data[H_CUY]), m2 + 3, i, fx - i + 1, j, fy - j + 1)
 
 
 @njit(cache=True)
@@ -105,16 +108,15 @@ def bilinear(data, x, y):
     _, rho = _polar(data, x, y)
     if rho <= 0.0:
         return 0.0, 0.0
-    h = data[H_H]
     n2 = 2 * int(data[H_N])
-    S = data[H_S]
-    fx = (x + S / 2) / h
-    fy = (y + S / 2) / h
+    m2 = 2 * int(data[H_NY])
+    fx = (x + data[H_S] / 2) / data[H_H]
+    fy = (y + data[H_SY] / 2) / data[H_HY]
     i = min(int(fx), n2 - 1)
-    j = min(int(fy), n2 - 1)
+    j = min(int(fy), m2 - 1)
     tx = fx - i
     ty = fy - j
-    stride = n2 + 3
+    stride = m2 + 3
     ox = int(data[H_CUX])
     oy = int(data[H_CUY])
     b = (i + 1) * stride + j + 1
@@ -130,11 +132,11 @@ def bilinear(data, x, y):
 
 
 def _views(data):
-    n2, nt, nr = 2 * int(data[H_N]), 4 * int(data[H_M]), int(data[H_NR])
-    c = (n2 + 3) ** 2
+    n2, m2, nt, nr = 2 * int(data[H_N]), 2 * int(data[H_NY]), 4 * int(data[H_M]), int(data[H_NR])
+    c = (n2 + 3) * (m2 + 3)
     b = (nt + 3) * (nr + 1)
-    cux = data[int(data[H_CUX]):][:c].reshape(n2 + 3, n2 + 3)
-    cuy = data[int(data[H_CUY]):][:c].reshape(n2 + 3, n2 + 3)
+    cux = data[int(data[H_CUX]):][:c].reshape(n2 + 3, m2 + 3)
+    cuy = data[int(data[H_CUY]):][:c].reshape(n2 + 3, m2 + 3)
     bux = data[int(data[H_BUX]):][:b].reshape(nt + 3, nr + 1)
     buy = data[int(data[H_BUY]):][:b].reshape(nt + 3, nr + 1)
     rad = data[int(data[H_RAD]):][:int(data[H_NRAD]) + 3]
@@ -148,7 +150,7 @@ def _lagrange_np(s):
 
 
 def _reference_common(data, x, y):
-    S = data[H_S]
+    S = np.array([data[H_S], data[H_SY]])
     x, y = (np.array([x, y]) + S / 2) % S - S / 2
     th = np.arctan2(y, x) % (2 * np.pi)
     *_, rad = _views(data)
@@ -156,6 +158,12 @@ def _reference_common(data, x, y):
     q = min(int(th / dr), int(data[H_NRAD]) - 1)
     R = _lagrange_np(th / dr - q + 1) @ rad[q:q + 4]
     return x, y, th, np.hypot(x, y) - R
+
+
+def _cell_reference(data, x, y):
+    """Grid coordinates ``(fx, fy)`` of a centre-cell point and its cell ``(i, j)``."""
+    fx, fy = (x + data[H_S] / 2) / data[H_H], (y + data[H_SY] / 2) / data[H_HY]
+    return fx, fy, min(int(fx), 2 * int(data[H_N]) - 1), min(int(fy), 2 * int(data[H_NY]) - 1)
 
 
 def bicubic_band_reference(data, x, y):
@@ -171,9 +179,7 @@ def bicubic_band_reference(data, x, y):
         k = min(max(int(s) - 1, 0), nr - 3)
         a, b = _lagrange_np(th / dt - q + 1), _lagrange_np(s - k)
         return float(a @ bux[q:q + 4, k:k + 4] @ b), float(a @ buy[q:q + 4, k:k + 4] @ b)
-    h, n2, S = data[H_H], 2 * int(data[H_N]), data[H_S]
-    fx, fy = (x + S / 2) / h, (y + S / 2) / h
-    i, j = min(int(fx), n2 - 1), min(int(fy), n2 - 1)
+    fx, fy, i, j = _cell_reference(data, x, y)
     a, b = _lagrange_np(fx - i + 1), _lagrange_np(fy - j + 1)
     return float(a @ cux[i:i + 4, j:j + 4] @ b), float(a @ cuy[i:i + 4, j:j + 4] @ b)
 
@@ -184,9 +190,7 @@ def bilinear_reference(data, x, y):
     cux, cuy, *_ = _views(data)
     if rho <= 0:
         return 0.0, 0.0
-    h, n2, S = data[H_H], 2 * int(data[H_N]), data[H_S]
-    fx, fy = (x + S / 2) / h, (y + S / 2) / h
-    i, j = min(int(fx), n2 - 1), min(int(fy), n2 - 1)
+    fx, fy, i, j = _cell_reference(data, x, y)
     a, b = np.array([1 - (fx - i), fx - i]), np.array([1 - (fy - j), fy - j])
     return (float(a @ cux[i + 1:i + 3, j + 1:j + 3] @ b),
             float(a @ cuy[i + 1:i + 3, j + 1:j + 3] @ b))

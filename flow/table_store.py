@@ -80,8 +80,9 @@ def load(path: str | Path, expect: Lattice | None = None):
         shape = Polygon(tuple(map(tuple, meta["outline"])))
     else:
         shape = make_shape(kind, **shape_params)
-    lattice = Lattice(float(meta["spacing"]), shape)
-    if expect is not None and (lattice.spacing != expect.spacing
+    sy = meta.get("spacing_y")
+    lattice = Lattice(float(meta["spacing"]), shape, None if sy is None else float(sy))
+    if expect is not None and (lattice.periods != expect.periods
                                or kind != expect.shape.kind
                                or meta.get("shape_digest") != expect.shape.digest()):
         what = (" (the outline file changed)" if kind == expect.shape.kind and kind in FILE_KINDS
@@ -89,8 +90,9 @@ def load(path: str | Path, expect: Lattice | None = None):
         raise TableFileError(f"{path}: built for {lattice.params()}, asked for "
                              f"{expect.params()}{what}")
     n = int(meta["resolution"])
-    side = n + 1 if meta.get("domain", "quadrant") == "quadrant" else 2 * n
-    if arrays["cart"].shape[1:] != (side, side, 2):
+    m = int(meta.get("resolution_y", n))
+    quadrant = meta.get("domain", "quadrant") == "quadrant"
+    if arrays["cart"].shape[1:] != ((n + 1, m + 1, 2) if quadrant else (2 * n, 2 * m, 2)):
         raise TableFileError(f"{path}: grid shape {arrays['cart'].shape} does not match resolution {n}")
     return FlowTable(lattice, n, arrays["cart"], arrays["band"], arrays["mean_velocity"], meta)
 
@@ -126,7 +128,8 @@ def cache_key(lattice: Lattice, n: int, bem_settings=None, method: str | None = 
     solver = (asdict(bem_settings or BEMSettings()) if method == "bem"
               else asdict(fem_sizes or fem_table_sizes()))
     spec = {"format": FORMAT, "spacing": lattice.spacing, "shape": lattice.shape.digest(),
-            "n": n, method: solver, "sources": sources_hash()}
+            "n": n, method: solver, "sources": sources_hash(),
+            **({} if lattice.square else {"spacing_y": lattice.spacing_y})}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
