@@ -34,9 +34,10 @@ def member_rng(seed: int, member: int) -> np.random.Generator:
 
 
 def free_chain(rng: np.random.Generator, count: int, nodes: int, ell: float, lp: float,
-               cell: float | None, center) -> np.ndarray:
+               cell, center) -> np.ndarray:
     """``count`` states of the free discrete chain (``lp`` persistence length, units of ``a``;
-    ``inf``: straight), centre of mass uniform over ``[0, cell)^2`` or at ``center``."""
+    ``inf``: straight), centre of mass uniform over ``[0, cell)^2`` (``cell`` a side, or the
+    sides ``(S_x, S_y)`` of a rectangular cell) or, ``cell = None``, at ``center``."""
     ns = nodes - 1
     ds = ell / ns
     theta = np.empty((count, ns))
@@ -57,7 +58,9 @@ def equilibrium_states(scene: Scene, members: np.ndarray) -> np.ndarray:
     f, ob = scene.filament, scene.obstacles
     lp = f.lp_over_L * f.L_over_a
     lattice = ob is not None and ob.rule != "none"
-    cell = ob.spacing if ob is not None and math.isfinite(ob.spacing) else None
+    cell = None
+    if ob is not None and math.isfinite(ob.spacing):
+        cell = ob.spacing if not ob.spacing_y else np.array(ob.periods)
     geo = ObstacleLattice(ob, f.L_over_a) if lattice else None
     out = np.empty((len(members), f.nodes + 1))
     for k, m in enumerate(members):

@@ -111,9 +111,10 @@ def cut_off(f) -> str | None:
             f"its last frame at step {frame})")
 
 
-def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]:
-    """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the square
-    lattice ``spacing`` (pillar ``(i, j)`` at ``(i, j) spacing``): ``gap (M,)`` the smallest
+def contact_track(x: np.ndarray, shape, spacing) -> dict[str, np.ndarray]:
+    """Pillar proximity of node positions ``x (M, N, 2)`` among pillars ``shape`` on the
+    lattice ``spacing`` (one spacing, or the sides ``(S_x, S_y)``; pillar ``(i, j)`` at
+    ``(i S_x, j S_y)``): ``gap (M,)`` the smallest
     signed node gap, ``pillar (M, 2)`` the index of that node's pillar and ``gap_other (M,)``
     the smallest gap among the nodes whose own pillar (that of their cell) is a different one
     (``inf`` if every node's is the same; a node's gap to a pillar other than its own is not
@@ -124,9 +125,10 @@ def contact_track(x: np.ndarray, shape, spacing: float) -> dict[str, np.ndarray]
     home pillar, whose gap bounds the nearest one from above.
     """
     m, n, _ = x.shape
-    home = (np.floor(x / spacing + 0.5) if math.isfinite(spacing)
-            else np.zeros_like(x))
-    local = x - home * (spacing if math.isfinite(spacing) else 0.0)
+    finite = math.isfinite(spacing if np.isscalar(spacing) else spacing[0])
+    spacing = spacing if np.isscalar(spacing) else np.asarray(spacing, dtype=float)
+    home = np.floor(x / spacing + 0.5) if finite else np.zeros_like(x)
+    local = x - home * (spacing if finite else 0.0)
     g = shape.signed_distance(local.reshape(-1, 2))[0].reshape(m, n)
     k = np.argmin(g, axis=1)
     rows = np.arange(m)
@@ -144,7 +146,8 @@ class _FilamentFile:
         i = scene.integrator
         self.shape_every = i.shape_every or i.save_every
         obs = scene.obstacles
-        self.pillars = None if obs is None else (obs.obstacle, float(obs.spacing))
+        self.pillars = None if obs is None else (
+            obs.obstacle, float(obs.spacing) if not obs.spacing_y else obs.periods)
 
     def frame(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """The fine-cadence variables of one frame: :func:`track`, and among obstacles

@@ -106,6 +106,9 @@ class Flow:
     tilt: float = 0.0
     #: Lattice spacing ``lambda/a`` (lattice flow).
     spacing: float = 1.2
+    #: A rectangular cell's spacing along y (lattice flow; 0: square). Must equal
+    #: ``obstacles.spacing_y``; written into a scene only when set.
+    spacing_y: float = 0.0
     #: Lattice flow: the table's grid, intervals per quadrant side (:mod:`flow.table`; the
     #: default is the validated table; half of it measures the table's share of an error).
     table_grid: int = 256
@@ -121,6 +124,8 @@ class Flow:
         _check(self.spacing > 0.0, "flow.spacing", "> 0 (and wide enough that pillars do not "
                "overlap: obstacles.spacing, which must equal it, is checked against the shape)",
                self.spacing)
+        _check(self.spacing_y == 0.0 or (self.spacing_y > 0.0 and self.kind == "lattice"),
+               "flow.spacing_y", "0 (square) or, for a lattice flow, > 0", self.spacing_y)
         _check(isinstance(self.table_grid, int) and not isinstance(self.table_grid, bool)
                and 8 <= self.table_grid <= 4096, "flow.table_grid", "an integer in [8, 4096]",
                self.table_grid)
@@ -153,7 +158,8 @@ def _lattice_field(flow: Flow, lattice=None) -> VelocityField:
     from flow.table import LatticeFlow
     from flow.table_store import cached_table
 
-    return LatticeFlow(cached_table(lattice or Lattice(flow.spacing), flow.table_grid),
+    return LatticeFlow(cached_table(lattice or Lattice(flow.spacing, spacing_y=flow.spacing_y
+                                                       or None), flow.table_grid),
                        flow.array_theta)
 
 
@@ -256,7 +262,8 @@ class Scene:
 
     def __post_init__(self):
         if self.obstacles is None and self.flow.kind == "lattice":
-            object.__setattr__(self, "obstacles", ObstacleParams(spacing=self.flow.spacing))
+            object.__setattr__(self, "obstacles", ObstacleParams(spacing=self.flow.spacing,
+                                                                 spacing_y=self.flow.spacing_y))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scene:
@@ -303,7 +310,8 @@ class Scene:
 _OPTIONAL = ("obstacles", "physical")
 #: Keys added after scenes were first written, left out of a scene's tables at their default
 #: so that every earlier scene keeps its text (and its runs their content-named directories).
-_OMIT_DEFAULT = {("filament", "hydrodynamics", "local"), ("flow", "tilt", 0.0)}
+_OMIT_DEFAULT = {("filament", "hydrodynamics", "local"), ("flow", "tilt", 0.0),
+                 ("flow", "spacing_y", 0.0)}
 
 
 def _section(cls, name: str, values: dict[str, Any]):

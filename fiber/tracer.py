@@ -36,7 +36,7 @@ from flow import obstacle_kernels as ok
 from flow.field import FLOW_UNIFORM, FLOW_ZERO, velocity_at
 from flow.obstacle_kernels import SHAPE_NONE
 
-from .contact.params import ObstacleParams
+from .contact.params import ObstacleParams, check_same_cell
 from .initial import member_rng
 from .rng import fill_normals, stream_key
 from .scene import Ensemble, Flow, _check, _section, _toml_value, check_run_times
@@ -46,7 +46,7 @@ TRACER_FLOW_KINDS = ("none", "uniform", "lattice")
 #: ``[tracer] initial``: the stationary density (uniform over the fluid of one cell) or a point.
 TRACER_INITIAL = ("uniform", "point")
 #: Obstacle keys that mean something for a point (the rest belong to filament contact).
-TRACER_OBSTACLE_KEYS = ("shape", "spacing", "rule", "scheme")
+TRACER_OBSTACLE_KEYS = ("shape", "spacing", "spacing_y", "rule", "scheme")
 #: Flow-term schemes (``[integrator] drift``).
 DRIFTS = ("heun", "euler")
 #: Wall treatments (``[obstacles] scheme``; ``auto`` is reflection).
@@ -123,16 +123,16 @@ class TracerScene:
         _check(fl.kind in TRACER_FLOW_KINDS, "flow.kind", f"one of {TRACER_FLOW_KINDS} for a "
                "tracer", fl.kind)
         if ob is None and fl.kind == "lattice":
-            object.__setattr__(self, "obstacles", ObstacleParams(spacing=fl.spacing))
+            object.__setattr__(self, "obstacles", ObstacleParams(spacing=fl.spacing,
+                                                                 spacing_y=fl.spacing_y))
             ob = self.obstacles
         if ob is not None:
             _check(ob.rule in ("hard", "none"), "obstacles.rule", "'hard' or 'none' for a "
                    "tracer", ob.rule)
             _check(ob.scheme in TRACER_SCHEMES, "obstacles.scheme",
                    f"one of {TRACER_SCHEMES} for a tracer", ob.scheme)
-            if fl.kind == "lattice" and not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
-                raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing "
-                                 f"= {ob.spacing!r} for a lattice flow")
+            if fl.kind == "lattice":
+                check_same_cell(fl, ob)
         if self.tracer.peclet > 0 and fl.kind == "none":
             raise ValueError(f"tracer.peclet = {self.tracer.peclet!r} needs a flow: set "
                              "flow.kind to 'lattice' or 'uniform' (or peclet = 0)")
@@ -187,12 +187,13 @@ class TracerScene:
                       for g in fields(getattr(self, name))}
                for name in ("tracer", "flow", "integrator", "ensemble")}
         del out["flow"]["mu_bar"]
-        if out["flow"]["tilt"] == 0.0:  # added later: earlier scenes keep their text
-            del out["flow"]["tilt"]
+        for key in ("tilt", "spacing_y"):  # added later: earlier scenes keep their text
+            if out["flow"][key] == 0.0:
+                del out["flow"][key]
         if self.obstacles is not None:
             full = self.obstacles.to_dict()
-            shape_keys = set(full) - {"spacing", "rule", "delta", "search_radius", "scheme",
-                                      "eps_c", "m", "push_limit"}
+            shape_keys = set(full) - {"spacing", "spacing_y", "rule", "delta", "search_radius",
+                                      "scheme", "eps_c", "m", "push_limit"}
             out["obstacles"] = {k: v for k, v in full.items()
                                 if k in TRACER_OBSTACLE_KEYS or k in shape_keys}
         return out
@@ -212,15 +213,15 @@ class TracerScene:
 
 
 @njit(cache=True)
-def tracer_gaps(shape_kind, oparams, spacing, reach, pts, g):
+def tracer_gaps(shape_kind, oparams, periods, reach, pts, g):
     """Signed distance of every row of ``pts (n, 2)`` to the nearest pillar into ``g``."""
     for i in range(pts.shape[0]):
-        g[i] = ok.lattice_gap(shape_kind, oparams, spacing, reach, pts[i, 0], pts[i, 1])[0]
+        g[i] = ok.lattice_gap(shape_kind, oparams, periods, reach, pts[i, 0], pts[i, 1])[0]
 
 
 @njit(cache=True, parallel=True)
 def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fdata,
-                    shape_kind, oparams, spacing, reach, hits, out_x, out_hits):
+                    shape_kind, oparams, periods, reach, hits, out_x, out_hits):
     """Advance tracers ``x (M, 2)`` by ``n_frames * every`` steps in place (parallel over
     members), recording the positions ``out_x (M, n_frames, 2)`` and the wall hits so far
     ``out_hits (M, n_frames)`` after every ``every`` steps.
@@ -248,7 +249,7 @@ def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fd
                     # predictor (brought back into the fluid if it landed in a pillar), then
                     # the trapezoidal drift with the same noise (weak order 2 for additive noise)
                     if shape_kind != SHAPE_NONE:
-                        g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
+                        g, gx, gy = ok.lattice_gap(shape_kind, oparams, periods, reach, nx, ny)
                         if g < 0.0:
                             nx -= 2.0 * g * gx
                             ny -= 2.0 * g * gy
@@ -256,14 +257,14 @@ def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fd
                     nx = px + 0.5 * pe * (ux + vx) * dt + amp * z[0]
                     ny = py + 0.5 * pe * (uy + vy) * dt + amp * z[1]
                 if shape_kind != SHAPE_NONE:
-                    g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
+                    g, gx, gy = ok.lattice_gap(shape_kind, oparams, periods, reach, nx, ny)
                     if g < 0.0:
                         count += 1
                         if reflect:
                             for _ in range(MAX_REFLECTIONS):
                                 nx -= 2.0 * g * gx
                                 ny -= 2.0 * g * gy
-                                g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing,
+                                g, gx, gy = ok.lattice_gap(shape_kind, oparams, periods,
                                                            reach, nx, ny)
                                 if g >= 0.0:
                                     break
@@ -272,7 +273,7 @@ def advance_tracers(x, members, seed, step0, n_frames, every, par, flow_kind, fd
                                 break
                             nx -= g * gx
                             ny -= g * gy
-                            g, gx, gy = ok.lattice_gap(shape_kind, oparams, spacing, reach, nx, ny)
+                            g, gx, gy = ok.lattice_gap(shape_kind, oparams, periods, reach, nx, ny)
                 px, py = nx, ny
             out_x[m, f, 0], out_x[m, f, 1] = px, py
             out_hits[m, f] = count
@@ -309,14 +310,14 @@ def advance_tracers_reference(x, members, seed, step0, n_steps, dt, pe, reflect,
 
 class TracerWalls:
     """The reflecting pillars of a tracer scene as kernel arguments ``(shape kind, params,
-    spacing, reach)`` (:data:`SHAPE_NONE` without walls), with a NumPy-facing ``gaps``."""
+    periods, reach)`` (:data:`SHAPE_NONE` without walls), with a NumPy-facing ``gaps``."""
 
     def __init__(self, scene: TracerScene):
-        self.kernel_args = (SHAPE_NONE, np.zeros(1), 1.0, 0)
+        self.kernel_args = (SHAPE_NONE, np.zeros(1), (1.0, 1.0), 0)
         if scene.walls:
             ob = scene.obstacles
             self.kernel_args = (*ob.obstacle.distance_kernel(),
-                                float(ob.spacing), 0 if ob.obstacle.mirror_symmetric else 1)
+                                ob.periods, 0 if ob.obstacle.mirror_symmetric else 1)
 
     def gaps(self, pts: np.ndarray) -> np.ndarray:
         """Signed distance of points ``(n, 2)`` to the nearest pillar (``inf`` without walls)."""
@@ -382,7 +383,7 @@ def lattice_field(scene: TracerScene):
 
 def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
     """Initial positions ``(len(members), 2)``: uniform over the fluid of the cell
-    ``[0, spacing)^2`` (member ``m`` from its own stream), or ``tracer.position``."""
+    ``[0, S_x) x [0, S_y)`` (member ``m`` from its own stream), or ``tracer.position``."""
     tr = scene.tracer
     members = np.asarray(members, dtype=np.int64)
     if tr.initial == "point":
@@ -391,7 +392,8 @@ def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
             raise ValueError(f"tracer.position {tr.position} lies inside a pillar")
         return x
     walls = TracerWalls(scene)  # the pillars only: no flow table is loaded for the draw
-    S = scene.obstacles.spacing
+    ob = scene.obstacles
+    S = ob.spacing if not ob.spacing_y else np.array(ob.periods)
     out = np.empty((len(members), 2))
     for k, m in enumerate(members):
         rng = member_rng(scene.integrator.seed, int(m))

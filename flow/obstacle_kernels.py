@@ -459,37 +459,37 @@ def segment_corner(params, ax, ay, bx, by, radius):
 
 
 @njit(cache=True)
-def _neighbour_within(di, dj, lx, ly, spacing, lim):
+def _neighbour_within(di, dj, lx, ly, periods, lim):
     """Whether the neighbouring cell ``(di, dj) != (0, 0)`` of a point at ``(lx, ly)`` from its
     home pillar comes nearer than ``lim`` (its pillar lies inside it, so a farther cell's
     pillar is farther still)."""
     if di == 0 and dj == 0:
         return False
-    h = 0.5 * spacing
-    bx = 0.0 if di == 0 else max(0.0, h - di * lx)
-    by = 0.0 if dj == 0 else max(0.0, h - dj * ly)
+    bx = 0.0 if di == 0 else max(0.0, 0.5 * periods[0] - di * lx)
+    by = 0.0 if dj == 0 else max(0.0, 0.5 * periods[1] - dj * ly)
     return math.hypot(bx, by) < lim
 
 
 @njit(cache=True)
-def lattice_segment_corner(kind, params, spacing, reach, radius, ax, ay, bx, by):
+def lattice_segment_corner(kind, params, periods, reach, radius, ax, ay, bx, by):
     """:func:`segment_corner` over the lattice of :func:`lattice_gap` (the pillars of the cell
     of the segment's middle and, ``reach = 1``, of the 8 around it that lie within ``radius``
     plus half the segment); ``h = inf`` for shapes without corners."""
     if kind != SHAPE_POLYGON:
         return np.inf, 0.0, 0.0, 0.0
-    if not math.isfinite(spacing):
+    px, py = periods
+    if not math.isfinite(px):
         return segment_corner(params, ax, ay, bx, by, radius)
     cx, cy = 0.5 * (ax + bx), 0.5 * (ay + by)
-    i, j = math.floor(cx / spacing + 0.5), math.floor(cy / spacing + 0.5)
-    sx, sy = i * spacing, j * spacing
+    i, j = math.floor(cx / px + 0.5), math.floor(cy / py + 0.5)
+    sx, sy = i * px, j * py
     best = segment_corner(params, ax - sx, ay - sy, bx - sx, by - sy, radius)
     if reach > 0:
         lim = radius + 0.5 * math.hypot(bx - ax, by - ay)
         for di in range(-1, 2):
             for dj in range(-1, 2):
-                if _neighbour_within(di, dj, cx - sx, cy - sy, spacing, lim):
-                    ox, oy = sx + di * spacing, sy + dj * spacing
+                if _neighbour_within(di, dj, cx - sx, cy - sy, periods, lim):
+                    ox, oy = sx + di * px, sy + dj * py
                     cand = segment_corner(params, ax - ox, ay - oy, bx - ox, by - oy, radius)
                     if cand[0] < best[0]:
                         best = cand
@@ -497,55 +497,69 @@ def lattice_segment_corner(kind, params, spacing, reach, radius, ax, ay, bx, by)
 
 
 @njit(cache=True)
-def lattice_gap(kind, params, spacing, reach, x, y):
-    """Gap to the nearest pillar of the square lattice ``spacing`` (pillars at ``(i, j) spacing``).
+def lattice_gap(kind, params, periods, reach, x, y):
+    """Gap to the nearest pillar of the lattice of cell sides ``periods = (S_x, S_y)`` (pillars
+    at ``(i S_x, j S_y)``; a square lattice ``spacing``: ``(spacing, spacing)``).
 
-    The home pillar is that of cell ``(round(x / S), round(y / S))``; ``reach = 1`` also checks
-    the 8 neighbouring cells, ``reach = 0`` only the home pillar. ``reach = 0`` is exact for
-    shapes mirror symmetric about both axes that lie inside their cell: the neighbour at
-    ``(S, 0)`` is the mirror image of the home pillar in the line ``x = S/2``, and a point with
-    ``x <= S/2`` is nearer to every mirrored point than to its image; the diagonal neighbour is
-    the image of an edge neighbour in ``y = S/2``. ``reach = 1`` is exact for any shape inside
-    its cell that contains its centre: the home gap is at most ``|x - c| <= S / sqrt(2)``, and
-    pillars two cells away are at least ``S`` away. An infinite ``spacing`` is one pillar.
+    The home pillar is that of cell ``(round(x / S_x), round(y / S_y))``; ``reach = 1`` also
+    checks the 8 neighbouring cells, ``reach = 0`` only the home pillar. ``reach = 0`` is exact
+    for shapes mirror symmetric about both axes that lie inside their cell: the neighbour at
+    ``(S_x, 0)`` is the mirror image of the home pillar in the line ``x = S_x/2``, and a point
+    with ``x <= S_x/2`` is nearer to every mirrored point than to its image; the diagonal
+    neighbour is the image of an edge neighbour in ``y = S_y/2``. ``reach = 1`` is exact for any
+    shape inside its cell that contains its centre, in a cell no longer than ``sqrt(3)`` times
+    its width (:data:`fiber.contact.params.MAX_ASPECT`): the home gap is at most the half
+    diagonal ``sqrt(S_x^2 + S_y^2) / 2``, and pillars two cells away are at least ``min(S_x,
+    S_y)`` away. An infinite ``S_x`` is one pillar.
     """
-    if not math.isfinite(spacing):
+    px, py = periods
+    if not math.isfinite(px):
         return shape_gap(kind, params, x, y)
-    i, j = math.floor(x / spacing + 0.5), math.floor(y / spacing + 0.5)
-    lx, ly = x - i * spacing, y - j * spacing
+    i, j = math.floor(x / px + 0.5), math.floor(y / py + 0.5)
+    lx, ly = x - i * px, y - j * py
     g, nx, ny = shape_gap(kind, params, lx, ly)
     if reach > 0:
         for di in range(-1, 2):
             for dj in range(-1, 2):
                 # a neighbour's pillar lies in its cell: skip cells farther than the best gap
-                if _neighbour_within(di, dj, lx, ly, spacing, g):
-                    gg, mx, my = shape_gap(kind, params, lx - di * spacing, ly - dj * spacing)
+                if _neighbour_within(di, dj, lx, ly, periods, g):
+                    gg, mx, my = shape_gap(kind, params, lx - di * px, ly - dj * py)
                     if gg < g:
                         g, nx, ny = gg, mx, my
     return g, nx, ny
 
 
+def as_periods(spacing) -> tuple[float, float]:
+    """``(S_x, S_y)`` from one spacing (a square lattice) or a pair."""
+    if np.isscalar(spacing):
+        return float(spacing), float(spacing)
+    sx, sy = spacing
+    return float(sx), float(sy)
+
+
 def lattice_gap_reference(fn, params, spacing, reach, x, y):
-    """NumPy reference of :func:`lattice_gap`: ``fn`` is a vectorised ``*_reference`` kernel."""
+    """NumPy reference of :func:`lattice_gap`: ``fn`` is a vectorised ``*_reference`` kernel;
+    ``spacing`` one spacing (square) or the periods ``(S_x, S_y)``."""
+    px, py = as_periods(spacing)
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    if not math.isfinite(spacing):
+    if not math.isfinite(px):
         return fn(params, x, y)
-    lx = x - np.floor(x / spacing + 0.5) * spacing
-    ly = y - np.floor(y / spacing + 0.5) * spacing
+    lx = x - np.floor(x / px + 0.5) * px
+    ly = y - np.floor(y / py + 0.5) * py
     g, nx, ny = fn(params, lx, ly)
     offsets = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if (di, dj) != (0, 0)]
     for di, dj in offsets if reach > 0 else []:
-        gg, mx, my = fn(params, lx - di * spacing, ly - dj * spacing)
+        gg, mx, my = fn(params, lx - di * px, ly - dj * py)
         better = gg < g
         g, nx, ny = np.where(better, gg, g), np.where(better, mx, nx), np.where(better, my, ny)
     return g, nx, ny
 
 
 @njit(cache=True)
-def lattice_gaps(kind, params, spacing, reach, pts, g, normal):
+def lattice_gaps(kind, params, periods, reach, pts, g, normal):
     """:func:`lattice_gap` of every row of ``pts`` ``(n, 2)`` into ``g`` ``(n,)``, ``normal``."""
     for i in range(pts.shape[0]):
-        g[i], normal[i, 0], normal[i, 1] = lattice_gap(kind, params, spacing, reach,
+        g[i], normal[i, 0], normal[i, 1] = lattice_gap(kind, params, periods, reach,
                                                        pts[i, 0], pts[i, 1])
 
 

@@ -71,7 +71,7 @@ def test_lattice_segment_corner_folds_over_the_neighbours():
     for shift in (np.array([S, 0.0]), np.array([-2 * S, 3 * S]), np.array([0.0, -S])):
         for i in range(0, len(a), 7):
             one = ok.segment_corner(params, *a[i], *b[i], 0.05)
-            lat = ok.lattice_segment_corner(kind, params, S, 1, 0.05, *(a[i] + shift),
+            lat = ok.lattice_segment_corner(kind, params, (S, S), 1, 0.05, *(a[i] + shift),
                                             *(b[i] + shift))
             if math.isinf(one[0]):
                 assert math.isinf(lat[0]) or lat[0] >= 0.0  # at most a farther pillar's corner
@@ -82,7 +82,7 @@ def test_lattice_segment_corner_folds_over_the_neighbours():
 def test_no_corner_rows_on_smooth_pillars():
     """Smooth shapes have no corner kernel: ``h = inf`` whatever the segment."""
     for kind in (ok.SHAPE_CIRCLE, ok.SHAPE_ELLIPSE, ok.SHAPE_ROUNDED):
-        assert math.isinf(ok.lattice_segment_corner(kind, np.array([0.5, 0, 0, 0]), 1.2, 1,
+        assert math.isinf(ok.lattice_segment_corner(kind, np.array([0.5, 0, 0, 0]), (1.2, 1.2), 1,
                                                     0.05, -0.6, -0.1, -0.6, 0.1)[0])
 
 

@@ -57,7 +57,7 @@ def test_hard_step_agrees_with_dense_reference(lp):
     assert out["lcp"] == hard.LCP_OK and out["active"] > 0
     ref_fn = ok.SHAPE_REFERENCES[st.okind]
     qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fkind, st.data, ref_fn,
-                                         st.oparams, st.spacing, st.reach, st.ctl[8], st.ctl[9])
+                                         st.oparams, st.periods, st.reach, st.ctl[8], st.ctl[9])
     # the reference makes every candidate a row; the kernel only those the step would violate:
     # its rows are reference rows, and the reference's multipliers of the others are zero
     ref_row = {int(i): r for r, (i, _, _, _) in reversed(list(enumerate(rr)))}
@@ -86,7 +86,7 @@ def test_nonlocal_hard_step_agrees_with_dense_reference(lp, drift):
     out = st.hard_step_once(q, z, zr)
     assert out["lcp"] == hard.LCP_OK and out["active"] > 0
     qr, gr, lr, rr = hard_step_reference(q, z, st.par, st.flags, st.fkind, st.data,
-                                         ok.SHAPE_REFERENCES[st.okind], st.oparams, st.spacing,
+                                         ok.SHAPE_REFERENCES[st.okind], st.oparams, st.periods,
                                          st.reach, st.ctl[8], st.ctl[9], zr=zr)
     ref_row = {int(i): r for r, (i, _, _, _) in reversed(list(enumerate(rr)))}
     used = [ref_row[int(i)] for i in out["node"]]

@@ -44,11 +44,11 @@ def _kernel_step(q, z, stepper: ContactStepper):
     nr = 3 * n - 1
     x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     cg.node_positions(q, stepper.par[1], x)
-    cg.node_gaps(stepper.okind, stepper.oparams, stepper.spacing, stepper.reach, x, g, p)
+    cg.node_gaps(stepper.okind, stepper.oparams, stepper.periods, stepper.reach, x, g, p)
     qn = q.copy()
     out = es.evans_step(
         qn, q.copy(), z, stepper.par, stepper.flags, stepper.fkind, stepper.data, stepper.okind,
-        stepper.oparams, stepper.spacing, stepper.reach, stepper.ctl[cs.C_EPS], 4.0,
+        stepper.oparams, stepper.periods, stepper.reach, stepper.ctl[cs.C_EPS], 4.0,
         np.zeros((N_WORK_ROWS, nq)), np.zeros((nr, 2 * BAND + 1)), np.zeros(nr),
         np.zeros((nr, 2 * BAND + 1)), np.zeros(nr), np.empty_like(stepper.par),
         np.zeros((es.N_GW_ROWS, nq)), np.zeros(nq), x, g, p, np.empty((n, 2)),
@@ -78,7 +78,7 @@ def test_step_agrees_with_dense_reference(lp):
     qk, (gk, pk) = _kernel_step(q, z, st)
     ref_fn = ok.SHAPE_REFERENCES[st.okind]
     qr, gr, pr = evans_step_reference(q, z, st.par, st.flags, st.fkind, st.data, ref_fn,
-                                      st.oparams, st.spacing, st.reach, st.ctl[cs.C_EPS], 4.0)
+                                      st.oparams, st.periods, st.reach, st.ctl[cs.C_EPS], 4.0)
     assert pk > 0  # the rule acted
     np.testing.assert_allclose(qk, qr, rtol=1e-9, atol=1e-12)
     assert gk == pytest.approx(gr, rel=1e-7, abs=1e-13)

@@ -27,7 +27,7 @@ status = np.empty(2, dtype=np.int64)
 kernels.advance(q, np.arange(2), 1, 0, 3, par, np.array([1, 1, 1]), kind, data, status)
 skind, params = Ellipse(0.4, 0.3).distance_kernel()
 pts = np.random.default_rng(1).uniform(-2, 2, (5, 2))
-lattice_gaps(skind, params, 1.5, 1, pts, np.empty(5), np.empty((5, 2)))
+lattice_gaps(skind, params, (1.5, 1.5), 1, pts, np.empty(5), np.empty((5, 2)))
 print(len(kernels.advance.stats.cache_misses), len(lattice_gaps.stats.cache_misses))
 """
 

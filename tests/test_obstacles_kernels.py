@@ -102,11 +102,41 @@ def test_lattice_gap_is_nearest_pillar(shape, spacing_factor):
     reach = 0 if shape.mirror_symmetric else 1
     pts = _lattice_points(spacing)
     g, n = np.empty(len(pts)), np.empty_like(pts)
-    ok.lattice_gaps(kind, params, spacing, reach, pts, g, n)
+    ok.lattice_gaps(kind, params, (spacing, spacing), reach, pts, g, n)
     tol = 1e-13 * (1 + np.abs(pts).max(axis=1))
     assert np.all(np.abs(g - _brute_lattice(shape, spacing, pts[:, 0], pts[:, 1])) <= tol + 1e-9)
     gr, nx, ny = ok.lattice_gap_reference(_reference(kind), params, spacing, reach, pts[:, 0],
                                           pts[:, 1])
+    assert np.all(np.abs(g - gr) <= tol)
+
+
+RECT_SHAPES = [Circle(), Ellipse(0.6, 0.3, 0.7), Polygon(ARROW), RegularPolygon(3, 1.0, 0.26),
+               RoundedSquare(0.45, 0.1, 0.4)]
+
+
+@pytest.mark.parametrize("shape", RECT_SHAPES, ids=lambda s: s.kind)
+@pytest.mark.parametrize("aspect", [1 / math.sqrt(3), 0.7, 1.3, math.sqrt(3)])
+def test_rectangular_lattice_gap_is_nearest_pillar(shape, aspect):
+    """Cells ``S_x x S_y`` up to the aspect ``sqrt(3)`` the contact allows: the kernel with the
+    shape's reach equals the brute-force nearest of 5x5 pillars, and its reference agrees."""
+    hx, hy = shape.half_extent()
+    sx = 1.05 * 2 * max(hx, hy) * max(1.0, 1.0 / aspect)
+    periods = (sx, sx * aspect)
+    kind, params = shape.distance_kernel()
+    reach = 0 if shape.mirror_symmetric else 1
+    pts = _lattice_points(sx) * [1.0, aspect]
+    g, n = np.empty(len(pts)), np.empty_like(pts)
+    ok.lattice_gaps(kind, params, periods, reach, pts, g, n)
+    P = np.array(periods)
+    home = np.floor(pts / P + 0.5)
+    best = np.full(len(pts), np.inf)
+    for di in range(-2, 3):
+        for dj in range(-2, 3):
+            best = np.minimum(best, shape.signed_distance(pts - (home + [di, dj]) * P)[0])
+    tol = 1e-13 * (1 + np.abs(pts).max(axis=1))
+    assert np.all(np.abs(g - best) <= tol + 1e-9)
+    gr, _, _ = ok.lattice_gap_reference(_reference(kind), params, periods, reach, pts[:, 0],
+                                        pts[:, 1])
     assert np.all(np.abs(g - gr) <= tol)
 
 
@@ -117,8 +147,8 @@ def test_home_pillar_alone_is_wrong_for_an_asymmetric_polygon():
     kind, params = shape.distance_kernel()
     pts = _lattice_points(spacing)
     g0, g1, n = np.empty(len(pts)), np.empty(len(pts)), np.empty_like(pts)
-    ok.lattice_gaps(kind, params, spacing, 0, pts, g0, n)
-    ok.lattice_gaps(kind, params, spacing, 1, pts, g1, n)
+    ok.lattice_gaps(kind, params, (spacing, spacing), 0, pts, g0, n)
+    ok.lattice_gaps(kind, params, (spacing, spacing), 1, pts, g1, n)
     assert np.sum(g0 > g1 + 1e-6) > 10
 
 
@@ -126,6 +156,6 @@ def test_infinite_spacing_is_one_pillar():
     kind, params = Circle().distance_kernel()
     pts = np.array([[3.0, 4.0], [0.0, 0.6], [-1e6, 0.0]])
     g, n = np.empty(3), np.empty_like(pts)
-    ok.lattice_gaps(kind, params, math.inf, 0, pts, g, n)
+    ok.lattice_gaps(kind, params, (math.inf, math.inf), 0, pts, g, n)
     assert np.allclose(g, [4.5, 0.1, 1e6 - 0.5])
     assert np.allclose(n, [[0.6, 0.8], [0.0, 1.0], [-1.0, 0.0]])

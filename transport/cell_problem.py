@@ -122,7 +122,7 @@ class _Operators:
     def assemble(cls, flow: fem.FEMSolution) -> _Operators:
         bs = flow.basis_u.with_element(ElementTriP2())  # same mesh and quadrature points
         master = fem.periodic_map(bs.doflocs, np.zeros(bs.N, dtype=np.int64),
-                                  flow.lattice.spacing)
+                                  flow.lattice.periods)
         P, _ = fem._restriction(master, np.array([], dtype=np.int64))
         vs = [flow.basis_u.interpolate(f.u) for f in flow.fields]
         mass = P.T @ asm(_ones, bs)

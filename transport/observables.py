@@ -78,6 +78,8 @@ class Track:
     #: The frame of ``com``: ``array`` (as simulated and saved: pillars at ``(i, j) spacing``)
     #: or ``lab`` (turned by the array's :attr:`tilt`, :meth:`in_lab`).
     frame: str = "array"
+    #: A rectangular cell's spacing along y (``None``: square, or no lattice).
+    spacing_y: float | None = None
 
     def __post_init__(self):
         if self.frame not in FRAMES:
@@ -106,10 +108,11 @@ class Track:
         if self.spacing is None:
             raise ValueError("this run has no lattice: no cells to count")
         com = self.com if self.frame == "array" else rotate(self.com, -self.tilt)
-        return cell_index(com, self.spacing)
+        return cell_index(com, self.spacing if self.spacing_y is None
+                          else np.array([self.spacing, self.spacing_y]))
 
     def cells_traversed(self) -> float:
-        """Mean over members of the distance from start to end in units of the spacing
+        """Mean over members of the distance from start to end in units of the spacing (along x)
         (includes the diffusive spread: not zero without flow)."""
         if self.spacing is None:
             return math.nan
@@ -135,13 +138,16 @@ def rotate(xy: np.ndarray, angle: float) -> np.ndarray:
     return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
 
 
-def cell_index(com: np.ndarray, spacing: float) -> np.ndarray:
-    """Index ``(i, j)`` of the cell (centred on pillar ``(i, j)``) holding each point."""
+def cell_index(com: np.ndarray, spacing) -> np.ndarray:
+    """Index ``(i, j)`` of the cell (centred on pillar ``(i, j)``) holding each point
+    (``spacing``: one, or the sides ``(S_x, S_y)`` of a rectangular cell)."""
     return np.floor(np.asarray(com) / spacing + 0.5).astype(np.int64)
 
 
-def fold(com: np.ndarray, spacing: float) -> np.ndarray:
-    """Points folded into the centre cell ``[-S/2, S/2)^2``."""
+def fold(com: np.ndarray, spacing) -> np.ndarray:
+    """Points folded into the centre cell ``[-S/2, S/2)^2`` (``spacing``: one, or the sides
+    ``(S_x, S_y)``)."""
+    spacing = spacing if np.isscalar(spacing) else np.asarray(spacing, dtype=float)
     return (np.asarray(com) + 0.5 * spacing) % spacing - 0.5 * spacing
 
 
@@ -175,8 +181,10 @@ def load_track(paths) -> Track:
     com = np.concatenate(coms)[order]
     spacing = attrs.get("obstacles.spacing")
     spacing = float(spacing) if spacing is not None and math.isfinite(float(spacing)) else None
+    sy = attrs.get("obstacles.spacing_y")
     return Track(time, com, members[order], str(attrs.get("time_unit", "tau")),
-                 str(attrs.get("length_unit", "a")), spacing, attrs)
+                 str(attrs.get("length_unit", "a")), spacing, attrs,
+                 spacing_y=float(sy) if spacing is not None and sy else None)
 
 
 def _regular(track: Track) -> Track:

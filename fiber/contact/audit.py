@@ -51,7 +51,8 @@ CHUNK = 8192
 
 class StateAudit:
     """Accumulated node and segment re-check of filament states among the pillars ``shape``
-    of a square lattice ``spacing`` (``inf``: one pillar at the origin), segment length ``ds``.
+    of a lattice ``spacing`` (one spacing, or the cell's sides ``(S_x, S_y)``; ``inf``: one
+    pillar at the origin), segment length ``ds``.
 
     Attributes after :meth:`add`: ``states`` checked, ``penetrating`` (states with a node at
     ``g <= 0``), ``min_gap`` (smallest node gap; exact below :attr:`margin`, otherwise a lower
@@ -59,8 +60,12 @@ class StateAudit:
     segment cut), ``unchecked`` (accepted states the stepper could not hand over), ``wall_s``.
     """
 
-    def __init__(self, shape: Shape, spacing: float, ds: float, margin: float = 0.05):
-        self.shape, self.spacing, self.ds = shape, float(spacing), float(ds)
+    def __init__(self, shape: Shape, spacing, ds: float, margin: float = 0.05):
+        from flow.obstacle_kernels import as_periods
+
+        self.shape, self.ds = shape, float(ds)
+        self.periods = np.array(as_periods(spacing))
+        self.spacing = float(self.periods[0])
         # segments reaching the golden search lie within 1.1 ds of a pillar: exact gaps there
         self.margin = max(float(margin), 2.0 * self.ds)
         self.states = self.penetrating = self.cutting = self.unchecked = 0
@@ -91,14 +96,14 @@ class StateAudit:
         """Positions relative to the pillar of their own cell."""
         if not math.isfinite(self.spacing):
             return pts
-        return pts - self.spacing * np.round(pts / self.spacing)
+        return pts - self.periods * np.round(pts / self.periods)
 
     def _gap(self, pts: np.ndarray) -> np.ndarray:
         """Signed distance of folded points ``(k, 2)`` to the nearest pillar; points farther than
         :attr:`margin` outside the pillar's bounding box get that box distance (a lower bound)."""
         g = np.empty(len(pts))
         for (i, j) in self._offsets:
-            rel = pts - self.spacing * np.array([i, j]) if (i, j) != (0, 0) else pts
+            rel = pts - self.periods * np.array([i, j]) if (i, j) != (0, 0) else pts
             out = np.maximum(np.abs(rel) - self._ext, 0.0)
             box = np.hypot(out[:, 0], out[:, 1])
             gij = box.copy()

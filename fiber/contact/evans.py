@@ -53,44 +53,44 @@ def apply_contact_reference(F, g, p, eps_c, m, out):
 
 
 @njit(cache=True)
-def contact_velocity(okind, params, spacing, reach, x, F, eps_c, m, out, g, normal):
+def contact_velocity(okind, params, periods, reach, x, F, eps_c, m, out, g, normal):
     """Gaps of the nodes ``x`` ``(n, 2)`` (into ``g``, ``normal``) and the contact rule on ``F``."""
     for i in range(x.shape[0]):
-        g[i], normal[i, 0], normal[i, 1] = lattice_gap(okind, params, spacing, reach,
+        g[i], normal[i, 0], normal[i, 1] = lattice_gap(okind, params, periods, reach,
                                                        x[i, 0], x[i, 1])
     apply_contact(F, g, normal, eps_c, m, out)
 
 
 @njit(cache=True)
-def member_min_gap(okind, params, spacing, reach, x, out):
+def member_min_gap(okind, params, periods, reach, x, out):
     """Smallest gap over the nodes of each member of ``x`` ``(M, N, 2)`` into ``out`` ``(M,)``."""
     for k in range(x.shape[0]):
         best = np.inf
         for i in range(x.shape[1]):
-            g, _, _ = lattice_gap(okind, params, spacing, reach, x[k, i, 0], x[k, i, 1])
+            g, _, _ = lattice_gap(okind, params, periods, reach, x[k, i, 0], x[k, i, 1])
             best = min(best, g)
         out[k] = best
 
 
 @njit(cache=True)
-def penetrates(okind, params, spacing, reach, x, out):
+def penetrates(okind, params, periods, reach, x, out):
     """``out[k] = True`` if any node of member ``k`` of ``x`` ``(M, N, 2)`` has ``g <= 0``."""
     gaps = np.empty(x.shape[0])
-    member_min_gap(okind, params, spacing, reach, x, gaps)
+    member_min_gap(okind, params, periods, reach, x, gaps)
     for k in range(x.shape[0]):
         out[k] = gaps[k] <= 0.0
 
 
-def member_min_gap_reference(fn, params, spacing, reach, x, out):
+def member_min_gap_reference(fn, params, periods, reach, x, out):
     """NumPy reference of :func:`member_min_gap` (``fn`` a vectorised ``*_reference`` kernel)."""
-    g, _, _ = lattice_gap_reference(fn, params, spacing, reach, x[..., 0], x[..., 1])
+    g, _, _ = lattice_gap_reference(fn, params, periods, reach, x[..., 0], x[..., 1])
     out[...] = g.min(axis=1)
 
 
-def penetrates_reference(fn, params, spacing, reach, x, out):
+def penetrates_reference(fn, params, periods, reach, x, out):
     """NumPy reference of :func:`penetrates`."""
     gaps = np.empty(x.shape[0])
-    member_min_gap_reference(fn, params, spacing, reach, x, gaps)
+    member_min_gap_reference(fn, params, periods, reach, x, gaps)
     out[...] = gaps <= 0.0
 
 

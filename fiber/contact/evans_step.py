@@ -133,7 +133,7 @@ def correct_step(q, keep, z, par, flags, fkind, data, w, ab, rhs, ab0, rhs0, par
 
 
 @njit(cache=True)
-def explicit_penetrates(keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, w, ab0,
+def explicit_penetrates(keep, z, par, flags, fkind, data, okind, oparams, periods, reach, w, ab0,
                         rhs0, par0, ge, x, g, p, eps_c, m, F, Fc, gt, pt):
     """``True`` if the explicit-only displacement ``x + dt Fc`` puts a node at ``g <= 0``.
 
@@ -146,11 +146,11 @@ def explicit_penetrates(keep, z, par, flags, fkind, data, okind, oparams, spacin
     for i in range(x.shape[0]):
         Fc[i, 0] = x[i, 0] + dt * Fc[i, 0]
         Fc[i, 1] = x[i, 1] + dt * Fc[i, 1]
-    return not node_gaps(okind, oparams, spacing, reach, Fc, gt, pt) > 0.0
+    return not node_gaps(okind, oparams, periods, reach, Fc, gt, pt) > 0.0
 
 
 @njit(cache=True)
-def evans_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, eps_c, m, w,
+def evans_step(q, keep, z, par, flags, fkind, data, okind, oparams, periods, reach, eps_c, m, w,
                ab, rhs, ab0, rhs0, par0, gw, rate, x, g, p, F, Fc, xn, gn, pn):
     """One attempted step of ``q`` in place (``keep``: copy of the old state, gaps ``g``, ``p``
     of its nodes ``x``); returns the smallest gap of the trial state (nodes ``xn``, ``gn``,
@@ -171,7 +171,7 @@ def evans_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, rea
         if not math.isfinite(q[k]):
             return np.nan, push
     node_positions(q, ds, xn)
-    return node_gaps(okind, oparams, spacing, reach, xn, gn, pn), push
+    return node_gaps(okind, oparams, periods, reach, xn, gn, pn), push
 
 
 @njit(cache=True)
@@ -183,9 +183,9 @@ def approach_ok(g, gn, eps_c):
     return True
 
 
-def contact_velocity_reference(x, F, eps_c, m, ofn_ref, oparams, spacing, reach):
+def contact_velocity_reference(x, F, eps_c, m, ofn_ref, oparams, periods, reach):
     """NumPy reference of the rule on nodes ``x`` with explicit velocity ``F`` ``(n, 2)``."""
-    g, nx, ny = lattice_gap_reference(ofn_ref, oparams, spacing, reach, x[:, 0], x[:, 1])
+    g, nx, ny = lattice_gap_reference(ofn_ref, oparams, periods, reach, x[:, 0], x[:, 1])
     out = np.empty_like(F)
     apply_contact_reference(F, g, np.stack([nx, ny], axis=1), eps_c, m, out)
     return out

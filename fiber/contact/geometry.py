@@ -33,18 +33,18 @@ def node_positions_reference(q, ds, x):
 
 
 @njit(cache=True)
-def node_gaps(okind, oparams, spacing, reach, x, g, p):
+def node_gaps(okind, oparams, periods, reach, x, g, p):
     """Gaps ``g`` and normals ``p`` of the nodes ``x``; returns the smallest gap (nan-aware)."""
     best = np.inf
     for i in range(x.shape[0]):
-        g[i], p[i, 0], p[i, 1] = lattice_gap(okind, oparams, spacing, reach, x[i, 0], x[i, 1])
+        g[i], p[i, 0], p[i, 1] = lattice_gap(okind, oparams, periods, reach, x[i, 0], x[i, 1])
         if not g[i] >= best:  # also catches nan
             best = g[i]
     return best
 
 
 @njit(cache=True)
-def segment_gaps(okind, oparams, spacing, reach, radius, x, g, sh, sp, ss):
+def segment_gaps(okind, oparams, periods, reach, radius, x, g, sh, sp, ss):
     """Corner gaps of the segments ``(x_j, x_{j+1})`` of nodes ``x`` (gaps ``g``): ``sh[j]``
     the signed distance of the segment's line from the convex corner nearest across it,
     ``sp[j]`` the segment's normal away from it, ``ss[j]`` the corner's foot on the segment
@@ -59,7 +59,7 @@ def segment_gaps(okind, oparams, spacing, reach, radius, x, g, sh, sp, ss):
         sh[j] = np.inf
         if 0.5 * (g[j] + g[j + 1] - ell) < radius:
             sh[j], sp[j, 0], sp[j, 1], ss[j] = lattice_segment_corner(
-                okind, oparams, spacing, reach, radius, x[j, 0], x[j, 1], x[j + 1, 0],
+                okind, oparams, periods, reach, radius, x[j, 0], x[j, 1], x[j + 1, 0],
                 x[j + 1, 1])
             if sh[j] > radius:
                 sh[j] = np.inf

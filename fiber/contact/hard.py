@@ -287,14 +287,14 @@ def _add_violated_segments(sw, srow, radius, delta, dt, v0, lam, k, V, scale, ri
 
 
 @njit(cache=True)
-def filament_gap(okind, oparams, spacing, reach, radius, x, g, p, sw):
+def filament_gap(okind, oparams, periods, reach, radius, x, g, p, sw):
     """Smallest gap of the filament with nodes ``x``: of its nodes (gaps ``g`` and normals
     ``p`` filled) and, among pillars with corners, of its segments at the corners
     (:func:`fiber.contact.geometry.segment_gaps` into ``sw[:, 0:4]``: gap, normal, foot)."""
-    gmin = node_gaps(okind, oparams, spacing, reach, x, g, p)
+    gmin = node_gaps(okind, oparams, periods, reach, x, g, p)
     if okind != SHAPE_POLYGON:  # no corners: nodes only (``sw`` may be a dummy)
         return gmin
-    gs = segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
+    gs = segment_gaps(okind, oparams, periods, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
                       sw[:, 3])
     return gmin if math.isnan(gmin) else min(gmin, gs)
 
@@ -317,7 +317,7 @@ def _apply(q, keep, rate, lam, k, V, dt, cs, sn, ds, dV):
 
 
 @njit(cache=True)
-def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, radius, w,
+def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, periods, reach, radius, w,
                   ab, rhs, gnoise, rate_n, rate, xn, gn, pn, sw):
     """The ``hold`` scheme's verdict on the unconstrained trial ``q``: ``TRIAL_ADMISSIBLE``
     (every node outside; nodes, gaps and normals of ``q`` in ``xn``, ``gn``, ``pn``), ``HOLD``
@@ -337,7 +337,7 @@ def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, 
     ds = par[1]
     ns = q.shape[0] - 2
     node_positions(q, ds, xn)
-    if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0:
+    if filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn, sw) > 0.0:
         return TRIAL_ADMISSIBLE
     gnoise[:] = 0.0
     fk._load(keep, z, par, flags, fkind, data, w, gnoise, False, True)
@@ -347,7 +347,7 @@ def _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, 
     for k in range(q.shape[0]):
         rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
     node_positions(rate_n, ds, xn)
-    return HOLD if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0 \
+    return HOLD if filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn, sw) > 0.0 \
         else CONTACT
 
 
@@ -370,7 +370,7 @@ def _reflect(M, b, k, lam):
 
 
 @njit(cache=True)
-def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach, delta, radius,
+def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, periods, reach, delta, radius,
               w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0,
               reflect=False, hold=False):
     """One attempted hard-contact step of ``q`` in place (``keep``: copy of ``q``; ``x``, ``g``,
@@ -389,12 +389,12 @@ def hard_step(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reac
     err = fk.step(q, z, par, flags, fkind, data, w, ab, rhs, gw[:4], rate)
     if hold:
         sw = np.empty((x.shape[0] if okind == SHAPE_POLYGON else 1, 4))
-        verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, spacing, reach,
+        verdict = _hold_verdict(q, keep, z, par, flags, fkind, data, okind, oparams, periods, reach,
                                 radius, w, ab, rhs, gw[4], gw[5], rate, xn, gn, pn, sw)
         if verdict != CONTACT:
             return _no_contact(q, keep, verdict, x, g, p, xn, gn, pn, err)
     gmin, k, active, repairs, status = resolve(
-        q, keep, rate, w[fk._CS], w[fk._SN], par, okind, oparams, spacing, reach, delta, radius,
+        q, keep, rate, w[fk._CS], w[fk._SN], par, okind, oparams, periods, reach, delta, radius,
         ab, rhs, False, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0, reflect)
     return gmin, k, active, repairs, status, False, err
 
@@ -413,7 +413,7 @@ def _no_contact(q, keep, verdict, x, g, p, xn, gn, pn, err):
 
 
 @njit(cache=True)
-def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, oparams, spacing,
+def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, oparams, periods,
                        reach, delta, radius, R, rhs, rate, rate_n, x, g, p, xn, gn, pn, ri, rp,
                        rh, rt, V, W, M, b, lam, dV, v0, reflect=False, hold=False):
     """:func:`hard_step` with the non-local step (:func:`fiber.nonlocal_step.rate_nonlocal`):
@@ -434,12 +434,12 @@ def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, op
         verdict = TRIAL_ADMISSIBLE
         sw = np.empty((x.shape[0] if okind == SHAPE_POLYGON else 1, 4))
         node_positions(q, par[1], xn)
-        if not filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw) > 0.0:
+        if not filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn, sw) > 0.0:
             # the deterministic part alone (the noise's rate taken out): held if admissible
             for k in range(q.shape[0]):
                 rate_n[k] = keep[k] + dt * (rate[k] - rate_n[k])
             node_positions(rate_n, par[1], xn)
-            verdict = HOLD if filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn,
+            verdict = HOLD if filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn,
                                            sw) > 0.0 else CONTACT
         if verdict != CONTACT:
             return _no_contact(q, keep, verdict, x, g, p, xn, gn, pn, err)
@@ -447,13 +447,13 @@ def hard_step_nonlocal(q, keep, z, zr, par, flags, fkind, data, gauss, okind, op
     cs, sn, tx, ty = np.empty(ns), np.empty(ns), np.empty(ns + 1), np.empty(ns + 1)
     fk.node_frames(keep[2:], cs, sn, tx, ty)                  # the frames of keep
     gmin, k, active, repairs, status = resolve(
-        q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, radius, R, rhs, True,
+        q, keep, rate, cs, sn, par, okind, oparams, periods, reach, delta, radius, R, rhs, True,
         x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0, reflect)
     return gmin, k, active, repairs, status, False, err
 
 
 @njit(cache=True)
-def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, radius, ab, rhs,
+def resolve(q, keep, rate, cs, sn, par, okind, oparams, periods, reach, delta, radius, ab, rhs,
             dense, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M, b, lam, dV, v0, reflect):
     """Steps 2-4 of the module docstring for the unconstrained rate ``rate`` from ``keep``
     (frames ``cs``, ``sn`` of ``keep``; unit responses from ``ab``, banded factors or, with
@@ -479,7 +479,7 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
     sw = np.empty((n if corners else 1, 8))
     srow = np.full(n if corners else 1, -1, dtype=np.int64)
     if corners:
-        segment_gaps(okind, oparams, spacing, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
+        segment_gaps(okind, oparams, periods, reach, radius, x, g, sw[:, 0], sw[:, 1:3],
                      sw[:, 3])
     # candidates: nodes within the search radius; a candidate is made a row only when the
     # step would violate it: the first pass of _add_violated (no rows, lam = 0) takes those
@@ -524,7 +524,7 @@ def resolve(q, keep, rate, cs, sn, par, okind, oparams, spacing, reach, delta, r
             if not math.isfinite(q[j]):
                 return np.nan, k, 0, repairs, status
         node_positions(q, ds, xn)
-        gmin = filament_gap(okind, oparams, spacing, reach, radius, xn, gn, pn, sw[:, 4:])
+        gmin = filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn, sw[:, 4:])
         if gmin >= 0.5 * delta or repairs >= MAX_REPAIRS:
             break
         repairs += 1

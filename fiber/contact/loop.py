@@ -164,10 +164,10 @@ def _row_work(cap, n):
 
 
 @njit(cache=True)
-def _starts_inside(qm, ds, okind, oparams, spacing, reach, x, g, p):
+def _starts_inside(qm, ds, okind, oparams, periods, reach, x, g, p):
     """Nodes, gaps and normals of ``qm`` into ``x``, ``g``, ``p``; whether a node is inside."""
     node_positions(qm, ds, x)
-    return not node_gaps(okind, oparams, spacing, reach, x, g, p) > 0.0
+    return not node_gaps(okind, oparams, periods, reach, x, g, p) > 0.0
 
 
 @njit(cache=True)
@@ -227,7 +227,7 @@ def _accept(st, gh, eh, gmin, dt, eps_c, clipped, ends, t, t_span, x, g, p, xn, 
 
 
 @njit(cache=True, parallel=True)
-def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, oparams, spacing, reach,
+def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, oparams, periods, reach,
                     ctl, n_normals, dts, counters, stats, gap_hist, att_hist, rej_hist, ep_hist,
                     status, trace, trace_n):
     """Advance every member ``q[m]`` by simulated time ``t_span`` with reject-and-retry steps.
@@ -272,7 +272,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
         key = stream_key(seed, members[mm])
         st = stats[mm]
         status[mm] = -1
-        if _starts_inside(q[mm], par[1], okind, oparams, spacing, reach, x, g, p):
+        if _starts_inside(q[mm], par[1], okind, oparams, periods, reach, x, g, p):
             status[mm] = 2
             continue
         t = 0.0
@@ -287,7 +287,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
             err, flow_reject = 0.0, False
             if is_hard:
                 gmin, rows, active, repairs, lcp, held, err = hard.hard_step(
-                    q[mm], keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, delta,
+                    q[mm], keep, z, parm, flags, fkind, data, okind, oparams, periods, reach, delta,
                     radius, w, ab, rhs, gw, rate, x, g, p, xn, gn, pn, ri, rp, rh, rt, V, W, M,
                     bb, lam, F, Fc, reflect, hold)
                 accept, flow_reject = _hard_verdict(st, gmin, rows, active, repairs, held, err,
@@ -295,7 +295,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
                 close, push = False, 0.0
             else:
                 gmin, push = evans_step(q[mm], keep, z, parm, flags, fkind, data, okind, oparams,
-                                        spacing, reach, eps_c, mexp, w, ab, rhs, ab0, rhs0, par0,
+                                        periods, reach, eps_c, mexp, w, ab, rhs, ab0, rhs0, par0,
                                         gw, rate, x, g, p, F, Fc, xn, gn, pn)
                 close = push_max < np.inf and gmin > 0.0 and not approach_ok(g, gn, eps_c)
                 accept = gmin > 0.0 and push <= push_max and not close
@@ -310,7 +310,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
             if is_hard:
                 _hard_reject_cause(st, flow_reject, lcp, gmin)
             elif _reject_cause(st, gmin, push, close, push_max) and not explicit_penetrates(
-                    keep, z, parm, flags, fkind, data, okind, oparams, spacing, reach, w, ab0, rhs0,
+                    keep, z, parm, flags, fkind, data, okind, oparams, periods, reach, w, ab0, rhs0,
                     par0, gw[7:], x, g, p, eps_c, mexp, F, Fc, gn, pn):
                 st[S_REJ_IMPLICIT] += 1
             dts[mm] = dt * (_flow_factor(err, tol, grow) if flow_reject else shrink)
@@ -321,7 +321,7 @@ def advance_contact(q, members, seed, t_span, par, flags, fkind, data, okind, op
 
 @njit(cache=True, parallel=True)
 def advance_contact_nonlocal(q, members, seed, t_span, par, flags, fkind, data, okind, oparams,
-                             spacing, reach, ctl, n_normals, dts, counters, stats, gap_hist,
+                             periods, reach, ctl, n_normals, dts, counters, stats, gap_hist,
                              att_hist, rej_hist, ep_hist, status, trace, trace_n, gauss):
     """:func:`advance_contact` (hard rule) with the non-local step
     (:func:`fiber.contact.hard.hard_step_nonlocal`, the operator's Gauss arrays ``gauss``);
@@ -345,7 +345,7 @@ def advance_contact_nonlocal(q, members, seed, t_span, par, flags, fkind, data, 
         key = stream_key(seed, members[mm])
         st = stats[mm]
         status[mm] = -1
-        if _starts_inside(q[mm], par[1], okind, oparams, spacing, reach, x, g, p):
+        if _starts_inside(q[mm], par[1], okind, oparams, periods, reach, x, g, p):
             status[mm] = 2
             continue
         t = 0.0
@@ -359,7 +359,7 @@ def advance_contact_nonlocal(q, members, seed, t_span, par, flags, fkind, data, 
             counters[mm] += 1
             b = _attempt_bin(att_hist[mm], dt, dt_max)
             gmin, rows, active, repairs, lcp, held, err = hard.hard_step_nonlocal(
-                q[mm], keep, z, zr, parm, flags, fkind, data, gauss, okind, oparams, spacing,
+                q[mm], keep, z, zr, parm, flags, fkind, data, gauss, okind, oparams, periods,
                 reach, delta, radius, R, rhs, rate, rate_n, x, g, p, xn, gn, pn, ri, rp, rh, rt,
                 V, W, M, bb, lam, F, Fc, reflect, hold)
             accept, flow_reject = _hard_verdict(st, gmin, rows, active, repairs, held, err, tol)

@@ -28,6 +28,9 @@ log = logging.getLogger(__name__)
 RULES = ("hard", "evans", "none")
 #: Hard-rule schemes (``[obstacles] scheme``).
 SCHEMES = ("auto", "projection", "reflection", "hold")
+#: Longest side of a rectangular cell over its shortest: the neighbour search of
+#: :func:`flow.obstacle_kernels.lattice_gap` is exact up to ``sqrt(3)``.
+MAX_ASPECT = math.sqrt(3.0)
 
 
 def _freeze(value: Any) -> Any:
@@ -97,6 +100,9 @@ class ObstacleParams:
     #: rejects a step that lands a node in the layer at under half its old gap (see
     #: :mod:`fiber.contact.evans_step`).
     push_limit: float = 0.5
+    #: A rectangular cell's spacing along y (``0``: square, ``spacing`` along both axes); at
+    #: most :data:`MAX_ASPECT` times the other side, either way. Written only when set.
+    spacing_y: float = 0.0
     _shape: Shape = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -108,8 +114,19 @@ class ObstacleParams:
                                                               for k, v in canonical.items())))
         object.__setattr__(self, "_shape", shape)
         _finite("spacing", self.spacing, 0.0, math.inf, allow_inf=True)
+        if self.spacing_y != 0:
+            _finite("spacing_y", self.spacing_y, 0.0, math.inf)
+            if not math.isfinite(self.spacing):
+                raise ValueError("obstacles.spacing_y must be 0 for one pillar (spacing = inf)")
+            aspect = max(self.spacing_y / self.spacing, self.spacing / self.spacing_y)
+            if aspect > MAX_ASPECT:
+                raise ValueError(
+                    f"obstacles.spacing_y must lie within a factor sqrt(3) of spacing (the "
+                    f"contact's search over the 8 neighbouring cells is exact up to that "
+                    f"aspect; allowed: [{self.spacing / MAX_ASPECT:.6g}, "
+                    f"{self.spacing * MAX_ASPECT:.6g}] or 0), got {self.spacing_y!r}")
         if math.isfinite(self.spacing):
-            Lattice(self.spacing, self._shape)  # pillars must not touch (error names spacing)
+            self.lattice()  # pillars must not touch (error names spacing)
         if self.rule not in RULES:
             raise ValueError(f"obstacles.rule must be one of {RULES}, got {self.rule!r}")
         if self.scheme not in SCHEMES:
@@ -135,16 +152,22 @@ class ObstacleParams:
         """The pillar cross-section."""
         return self._shape
 
+    @property
+    def periods(self) -> tuple[float, float]:
+        """The cell's sides ``(S_x, S_y)`` (``(inf, inf)``: one pillar)."""
+        return float(self.spacing), float(self.spacing_y or self.spacing)
+
     def lattice(self) -> Lattice:
         """The flow solvers' lattice (finite spacing only)."""
         if not math.isfinite(self.spacing):
             raise ValueError("spacing must be finite for a lattice flow (inf is one pillar)")
-        return Lattice(self.spacing, self._shape)
+        return Lattice(self.spacing, self._shape, self.spacing_y or None)
 
     def to_dict(self) -> dict[str, Any]:
         """Flat TOML table: ``shape``, its parameters and the other fields."""
         shape = {k: v for k, v in self._shape.params().items() if k != "shape"}
         return {"shape": self.shape, **shape, "spacing": self.spacing,
+                **({"spacing_y": self.spacing_y} if self.spacing_y else {}),
                 "rule": self.rule, "delta": self.delta, "search_radius": self.search_radius,
                 "scheme": self.scheme,
                 "eps_c": self.eps_c, "m": self.m, "push_limit": self.push_limit}
@@ -165,11 +188,20 @@ class ObstacleParams:
         return cls(shape_params=shape_params, **{k: v for k, v in table.items() if k in own})
 
 
+def check_same_cell(fl, ob: ObstacleParams) -> None:
+    """A lattice flow's cell (``flow.spacing``, ``flow.spacing_y``) must be the obstacles'."""
+    for key in ("spacing", "spacing_y"):
+        a, b = getattr(fl, key), getattr(ob, key)
+        if not (a == b or math.isclose(a, b, rel_tol=1e-12)):
+            raise ValueError(f"flow.{key} = {a!r} must equal obstacles.{key} = {b!r} for a "
+                             f"lattice flow")
+
+
 @dataclass(frozen=True)
 class ObstacleLattice:
     """The obstacle lattice of a scene bound to its kernels, for a filament of length ``ell``.
 
-    ``kernel_args`` ``(kind, params, spacing, reach)`` (the shape kind of
+    ``kernel_args`` ``(kind, params, periods, reach)`` (the shape kind of
     :func:`flow.obstacle_kernels.shape_gap`) is what njit integrators pass to
     :func:`fiber.contact.evans.contact_velocity` and :func:`~fiber.contact.evans.penetrates`.
     """
@@ -187,10 +219,10 @@ class ObstacleLattice:
         return self.params.eps_c * self.ell
 
     @property
-    def kernel_args(self) -> tuple[int, np.ndarray, float, int]:
+    def kernel_args(self) -> tuple[int, np.ndarray, tuple[float, float], int]:
         kind, data = self.params.obstacle.distance_kernel()
         reach = 0 if self.params.obstacle.mirror_symmetric else 1  # see lattice_gap
-        return kind, data, float(self.params.spacing), reach
+        return kind, data, self.params.periods, reach
 
     def gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gap and outward normal of the nearest pillar for nodes ``x`` ``(n, 2)``."""

@@ -27,8 +27,8 @@ from ..reference import _matrices, _step, bending_noise_reference
 from .evans import apply_contact_reference
 
 
-def _gaps(ofn_ref, oparams, spacing, reach, x):
-    g, nx, ny = lattice_gap_reference(ofn_ref, oparams, spacing, reach, x[:, 0], x[:, 1])
+def _gaps(ofn_ref, oparams, periods, reach, x):
+    g, nx, ny = lattice_gap_reference(ofn_ref, oparams, periods, reach, x[:, 0], x[:, 1])
     return np.asarray(g, dtype=float), np.stack([nx, ny], axis=1)
 
 
@@ -77,12 +77,12 @@ def _rule_pass(q_new, V, g, p, eps_c, m, J, K, P, dt):
     return q_new + dt * np.linalg.solve(P, J.T @ K @ (Vc - V).ravel()), push
 
 
-def evans_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing, reach, eps_c,
+def evans_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, periods, reach, eps_c,
                          m):
     """One attempted step from ``q``: ``(q_new, min gap of q_new, largest dt |correction|)``."""
     ell, ds, c, _, dt, alpha = par[:6]
     J, K, _, _, A = _matrices(q[2:], ell, ds, c)
-    g, p = _gaps(ofn_ref, oparams, spacing, reach, _nodes(q, ds))
+    g, p = _gaps(ofn_ref, oparams, periods, reach, _nodes(q, ds))
     P = J.T @ K @ J
     P[2:, 2:] += alpha * dt * A
     q_new = _step(q, z, par, flags, fkind, data)
@@ -92,7 +92,7 @@ def evans_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacin
         q_new, push = _rule_pass(q_new, ue, g, p, eps_c, m, J, K, P, dt)
     if not np.all(np.isfinite(q_new)):
         return q_new, np.nan, push
-    gn, _ = _gaps(ofn_ref, oparams, spacing, reach, _nodes(q_new, ds))
+    gn, _ = _gaps(ofn_ref, oparams, periods, reach, _nodes(q_new, ds))
     return q_new, float(gn.min()), float(push)
 
 
@@ -107,7 +107,7 @@ def _lcp_nnls(Mm, b):
     return lam
 
 
-def hard_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing, reach, delta,
+def hard_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, periods, reach, delta,
                         radius, max_repairs=None, zr=None):
     """Dense reference of :func:`fiber.contact.hard.hard_step`: ``(q_new, min gap, lam, rows)``.
 
@@ -138,7 +138,7 @@ def hard_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing
     P[2:, 2:] += alpha * dt * A
     v0 = (J @ rate0).reshape(n, 2)
     x = _nodes(q, ds)
-    g, p = _gaps(ofn_ref, oparams, spacing, reach, x)
+    g, p = _gaps(ofn_ref, oparams, periods, reach, x)
     rows = [(i, p[i], g[i], delta) for i in range(n) if g[i] < radius]
     mob = J @ np.linalg.solve(P, J.T) * ds / ell**4  # scaled force -> nodal velocity
     q_new, lam = q + dt * rate0, np.zeros(0)
@@ -152,7 +152,7 @@ def hard_step_reference(q, z, par, flags, fkind, data, ofn_ref, oparams, spacing
             dv = mob @ G @ lam
             q_new = q + dt * (rate0 + np.linalg.lstsq(J, dv, rcond=None)[0])
         xn = _nodes(q_new, ds)
-        gn, pn = _gaps(ofn_ref, oparams, spacing, reach, xn)
+        gn, pn = _gaps(ofn_ref, oparams, periods, reach, xn)
         if gn.min() >= 0.5 * delta or repair == max_repairs:
             break
         for i in np.flatnonzero(gn < 0.5 * delta):

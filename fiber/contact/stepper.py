@@ -20,7 +20,6 @@ equals an uninterrupted one.
 from __future__ import annotations
 
 import logging
-import math
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from . import geometry as cg
 from . import hard
 from . import loop as cs
 from .audit import StateAudit
-from .params import ObstacleLattice, ObstacleParams
+from .params import ObstacleLattice, ObstacleParams, check_same_cell
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +76,7 @@ class ContactStepper:
         self.filament, self.dt, self.seed = filament, base.dt, base.seed
         self.par, self.flags, self.fkind, self.data = base.par, base.flags, base.fkind, base.data
         self.obstacles = ObstacleLattice(obstacles, filament.L_over_a)
-        self.okind, self.oparams, self.spacing, self.reach = self.obstacles.kernel_args
+        self.okind, self.oparams, self.periods, self.reach = self.obstacles.kernel_args
         rule = cs.RULE_HARD if obstacles.rule == "hard" else cs.RULE_EVANS
         self.ctl = np.array([self.obstacles.eps_c, float(obstacles.m), self.dt, SHRINK, GROW,
                              DT_MIN_FRACTION * self.dt, float(obstacles.push_limit), rule,
@@ -93,7 +92,7 @@ class ContactStepper:
 
     def attach_audit(self) -> StateAudit:
         """Re-check every accepted state from now on with NumPy (:class:`StateAudit`)."""
-        self.audit = StateAudit(self.obstacles.params.obstacle, self.obstacles.params.spacing,
+        self.audit = StateAudit(self.obstacles.params.obstacle, self.obstacles.params.periods,
                                 self.filament.ds)
         return self.audit
 
@@ -131,7 +130,7 @@ class ContactStepper:
             self.audit.add(q)
         args = (q, np.asarray(members, dtype=np.int64), self.seed, float(n_steps * self.dt),
                 self.par, self.flags, self.fkind, self.data, self.okind, self.oparams,
-                self.spacing, self.reach, self.ctl, fk.normals_per_step(self.filament.nodes),
+                self.periods, self.reach, self.ctl, fk.normals_per_step(self.filament.nodes),
                 s["dt"], s["counter"], s["stats"], s["gap_hist"], s["att_hist"], s["rej_hist"],
                 s["ep_hist"], status, trace, trace_n)
         if self.dense:
@@ -164,14 +163,14 @@ class ContactStepper:
         nr, cap = 3 * n - 1, hard.ROWS_PER_NODE * n
         x, p, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         cg.node_positions(q, self.par[1], x)
-        cg.node_gaps(self.okind, self.oparams, self.spacing, self.reach, x, g, p)
+        cg.node_gaps(self.okind, self.oparams, self.periods, self.reach, x, g, p)
         qn, lam = np.array(q, dtype=float), np.zeros(cap)
         xn, gn, pn = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
         ri, rp, rh, rt = np.empty(cap, np.int64), np.empty((cap, 3)), np.empty(cap), np.empty(cap)
         rows = (ri, rp, rh, rt, np.empty((cap, n, 2)), np.empty((cap, cap)), np.empty((cap, cap)),
                 np.empty(cap), lam, np.empty((n, 2)), np.empty((n, 2)),
                 self.ctl[cs.C_REFLECT] != 0.0, self.ctl[cs.C_HOLD] != 0.0)
-        obst = (self.okind, self.oparams, self.spacing, self.reach, self.ctl[cs.C_DELTA],
+        obst = (self.okind, self.oparams, self.periods, self.reach, self.ctl[cs.C_DELTA],
                 self.ctl[cs.C_RADIUS])
         if self.dense:
             zr = np.zeros(n - 1) if zr is None else np.asarray(zr, dtype=float)
@@ -268,10 +267,9 @@ def obstacle_flow(scene: Scene) -> VelocityField | None:
         return None
     if fl.kind != "lattice":
         return fl.field()
-    if not math.isclose(fl.spacing, ob.spacing, rel_tol=1e-12):
-        raise ValueError(f"flow.spacing = {fl.spacing!r} must equal obstacles.spacing = "
-                         f"{ob.spacing!r} for a lattice flow")
+    check_same_cell(fl, ob)
     return fl.field(ob.lattice())
+
 
 
 def contact_stepper_for(scene: Scene) -> ContactStepper:

@@ -300,7 +300,7 @@ def profile(reps: int, repeat: int = 5) -> list[dict]:
             parts["step without flow (bending, tension, noise, Ito drift)"] = best(
                 _t_step, q, z, st.par, free, st.fkind, st.data, reps)
             parts["flow lookups (N nodes)"] = best(_t_lookup, x, st.fkind, st.data, reps)
-            parts["gaps of the nodes"] = best(_t_gaps, x, st.okind, st.oparams, st.spacing,
+            parts["gaps of the nodes"] = best(_t_gaps, x, st.okind, st.oparams, st.periods,
                                               st.reach, reps)
         parts[f"step with flow ({term})"] = best(_t_step, q, z, st.par, st.flags, st.fkind,
                                                  st.data, reps)
