@@ -76,6 +76,9 @@ def test_required_validations_follow_the_scene():
     assert gate.required_for(Scene.from_dict(lattice), transport=True)[-1] == "transport"
     free = Scene.from_dict({**lattice, "obstacles": {"spacing": 1.2, "rule": "none"}})
     assert gate.required_for(free) == ["flow-crosscheck", "equilibrium"]
+    rect = {**lattice, "flow": {**lattice["flow"], "spacing_y": 1.5}}
+    assert gate.required_for(Scene.from_dict(rect)) == [
+        "flow-crosscheck", "equilibrium", "contact", "lattices"]
     triangle = Scene.from_dict({**lattice, "obstacles": {"shape": "regular_polygon",
                                                          "spacing": 1.2}})
     assert gate.required_for(triangle) == ["flow-crosscheck", "equilibrium", "contact",

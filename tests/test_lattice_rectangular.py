@@ -1,7 +1,7 @@
 """Rectangular cells (``Lattice(spacing, shape, spacing_y)``) in the flow layer: the lattice's
-geometry and errors, the FEM solve against the same cell turned by 90 degrees (the axes swapped:
-an independent mesh, so the two agree to the discretisation error), and the flow table against
-its solve, its NumPy reference and the store."""
+geometry and errors, and the flow table against its solve, its NumPy reference and the store.
+The comparisons with independent answers (the cell turned by 90 degrees, the solve at half
+``h``, the cell problem, exact tracer velocities) are the validation ``lattices``."""
 from __future__ import annotations
 
 import math
@@ -17,9 +17,8 @@ from flow.mesh import MeshSizes
 from flow.shapes import Circle, Ellipse, RoundedSquare
 
 SIZES = MeshSizes(0.04)
-FINE = MeshSizes(0.02)
-#: A cell wider along y than along x, and the same cell turned by 90 degrees.
-TALL, WIDE = (1.2, 1.8), (1.8, 1.2)
+#: A cell longer along y than along x.
+TALL = (1.2, 1.8)
 
 
 def test_a_rectangular_lattice_has_its_periods_area_and_gaps():
@@ -66,11 +65,6 @@ def test_the_bem_refuses_a_rectangular_cell_and_the_table_takes_the_fem():
         lat.touching_spacing()
 
 
-def _turn(v):
-    """Vectors turned by +90 degrees."""
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
-
-
 def _fluid(lat, n, seed=0, gap=0.002):
     rng = np.random.default_rng(seed)
     sx, sy = lat.periods
@@ -81,45 +75,26 @@ def _fluid(lat, n, seed=0, gap=0.002):
 
 @pytest.fixture(scope="module")
 def cells():
-    """FEM solves of a circle in the tall cell (two meshes) and in the wide one, and a table
-    built from the first."""
-    tall, wide = Lattice(*TALL[:1], Circle(), TALL[1]), Lattice(*WIDE[:1], Circle(), WIDE[1])
+    """The FEM solve of a circle in the tall cell and the table built from it."""
+    tall = Lattice(TALL[0], Circle(), TALL[1])
     sol = fem.solve(tall, sizes=SIZES)
-    return (tall, sol, fem.solve(tall, sizes=FINE), fem.solve(wide, sizes=SIZES),
-            T.build(tall, 64, fem_sizes=SIZES, solution=sol))
-
-
-def test_the_fem_solve_equals_the_cell_turned_by_90_degrees(cells):
-    """The y-driven flow of the 1.2 x 1.8 cell is the x-driven flow of the 1.8 x 1.2 cell turned
-    by 90 degrees: their drags and velocities agree to the solves' own error (measured against
-    the tall cell at half its ``h``), far below the difference between the two directions."""
-    tall, sol, fine, wide, _ = cells
-    assert sol.drag_at(math.pi / 2) == pytest.approx(wide.drag, rel=1e-6)
-    assert wide.drag_at(math.pi / 2) == pytest.approx(sol.drag, rel=1e-6)
-    assert sol.drag_at(math.pi / 2) > 10 * sol.drag      # through the gaps of 0.2, not 0.8
-    pts = _fluid(tall, 2000)
-    u_tall = sol.velocity(pts, math.pi / 2)
-    u_wide = _turn(wide.velocity(-_turn(pts), 0.0))      # R u(R^T x), R^T x = -turn(x)
-    own = np.abs(u_tall - fine.velocity(pts, math.pi / 2)).max()
-    assert 0 < np.abs(u_tall - u_wide).max() <= 2 * own, (np.abs(u_tall - u_wide).max(), own)
-    assert own < 1e-3 * np.abs(u_tall).max()
+    return tall, sol, T.build(tall, 64, fem_sizes=SIZES, solution=sol)
 
 
 def test_the_rectangular_table_reproduces_its_solve(cells):
     """As for a square cell (tests/test_table_fem.py): in the bulk the lookup equals the solve
-    to 1e-5 (median), it adds at most half the solve's own error, it is zero on the wall, its
+    to 1e-5 (median), also one cell over and two up (the wrap), it is zero on the wall, its
     mean velocity is the asked-for direction, and both interpolants equal their NumPy
     references."""
-    tall, sol, fine, _, table = cells
+    tall, sol, table = cells
     assert table.quadrant and table.n_y == 96 and table.h_y == pytest.approx(table.h)
     assert table.cart.shape[1:] == (65, 97, 2)
     pts = _fluid(tall, 3000, seed=1)
     far = pts + np.array([3 * 1.2, -2 * 1.8])                  # another cell: the wrap
     for theta in (0.0, math.pi / 6, 2.0):
         flow = T.LatticeFlow(table, theta)
-        u_table, u_fem, u_ref = flow.velocity(pts), sol.velocity(pts, theta), fine.velocity(pts, theta)
+        u_table, u_fem = flow.velocity(pts), sol.velocity(pts, theta)
         assert np.median(np.abs(u_table - u_fem).max(axis=1)) < 1e-5
-        assert np.abs(u_table - u_ref).max() <= 1.5 * np.abs(u_fem - u_ref).max()
         np.testing.assert_allclose(flow.velocity(far), u_table, rtol=0, atol=1e-12)
         np.testing.assert_allclose(np.linalg.solve(table.mean_velocity, [math.cos(theta),
                                                                           math.sin(theta)]),
@@ -135,7 +110,7 @@ def test_the_rectangular_table_reproduces_its_solve(cells):
 
 
 def test_a_rectangular_table_round_trips_through_the_store(cells, tmp_path):
-    tall, *_, table = cells
+    tall, _, table = cells
     path = TS.save(table, tmp_path / "t.npz")
     back = TS.load(path, expect=tall)
     assert back.lattice == tall and back.n_y == table.n_y

@@ -44,6 +44,7 @@ CONTACT = "contact"
 TRANSPORT = "transport"
 NONLOCAL = "nonlocal"
 SHAPES = "shapes"
+LATTICES = "lattices"
 #: Packages whose sources make up the code version (and the shipped scenes).
 SOURCE_PACKAGES = ("flow", "fiber", "transport", "validation", "studies")
 #: Dependencies whose versions are part of the code version.
@@ -198,18 +199,21 @@ def required_for(scene, transport: bool = False) -> list[str]:
     in any flow) the equilibrium and contact validations; transport for tracers and for
     ``transport`` outputs (sweeps, studies); the non-local operator's for a filament with
     ``hydrodynamics = "nonlocal"``; the shapes validation for a lattice flow among pillars
-    other than circles (their FEM flow tables). Otherwise empty for a scene without pillars
+    other than circles (their FEM flow tables); the lattices validation for a rectangular cell
+    (``spacing_y`` set, filaments or tracers). Otherwise empty for a scene without pillars
     (free filaments in shear or extension: the gate is for lattice and obstacle scenes)."""
     from fiber.tracer import TracerScene
 
     lattice = scene.flow.kind == "lattice"
+    ob = scene.obstacles
+    rectangular = [LATTICES] if ob is not None and ob.spacing_y else []
     if isinstance(scene, TracerScene):
-        return [FLOW_TABLE, TRANSPORT] if lattice else []
+        return ([FLOW_TABLE, TRANSPORT] if lattice else []) + rectangular
     contact = scene.obstacles is not None and scene.obstacles.rule != "none"
     names = ([FLOW_TABLE] if lattice else []) + ([FILAMENT] if lattice or contact else [])
     names += [CONTACT] if contact else []
-    ob = scene.obstacles
     names += [SHAPES] if lattice and ob is not None and ob.shape != "circle" else []
+    names += rectangular
     names += [TRANSPORT] if transport and names else []
     if getattr(scene.filament, "hydrodynamics", "local") == "nonlocal":
         names.append(NONLOCAL)
@@ -301,7 +305,7 @@ def snapshot(record_hash_: str) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-__all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "TRANSPORT", "Entry", "GateError", "Stamp",
-           "code_identity", "code_key", "ensure", "entry_for", "gate_scenes", "load_record",
+__all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "LATTICES", "TRANSPORT", "Entry", "GateError",
+           "Stamp", "code_identity", "code_key", "ensure", "entry_for", "gate_scenes", "load_record",
            "record",
            "record_hash", "required_for", "snapshot", "source_hash", "stamp_attrs"]

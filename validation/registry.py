@@ -28,6 +28,7 @@ VALIDATION_MODULES = [
     "validation.transport",
     "validation.nonlocal_sbt",
     "validation.shapes",
+    "validation.lattices",
 ]
 
 
