@@ -200,35 +200,100 @@ def run_validations(names: list[str], quick: bool, outdir: Path, jobs: int = 1,
     finite-element solves, the NumPy reference samplers, file output and plotting run on one
     core, so a second process fills the other. Checks' wall times then include the sharing.
     A worker that dies is reported as that section's error."""
-    if jobs <= 1 or len(names) <= 1:
+    return run_side_by_side(names, [], quick, outdir, jobs, progress)[0]
+
+
+def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: Path,
+                     jobs: int, progress=print) -> tuple[list[Section], list[Section]]:
+    """:func:`run_validations`, and the lattice ``studies`` after them: with ``jobs > 1`` the
+    studies run one after another in one worker (they share runs, so never beside each
+    other), started as soon as the validations they rest on (:func:`_needed_by`) are
+    recorded, which go first, while the other workers run the rest of the validations.
+    Returns the validation and the study sections, each in the order asked."""
+    if jobs <= 1 or len(names) + bool(studies) <= 1:
         out = []
         for i, name in enumerate(names, 1):
             progress(f"[{i}/{len(names)}] validation {name} ...")
             out.append(run_section(name, quick, outdir))
             progress(f"    {'passed' if out[-1].passed else 'FAILED'} in {out[-1].wall_s:.1f}s")
-        return out
+        return out, run_studies(studies, quick, outdir, progress)
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     table = validations()
-    order = sorted(names, key=lambda n: -table[n].quick_s)
-    progress(f"{len(names)} validations, {min(jobs, len(names))} at a time: {', '.join(order)}")
+    need = _needed_by(studies, quick) & set(names)
+    order = sorted(names, key=lambda n: (n not in need, -table[n].quick_s))
+    progress(f"{len(names)} validations, {min(jobs, len(names))} at a time: {', '.join(order)}"
+             + (f"; then the studies in a worker once {', '.join(sorted(need))} passed"
+                if studies and need else ""))
     done: dict[str, Section] = {}
-    with ProcessPoolExecutor(max_workers=min(jobs, len(names)),
+    study_secs: list[Section] = []
+    pending, waiting = list(order), list(studies)
+    running: dict = {}
+    with ProcessPoolExecutor(max_workers=jobs,
                              mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(run_section, n, quick, outdir): n for n in order}
-        for fut in as_completed(futures):
-            name = futures[fut]
-            try:
-                done[name] = fut.result()
-            except Exception:  # noqa: BLE001 -- a worker that died: the section's error
-                val = table[name]
-                done[name] = Section(name, val.title, val.description,
-                                     error=f"worker process failed:\n{traceback.format_exc()}")
-            sec = done[name]
-            progress(f"[{len(done)}/{len(names)}] validation {name} "
-                     f"{'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
-    return [done[n] for n in names]
+        while pending or running or waiting:
+            if waiting and need <= set(done):
+                running[pool.submit(run_studies, waiting, quick, outdir, None)] = None
+                progress(f"studies {', '.join(waiting)} ... (one worker)")
+                waiting = []
+            while pending and len(running) < jobs:
+                name = pending.pop(0)
+                running[pool.submit(run_section, name, quick, outdir)] = name
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                name = running.pop(fut)
+                if name is None:
+                    study_secs = _study_results(fut, studies)
+                    for sec in study_secs:
+                        progress(f"    study {sec.name} {'done' if sec.passed else 'FAILED'} "
+                                 f"in {sec.wall_s:.1f}s")
+                    continue
+                try:
+                    done[name] = fut.result()
+                except Exception:  # noqa: BLE001 -- a worker that died: the section's error
+                    val = table[name]
+                    done[name] = Section(name, val.title, val.description,
+                                         error=f"worker process failed:\n{traceback.format_exc()}")
+                sec = done[name]
+                progress(f"[{len(done)}/{len(names)}] validation {name} "
+                         f"{'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+    return [done[n] for n in names], study_secs
+
+
+def _needed_by(studies: list[str], quick: bool) -> set[str]:
+    """The validations the ``studies`` rest on (what their gate asks for)."""
+    from transport.studies import get
+
+    from .gate import required_for
+
+    return {n for name in studies for sc in get(name).scenes(quick)
+            for n in required_for(sc, get(name).transport)}
+
+
+def run_studies(names: list[str], quick: bool, outdir: Path, progress=print) -> list[Section]:
+    """The lattice studies ``names`` one after another (:func:`run_study_section`)."""
+    out = []
+    for name in names:
+        if progress:
+            progress(f"study {name} ...")
+        out.append(run_study_section(name, quick, outdir))
+        if progress:
+            progress(f"    {'done' if out[-1].passed else 'FAILED'} in {out[-1].wall_s:.1f}s")
+    return out
+
+
+def _study_results(fut, names: list[str]) -> list[Section]:
+    """The study sections of a worker's :func:`run_studies`, or each study's error if it
+    died."""
+    from transport.studies import get
+
+    try:
+        return fut.result()
+    except Exception:  # noqa: BLE001 -- a worker that died: each study's error
+        err = f"worker process failed:\n{traceback.format_exc()}"
+        return [Section(n, get(n).title, get(n).description, error=err, kind="study")
+                for n in names]
 
 
 def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None,
@@ -236,22 +301,18 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
                  jobs: int = 1) -> list[Section]:
     """Run validations, benchmarks and lattice studies (:func:`select`) and write
     ``index.html`` and ``summary.json``. With ``jobs > 1`` the validations run that many at
-    a time in worker processes (:func:`run_validations`); the benchmarks then run alone, so
-    their timings see an idle machine, and the studies run in this process (``workers =
-    0``), reusing the kernels compiled so far (the on-disk cache holds what the workers
-    compiled)."""
+    a time in worker processes, and the studies in one of them once the validations they
+    rest on are recorded (:func:`run_side_by_side`; each study with ``workers = 0``, loading
+    the kernels the validations compiled from the on-disk cache); the benchmarks then run
+    alone in this process, so their timings see an idle machine."""
     names, bench, chosen = select(only, benchmarks, studies, quick)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    sections = run_validations(names, quick, outdir, jobs, progress)
-    for name in bench:
+    sections, studied = run_side_by_side(names, chosen, quick, outdir, jobs, progress)
+    for name in bench:  # alone, so their timings see an idle machine
         progress(f"benchmark {name} ...")
         sections.append(run_benchmark(name, quick, outdir))
-    for name in chosen:
-        progress(f"study {name} ...")
-        sections.append(run_study_section(name, quick, outdir))
-        sec = sections[-1]
-        progress(f"    {'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+    sections += studied
     wall = time.perf_counter() - t0
     records = [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
                 "error": s.error, "checks": s.checks, "table": s.table,
