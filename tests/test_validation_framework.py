@@ -209,3 +209,13 @@ def test_validations_side_by_side_keep_their_order_and_outcomes(tmp_path):
     assert all(s.passed and s.checks and s.figures for s in secs), [s.error for s in secs]
     assert all(f.path.exists() for s in secs for f in s.figures)
     assert lines[0].startswith("2 validations, 2 at a time: flow-drag, relaxation")
+
+
+def test_the_studies_wait_for_what_their_gate_asks():
+    """The report starts its lattice studies beside the validations once those they rest on
+    are recorded: exactly what the gate would ask of their scenes."""
+    from validation.report import _needed_by
+
+    assert _needed_by(["fig4"], True) == {"flow-crosscheck", "equilibrium", "contact",
+                                          "transport"}
+    assert _needed_by([], True) == set()

@@ -234,7 +234,7 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
                              mp_context=multiprocessing.get_context("spawn")) as pool:
         while pending or running or waiting:
             if waiting and need <= set(done):
-                running[pool.submit(run_studies, waiting, quick, outdir, None)] = None
+                running[pool.submit(run_studies, waiting, quick, outdir, None, 1)] = None
                 progress(f"studies {', '.join(waiting)} ... (one worker)")
                 waiting = []
             while pending and len(running) < jobs:
@@ -271,8 +271,15 @@ def _needed_by(studies: list[str], quick: bool) -> set[str]:
             for n in required_for(sc, get(name).transport)}
 
 
-def run_studies(names: list[str], quick: bool, outdir: Path, progress=print) -> list[Section]:
-    """The lattice studies ``names`` one after another (:func:`run_study_section`)."""
+def run_studies(names: list[str], quick: bool, outdir: Path, progress=print,
+                threads: int | None = None) -> list[Section]:
+    """The lattice studies ``names`` one after another (:func:`run_study_section`);
+    ``threads``: numba's threads for their kernels (a worker beside another busy one takes
+    1: two threads on the one core left to it ran the studies 3 to 5 times slower, measured)."""
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(threads)
     out = []
     for name in names:
         if progress:
