@@ -58,9 +58,7 @@ def equilibrium_states(scene: Scene, members: np.ndarray) -> np.ndarray:
     f, ob = scene.filament, scene.obstacles
     lp = f.lp_over_L * f.L_over_a
     lattice = ob is not None and ob.rule != "none"
-    cell = None
-    if ob is not None and math.isfinite(ob.spacing):
-        cell = ob.spacing if not ob.spacing_y else np.array(ob.periods)
+    cell = np.array(ob.periods) if ob is not None and math.isfinite(ob.spacing) else None
     geo = ObstacleLattice(ob, f.L_over_a) if lattice else None
     out = np.empty((len(members), f.nodes + 1))
     for k, m in enumerate(members):

@@ -35,6 +35,7 @@ import h5netcdf
 import numpy as np
 
 from flow import stamps
+from flow.obstacle_kernels import as_periods
 from flow.version import code_version
 
 from .contact.stepper import STATE_DIMS, ContactStepper, write_stats
@@ -125,10 +126,10 @@ def contact_track(x: np.ndarray, shape, spacing) -> dict[str, np.ndarray]:
     home pillar, whose gap bounds the nearest one from above.
     """
     m, n, _ = x.shape
-    finite = math.isfinite(spacing if np.isscalar(spacing) else spacing[0])
-    spacing = spacing if np.isscalar(spacing) else np.asarray(spacing, dtype=float)
-    home = np.floor(x / spacing + 0.5) if finite else np.zeros_like(x)
-    local = x - home * (spacing if finite else 0.0)
+    periods = np.array(as_periods(spacing))
+    finite = math.isfinite(periods[0])
+    home = np.floor(x / periods + 0.5) if finite else np.zeros_like(x)
+    local = x - home * (periods if finite else 0.0)
     g = shape.signed_distance(local.reshape(-1, 2))[0].reshape(m, n)
     k = np.argmin(g, axis=1)
     rows = np.arange(m)
@@ -146,8 +147,7 @@ class _FilamentFile:
         i = scene.integrator
         self.shape_every = i.shape_every or i.save_every
         obs = scene.obstacles
-        self.pillars = None if obs is None else (
-            obs.obstacle, float(obs.spacing) if not obs.spacing_y else obs.periods)
+        self.pillars = None if obs is None else (obs.obstacle, obs.periods)
 
     def frame(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """The fine-cadence variables of one frame: :func:`track`, and among obstacles

@@ -138,7 +138,7 @@ class Flow:
     def array_theta(self) -> float:
         """The mean-flow direction in the array's frame, the one simulated: ``theta - tilt``
         (``theta`` itself when the array is not tilted)."""
-        return self.theta - self.tilt if self.tilt else self.theta
+        return self.theta - self.tilt
 
     def field(self, lattice=None) -> VelocityField:
         """The velocity field ``u`` (multiplied by ``mu_bar`` in the equations).

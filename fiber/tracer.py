@@ -392,8 +392,7 @@ def tracer_initial(scene: TracerScene, members: np.ndarray) -> np.ndarray:
             raise ValueError(f"tracer.position {tr.position} lies inside a pillar")
         return x
     walls = TracerWalls(scene)  # the pillars only: no flow table is loaded for the draw
-    ob = scene.obstacles
-    S = ob.spacing if not ob.spacing_y else np.array(ob.periods)
+    S = np.array(scene.obstacles.periods)
     out = np.empty((len(members), 2))
     for k, m in enumerate(members):
         rng = member_rng(scene.integrator.seed, int(m))

@@ -40,6 +40,7 @@ from skfem.helpers import ddot, div, grad
 from .fem_probe import probe_matrix
 from .lattice import Lattice
 from .mesh import CellMesh, MeshSizes, build_cell_mesh
+from .obstacle_kernels import as_periods
 from .solution import CellSolution
 
 log = logging.getLogger(__name__)
@@ -143,16 +144,12 @@ def _quadratic_mesh(cell: CellMesh) -> MeshTri2:
 def _pillar_facets(mesh, periods) -> np.ndarray:
     """Boundary facets that are not on the cell sides (``periods``: the sides, or one side of
     a square cell)."""
-    sx, sy = _sides(periods)
+    sx, sy = as_periods(periods)
     facets = mesh.boundary_facets()
     mid = mesh.p[:, mesh.facets[:, facets]].mean(axis=1)
     tol = 1e-9 * sx
     on_side = (np.abs(np.abs(mid[0]) - sx / 2) < tol) | (np.abs(np.abs(mid[1]) - sy / 2) < tol)
     return facets[~on_side]
-
-
-def _sides(periods) -> tuple[float, float]:
-    return (float(periods), float(periods)) if np.isscalar(periods) else tuple(periods)
 
 
 def periodic_map(doflocs: np.ndarray, component: np.ndarray, periods) -> np.ndarray:
@@ -162,7 +159,7 @@ def periodic_map(doflocs: np.ndarray, component: np.ndarray, periods) -> np.ndar
     corners end on the bottom-left corner. Raises if a side dof has no partner (a mesh whose
     sides are not periodic).
     """
-    sides = _sides(periods)
+    sides = as_periods(periods)
     master = np.arange(doflocs.shape[1])
     tol = 1e-9 * sides[0]
     for axis in (0, 1):
@@ -240,8 +237,7 @@ class _System:
         A = Pu.T @ asm(_viscous, bu) @ Pu
         B = Pp.T @ asm(_pressure_div, bu, bp) @ Pu
         K = sp.bmat([[A, B.T], [B, None]], format="csc")
-        area = lattice.spacing**2 if lattice.square else lattice.cell_area
-        return cls(bu, bp, Pu, Pp, _factorise(K, symmetric=True), area, K)
+        return cls(bu, bp, Pu, Pp, _factorise(K, symmetric=True), lattice.cell_area, K)
 
     def solve(self, direction: np.ndarray) -> FEMField:
         e = np.asarray(direction, dtype=float)

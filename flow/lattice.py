@@ -80,7 +80,8 @@ class Lattice:
 
     @property
     def cell_area(self) -> float:
-        return self.spacing * self.period_y
+        """``S_x S_y`` (``spacing**2`` for a square cell, as the solvers have always taken it)."""
+        return self.spacing**2 if self.square else self.spacing * self.spacing_y
 
     def touching_spacing(self) -> float:
         """Smallest spacing at which neighbouring pillars do not overlap (they touch there).
@@ -114,7 +115,7 @@ class Lattice:
 
     @property
     def area_fraction(self) -> float:
-        return self.shape.area() / (self.spacing**2 if self.square else self.cell_area)
+        return self.shape.area() / self.cell_area
 
     @property
     def porosity(self) -> float:

@@ -30,23 +30,18 @@ class CellSolution:
     def drag(self) -> float:
         """``F / (mu U) = G S^2 / (mu U)`` for the x-driven unit solve (``G = mu = 1``)."""
         fx = self.fields[0]
-        return self._area / float(fx.mean_velocity @ fx.direction)
-
-    @property
-    def _area(self) -> float:
-        lat = self.lattice
-        return lat.spacing**2 if lat.square else lat.cell_area
+        return self.lattice.cell_area / float(fx.mean_velocity @ fx.direction)
 
     @property
     def permeability(self) -> float:
         """``K`` in units of ``a^2`` (``mu U / G``; ``K / S^2 = 1 / D``)."""
-        return self._area / self.drag
+        return self.lattice.cell_area / self.drag
 
     def drag_at(self, theta: float) -> float:
         """``F . e / (mu U . e)`` for a pressure gradient along ``e = (cos theta, sin theta)``."""
         e = np.array([math.cos(theta), math.sin(theta)])
         mean = sum(ei * f.mean_velocity for ei, f in zip(e, self.unit_fields()))
-        return self._area / float(mean @ e)
+        return self.lattice.cell_area / float(mean @ e)
 
     def unit_fields(self) -> list:
         """The x- and y-driven unit solves (the second rotated from the first if not solved)."""
@@ -63,7 +58,7 @@ class CellSolution:
 
     def wrap(self, points: np.ndarray) -> np.ndarray:
         """Points mapped into the centre cell ``[-S_x/2, S_x/2) x [-S_y/2, S_y/2)``."""
-        S = self.lattice.spacing if self.lattice.square else np.array(self.lattice.periods)
+        S = np.array(self.lattice.periods)
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         return (pts + S / 2) % S - S / 2
 

@@ -91,7 +91,7 @@ class Frames:
     ell: float                # L / a
     mu_bar: float             # u_inf in a / tau
     theta: float              # the flow's direction in the array's frame (flow.array_theta)
-    spacing: float | np.ndarray   # one spacing, or a rectangular cell's (S_x, S_y)
+    spacing: np.ndarray       # the cell's sides (S_x, S_y)
 
     @property
     def t_adv(self) -> float:
@@ -131,9 +131,9 @@ def load_frames(paths) -> Frames:
                   ell=float(attrs["filament.L_over_a"]), mu_bar=mu_bar,
                   # the flow's direction in the array's frame, the frame of the paths
                   theta=float(attrs["flow.theta"]) - float(attrs.get("flow.tilt", 0.0)),
-                  spacing=(float(attrs["obstacles.spacing"]) if not attrs.get("obstacles.spacing_y")
-                           else np.array([attrs["obstacles.spacing"],
-                                          attrs["obstacles.spacing_y"]], dtype=float)))
+                  spacing=np.array([attrs["obstacles.spacing"],
+                                    attrs.get("obstacles.spacing_y") or attrs["obstacles.spacing"]],
+                                   dtype=float))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -108,8 +108,7 @@ class Track:
         if self.spacing is None:
             raise ValueError("this run has no lattice: no cells to count")
         com = self.com if self.frame == "array" else rotate(self.com, -self.tilt)
-        return cell_index(com, self.spacing if self.spacing_y is None
-                          else np.array([self.spacing, self.spacing_y]))
+        return cell_index(com, np.array([self.spacing, self.spacing_y or self.spacing]))
 
     def cells_traversed(self) -> float:
         """Mean over members of the distance from start to end in units of the spacing (along x)

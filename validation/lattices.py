@@ -52,7 +52,7 @@ TALL, WIDE = (1.2, 1.8), (1.8, 1.2)
 #: FEM mesh sizes of the flow checks: the solve (the h of every FEM flow table,
 #: flow.table.fem_table_sizes), and the solve at half h. Quick and full alike: at h = 0.05 the
 #: table's bulk error is the solve's own (1.1e-5 against 8e-6, measured), not the lookup's.
-SIZES = {True: (MeshSizes(0.04), MeshSizes(0.02)), False: (MeshSizes(0.04), MeshSizes(0.02))}
+SIZES, FINE = MeshSizes(0.04), MeshSizes(0.02)
 DRAG_TOL, TURNED_FACTOR = 1e-6, 2.0
 BULK_TOL, ADDED_FACTOR = 1e-5, 1.5
 #: The contact scene's cell and the tracers' cell.
@@ -77,19 +77,18 @@ def _fluid(lat: Lattice, n: int, seed: int, gap: float) -> np.ndarray:
     return pts[g > gap][:n]
 
 
-def _flow_checks(quick: bool, data: dict) -> list:
+def _flow_checks(data: dict) -> list:
     t0 = time.perf_counter()
-    sizes, fine_sizes = SIZES[quick]
     tall, wide = Lattice(TALL[0], Circle(), TALL[1]), Lattice(WIDE[0], Circle(), WIDE[1])
-    sol, fine, turned = (fem.solve(tall, sizes=sizes), fem.solve(tall, sizes=fine_sizes),
-                         fem.solve(wide, sizes=sizes))
+    sol, fine, turned = (fem.solve(tall, sizes=SIZES), fem.solve(tall, sizes=FINE),
+                         fem.solve(wide, sizes=SIZES))
     pts = _fluid(tall, 2000, 0, 0.002)
     u_tall = sol.velocity(pts, math.pi / 2)
     u_turned = _turn(turned.velocity(-_turn(pts), 0.0))   # R u(R^T x)
     own = float(np.abs(u_tall - fine.velocity(pts, math.pi / 2)).max())
     diff = float(np.abs(u_tall - u_turned).max())
     wall = time.perf_counter() - t0
-    cell = {"cell": list(TALL), "h": sizes.h}
+    cell = {"cell": list(TALL), "h": SIZES.h}
     checks = [
         compare("lattices.flow.turned.drag_y", "y drag of the 1.2 x 1.8 cell", sol.drag_at(
             math.pi / 2), turned.drag, SRC_TURNED, DRAG_TOL, wall, **cell),
@@ -99,7 +98,7 @@ def _flow_checks(quick: bool, data: dict) -> list:
                 TURNED_FACTOR * own, f"{TURNED_FACTOR:g} x the solve's own error (h/2)", 0.0,
                 wall, mode="upper", own_error=own, **cell)]
     t0 = time.perf_counter()
-    table = T.build(tall, 128, fem_sizes=sizes, solution=sol)  # the grid of test_table_fem
+    table = T.build(tall, 128, fem_sizes=SIZES, solution=sol)  # the grid of test_table_fem
     pts = _fluid(tall, 3000, 1, 0.002)
     bulk, added = [], []
     for theta in (0.0, math.pi / 6, 2.0):
@@ -267,6 +266,5 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
           plot=plot, quick_s=45)
 def run(quick: bool) -> Outcome:
     data: dict = {}
-    checks = (_flow_checks(quick, data) + _contact_checks(quick, data)
-              + _tracer_checks(quick, data))
+    checks = _flow_checks(data) + _contact_checks(quick, data) + _tracer_checks(quick, data)
     return Outcome(checks, data)

@@ -30,8 +30,8 @@ rounded by ``0.05 a`` (an exact round, :attr:`flow.shapes.RegularPolygon.roundin
 off at ``1e3`` and ``1e4`` whenever the segments are shorter than the radius (33 and 65 nodes;
 at 17, ``ds = 0.0625 > 0.05``, one member of two stays at ``1e3``). The study's filaments have
 32 nodes: ``ds = 0.023 a`` (``L/a = 0.7``) and ``0.055 a`` (``1.7``). The paper's filament
-(``mu_bar = 8e3``) is in the wrapped range, so the study runs the triangle both ways: ``triangle`` (sharp: what the discrete model gives) and
-``triangle_rounded`` (tips of radius ``TIP_ROUNDING``, the same area; fabricated posts are
+(``mu_bar = 8e3``) is in the wrapped range, so the study runs the triangle both ways:
+``triangle`` (sharp: what the discrete model gives) and ``triangle_rounded`` (tips of radius ``TIP_ROUNDING``, the same area; fabricated posts are
 round at some radius, and this is the physically meaningful row).
 
 Per shape, at the flow angle ``Theta = pi/6`` and the studies' settings (quick: 16 filaments
