@@ -284,11 +284,16 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
     return stamp
 
 
+def required_for_scenes(scenes: Iterable, transport: bool = False) -> list[str]:
+    """The validations ``scenes`` rest on (:func:`required_for`), in order, each once."""
+    return list(dict.fromkeys(n for sc in scenes for n in required_for(sc, transport)))
+
+
 def gate_scenes(scenes: Iterable, transport: bool = False, unvalidated: bool = False,
                 progress: Callable[[str], None] = print) -> Stamp | None:
-    """:func:`ensure` for the validations ``scenes`` rest on (:func:`required_for`, in order,
-    each once); None if they rest on none."""
-    names = list(dict.fromkeys(n for sc in scenes for n in required_for(sc, transport)))
+    """:func:`ensure` for the validations ``scenes`` rest on (:func:`required_for_scenes`);
+    None if they rest on none."""
+    names = required_for_scenes(scenes, transport)
     return ensure(names, unvalidated, progress) if names else None
 
 
@@ -306,6 +311,6 @@ def snapshot(record_hash_: str) -> dict[str, Any] | None:
 
 
 __all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "LATTICES", "TRANSPORT", "Entry", "GateError",
-           "Stamp", "code_identity", "code_key", "ensure", "entry_for", "gate_scenes", "load_record",
-           "record",
-           "record_hash", "required_for", "snapshot", "source_hash", "stamp_attrs"]
+           "Stamp", "code_identity", "code_key", "ensure", "entry_for", "gate_scenes",
+           "load_record", "record", "record_hash", "required_for", "required_for_scenes",
+           "snapshot", "source_hash", "stamp_attrs"]

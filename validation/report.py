@@ -265,10 +265,10 @@ def _needed_by(studies: list[str], quick: bool) -> set[str]:
     """The validations the ``studies`` rest on (what their gate asks for)."""
     from transport.studies import get
 
-    from .gate import required_for
+    from .gate import required_for_scenes
 
-    return {n for name in studies for sc in get(name).scenes(quick)
-            for n in required_for(sc, get(name).transport)}
+    return {n for name in studies
+            for n in required_for_scenes(get(name).scenes(quick), get(name).transport)}
 
 
 def run_studies(names: list[str], quick: bool, outdir: Path, progress=print,
