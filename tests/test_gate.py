@@ -90,6 +90,39 @@ def test_required_validations_follow_the_scene():
     assert gate.required_for(nonlocal_) == ["nonlocal"]
 
 
+def test_the_gate_asks_for_the_case_that_runs_the_scenes_code_path():
+    """Quick ``shapes`` runs the triangle only, and quick ``nonlocal`` no pillars: a scene
+    among ellipses, or a non-local filament among pillars, needs that case's own record."""
+    from fiber.scene import Scene
+
+    lattice = {"filament": {"L_over_a": 0.7}, "flow": {"kind": "lattice", "mu_bar": 100.0,
+                                                       "spacing": 1.6}}
+    for ob, case in (({"shape": "ellipse", "semi_x": 0.6, "semi_y": 0.4}, "ellipse"),
+                     ({"shape": "ellipse", "semi_x": 0.6, "semi_y": 0.4, "angle": 0.3},
+                      "ellipse_turned"),
+                     ({"shape": "rounded_square", "half_side": 0.4, "corner_radius": 0.1},
+                      "rounded_square")):
+        names = gate.required_for(Scene.from_dict({**lattice, "obstacles": {**ob,
+                                                                           "spacing": 1.6}}))
+        assert names[-2:] == ["shapes", f"shapes[{case}]"], names
+    nonlocal_ = Scene.from_dict({"filament": {"hydrodynamics": "nonlocal", "L_over_a": 0.7},
+                                 "flow": {"kind": "lattice", "mu_bar": 100.0, "spacing": 1.2}})
+    assert gate.required_for(nonlocal_)[-2:] == ["nonlocal", "nonlocal[pillars]"]
+    assert gate.split("shapes[ellipse]") == ("shapes", "ellipse")
+    assert gate.split("transport") == ("transport", None)
+
+
+def test_a_case_requirement_is_met_by_its_own_quick_run_or_the_full_validation():
+    entry = {"passed": True, "n_checks": 1, "failed": [], "summary_hash": "x",
+             "created": "now", "wall_s": 1.0}
+    rec = {"validations": {"shapes": {"quick": {**entry, "passed": False}}}}
+    assert gate.entry_for(rec, "shapes[ellipse]") is None  # quick shapes ran no ellipse
+    rec["validations"]["shapes[ellipse]"] = {"quick": entry}
+    assert gate.entry_for(rec, "shapes[ellipse]").passed
+    rec["validations"]["shapes"]["full"] = {**entry, "passed": False}
+    assert not gate.entry_for(rec, "shapes[ellipse]").passed  # the full run covers it
+
+
 def test_fresh_cache_runs_the_validations_once_then_stamps(fakes, tmp_path, capsys):
     (tmp_path / "t.toml").write_text(TRACERS)
     assert main(["run", str(tmp_path / "t.toml"), "--out", str(tmp_path / "a.nc"),

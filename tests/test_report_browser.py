@@ -34,7 +34,10 @@ def _tools() -> tuple[str, str]:
 
 @pytest.fixture(scope="module")
 def browser():
-    webdriver = pytest.importorskip("selenium.webdriver")
+    if os.environ.get("CI"):  # CI must run it: a missing selenium fails, never skips
+        from selenium import webdriver
+    else:
+        webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 
     path, driver_path = _tools()

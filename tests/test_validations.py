@@ -12,6 +12,8 @@ import pytest
 
 from validation.registry import run_validation, validations
 
+#: The params of a statistical check's error model (validation.error_model).
+ERROR_MODEL = ("stderr", "bias_bound", "bias_source", "z_family", "z", "min_detectable_error")
 #: Checks a validation must report (a validation that silently drops a case fails here).
 REQUIRED = {
     "buckling": ("buckling.extension.linear.mode1.c_inf", "buckling.extension.linear.mode2.c_inf",
@@ -36,16 +38,26 @@ REQUIRED = {
                  "nonlocal.positive.lp20", "nonlocal.positive.lp5", "nonlocal.dynamics.mode1",
                  *(f"nonlocal.equilibrium.{q}.z" for q in ("a1^2", "a2^2", "a3^2", "a4^2",
                                                          "R^2"))),
+    "flow-crosscheck": ("flow_crosscheck.bem_spectral_rate",),
+    "lattices": ("lattices.flow.turned.drag_y", "lattices.flow.turned.drag_x",
+                 "lattices.flow.turned.velocity", "lattices.table.bulk", "lattices.table.added",
+                 "lattices.contact.penetrating", "lattices.contact.segment_depth",
+                 *(f"lattices.tracer.diffusion.{d}" for d in ("D_xx", "D_yy", "D_xy")),
+                 "lattices.tracer.diffusion.window", "lattices.tracer.velocity.along",
+                 "lattices.tracer.velocity.across"),
+    "relaxation": ("relaxation.order_N", "relaxation.order_dt"),
     "shapes": tuple(f"triangle.{k}" for k in ("table.bulk", "table.wall", "table.corner",
                                                "fem.order", "flux")),
     "transport": ("transport.diffusion.c0.1", "transport.diffusion.c0.6",
                   "transport.diffusion.c0.1.ci", "transport.diffusion.c0.6.ci",
+                  "transport.diffusion.c0.1.window", "transport.diffusion.c0.6.window",
                   "transport.diffusion.order.reflection", "transport.cell.order_h",
                   "transport.cell.pe0.c0.6", "transport.filament.short_time_com",
                   *(f"transport.velocity.pe{pe}.theta{th}.{k}" for pe in ("10", "100")
                     for th in ("0", "pi6") for k in ("along", "across", "precision")),
                   *(f"transport.cell.pe{pe}.theta{th}.{k}" for pe in ("1", "10")
-                    for th in ("0", "pi6") for k in ("xx", "yy", "xy", "precision"))),
+                    for th in ("0", "pi6") for k in ("xx", "yy", "xy", "precision",
+                                                      "window"))),
 }
 
 
@@ -63,6 +75,9 @@ def test_validation_passes_in_quick_mode(name, tmp_path):
     assert not missing, missing
     for c in out.checks:  # every check carries the numbers a reader needs
         assert math.isfinite(c.tolerance) and c.reference_source and c.wall_s >= 0
+        if c.params.get("statistical"):  # and a statistical one its error model
+            assert all(k in c.params for k in ERROR_MODEL), (c.name, c.params)
+            assert c.params["bias_bound"] >= 0 and c.params["bias_source"], c.name
     plot = validations()[name].plot
     if plot is not None:
         figures = plot(out, tmp_path)

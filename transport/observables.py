@@ -218,6 +218,18 @@ def mean_velocity(track: Track) -> tuple[np.ndarray, np.ndarray]:
     return u.mean(axis=0), err
 
 
+def velocity_components(track: Track, theta: float) -> tuple[float, float, float, float]:
+    """The mean velocity along ``e = (cos theta, sin theta)`` and across it (``e`` turned by
+    +90 degrees), with their standard errors: each member's velocity is projected first, so the
+    errors hold the covariance of its two components (projecting per-axis errors would not)."""
+    u = member_velocities(track)
+    e = np.array([math.cos(theta), math.sin(theta)])
+    par, perp = u @ e, u @ np.array([-e[1], e[0]])
+    m = len(u)
+    se = [float(v.std(ddof=1) / math.sqrt(m)) if m > 1 else math.nan for v in (par, perp)]
+    return float(par.mean()), float(perp.mean()), se[0], se[1]
+
+
 def lags(n_frames: int, fraction: float = MAX_LAG_FRACTION, count: int = N_LAGS) -> np.ndarray:
     """Geometrically spaced integer frame lags from 1 to ``fraction * (n_frames - 1)``."""
     top = max(2, int(fraction * (n_frames - 1)))

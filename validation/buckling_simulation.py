@@ -43,6 +43,7 @@ from fiber.buckling_sim import (
     shear_flip,
 )
 
+from . import seeds
 from .check import compare
 
 RATE_FACTORS = (0.5, 0.7, 0.85, 0.95, 1.05, 1.2, 1.5, 2.0, 2.5, 3.0)
@@ -235,7 +236,8 @@ def noise_checks(quick: bool, data: dict) -> list:
     eta_c = frozen_threshold(SHEAR, ExtensionStability(DEFAULT_C))
     factors = (1.0, 4.0, 20.0) if quick else NOISE_FACTORS
     members, t_strain = (2, 150.0) if quick else (8, 300.0)
-    runs = {f: noisy_shear_flips(DEFAULT_C, f * eta_c, NOISE_LP, members, t_strain, seed=11)
+    runs = {f: noisy_shear_flips(DEFAULT_C, f * eta_c, NOISE_LP, members, t_strain,
+                                  seed=seeds.seed(11))
             for f in factors}
     wall = time.perf_counter() - t0
     data.setdefault("simulation", {})["noise"] = {

@@ -33,9 +33,8 @@ reference's 95th percentile, plus an overflow bin).
 Errors and tolerance: the members are independent, each member's frames are time-correlated, so
 each member's time series is averaged first and the simulation's standard error is the spread of
 those averages over ``sqrt(M)``; the reference's own standard error (independent draws) is added
-in quadrature. A scalar check passes when ``|sim - ref| <= 3`` combined standard errors:
-:func:`validation.check.compare` has no z-score mode, so the checks use mode ``abs`` with
-``tolerance = 3 stderr`` (``params``: ``z``, ``stderr``, ``z_tolerance = 3``).
+in quadrature. A scalar check passes when ``|sim - ref| <= z se + b``: the family-wise ``z`` and the measured
+bias bound ``b`` of :mod:`validation.error_model` (:data:`BIAS`).
 
 Histogram check (time-correlated frames, "effective counts"): the reference has independent
 counts; the simulation's bin fractions are averaged per member first, and their covariance is
@@ -44,7 +43,8 @@ bin *and* of the correlations between bins. The test statistic is the chi-square
 ``T^2 = d^T (S/M + C_ref)^-1 d`` of the difference ``d`` of the bin fractions (last bin dropped:
 fractions sum to 1), ``S`` the member covariance, ``C_ref`` the reference's multinomial
 covariance; its p-value uses Hotelling's ``F(k, M - k)`` form (the covariance is estimated from
-``M`` members). Passes when the p-value exceeds ``1e-3`` (mode ``lower``). A plain contingency
+``M`` members). Passes when the p-value exceeds the family's per-check false-alarm probability
+(:data:`validation.error_model.ALPHA`, mode ``lower``). A plain contingency
 chi-square with one effective count for every bin cannot be right here: the per-bin effective
 counts ``n_eff,b = p_b (1 - p_b) / se_b^2`` differ by up to 6x between bins (near-wall and
 overflow bins are the most correlated); the median one over-weights those bins, the smallest one
@@ -97,8 +97,10 @@ from fiber.run import initial_states, stepper_for
 from fiber.scene import Scene
 from flow.shapes import make_shape
 
+from . import seeds
 from .check import compare
 from .contact_cases import homogeneity_p
+from .error_model import ALPHA, Z, stat_compare
 
 #: Lattice spacing ``lambda/a`` and pillar diameter (units of ``a``).
 SPACING, DIAMETER = 1.2, 1.0
@@ -126,9 +128,15 @@ REF_BATCH = 100_000
 #: Gap thresholds of the probabilities (units of ``a``) and the histogram's bins.
 THRESHOLDS = {"p_gap_001": 0.01, "p_gap_005": 0.05}
 HIST_BINS = 12
-#: Pass rules: combined standard errors (scalars), smallest chi-square p-value (histogram).
-Z_TOL = 3.0
-P_MIN = 1e-3
+#: Bias bounds of the scalar quantities at ``DT`` (relative to the reference), from the
+#: measurements above: ``<R^2>/L^2`` of the short case at ``2.5e-6`` pooled over four
+#: ensembles of 256, -0.45 % +- 0.145 %, first order in ``dt``, so at ``DT = 2.5e-6 / 4``
+#: -0.11 % +- 0.036 % and the bound |k DT| + 2 se = 0.19 % (the long case, unbiased at
+#: ``1e-5``, takes the same bound). The gap quantities show no resolved bias at ``DT``
+#: (``p_gap_001`` z = +0.49, 64 members): no bound measured yet (0, said in the check).
+BIAS = {"ree2": (0.0019, ("hold step's O(dt) bias of <R^2>: -0.45 % +- 0.145 % at 2.5e-6 "
+                          "(4 x 256 members), first order, bound at DT |k DT| + 2 se"))}
+NO_BIAS = "no bias resolved at DT (p_gap_001 z = +0.49, 64 members); no bound measured yet"
 SRC = ("exact rejection sampler of the restricted Gibbs measure (physics.md s.4a; "
        "validation.contact_equilibrium, independent of fiber.initial)")
 QUANTITIES = {
@@ -239,7 +247,7 @@ def _scene(case: dict, members: int, rule: str, scheme: str = "auto", dt: float 
         "flow": {"kind": "none"},
         "integrator": {"dt": dt, "t_end": t_end,
                        "save_every": max(1, round(SAVE_EVERY * DT / dt)),
-                       "seed": case["seed"]},
+                       "seed": seeds.seed(case["seed"])},
         "ensemble": {"size": members},
         "obstacles": {**case_obstacles(case), "rule": rule, "scheme": scheme},
     })
@@ -370,17 +378,17 @@ def _case_checks(name: str, cmp: dict, sim_info: dict, ref: dict, wall: float,
     checks = []
     for k, label in QUANTITIES.items():
         c = cmp[k]
-        checks.append(compare(
-            f"{prefix}.{name}.{k}", label, c["sim"], c["ref"], SRC,
-            Z_TOL * c["stderr"], wall, mode="abs",
-            tolerance_rule="abs with tolerance = 3 combined standard errors (no z mode)",
-            z=c["z"], z_tolerance=Z_TOL, stderr=c["stderr"], sim_stderr=c["sim_stderr"],
+        bias, source = BIAS.get(k, (0.0, NO_BIAS))
+        checks.append(stat_compare(
+            f"{prefix}.{name}.{k}", label, c["sim"], c["ref"], SRC, c["stderr"], wall,
+            bias_bound=bias * abs(c["ref"]), bias_source=source, sim_stderr=c["sim_stderr"],
             ref_stderr=c["ref_stderr"], **common))
     h = cmp["min_gap_hist"]
     checks.append(compare(
         f"{prefix}.{name}.min_gap_hist",
         "chi-square p-value, min node gap histogram vs reference (member covariance)",
-        h["p"], P_MIN, SRC, 0.0, wall, mode="lower", t2=h["t2"], dof=h["dof"],
+        h["p"], ALPHA, SRC, 0.0, wall, mode="lower", statistical=True, z_family=Z,
+        stderr=0.0, bias_bound=0.0, bias_source=NO_BIAS, t2=h["t2"], dof=h["dof"],
         frames=h["frames"], bins=HIST_BINS, overflow_bin=True,
         p_single_median=h["p_single_median"], n_eff_median=h["n_eff_median"],
         p_single_min=h["p_single_min"], n_eff_min=h["n_eff_min"],
@@ -416,7 +424,7 @@ def restricted_gibbs(name: str, case: dict, members: int, ref_accepted: int, dt:
     scheme against the exact sampler: the checks ``<prefix>.<name>.<quantity>``, their data
     (the module docstring's quantities and pass rules; frames from ``TAU1`` on) and the
     reference draws (for further comparisons)."""
-    ref = _reference(case, ref_accepted, case["ref_seed"])
+    ref = _reference(case, ref_accepted, seeds.seed(case["ref_seed"]))
     t0 = time.perf_counter()
     sim = _simulate(case, members, "hard", dt=dt, t_end=t_end)
     use = sim["time"] >= TAU1

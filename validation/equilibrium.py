@@ -35,13 +35,15 @@ from fiber import statistics as st
 from fiber.integrate import Stepper, run_states
 from fiber.scene import Filament
 
+from . import seeds
 from .check import compare
+from .error_model import Z, stat_compare
 from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 NODES = 32
 DT = 1e-4
-Z_TOL, REL_TOL = 3.0, 0.03
+REL_TOL = 0.03
 #: Floor on the effective sample size of every quantity (quick, full). A mode variance is a
 #: chi-square variable (variance 2 mean^2), so ESS >= 1e4 puts its standard error at <= 1.4 %
 #: and a bias above about 4 % fails the z check (full: 5e4, 0.63 %, about 2 %). Measured: quick
@@ -82,10 +84,10 @@ def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = D
     return traj.q[:, 1:], rate
 
 
-def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
+def case_checks(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
     members, t_end = (128, 0.2) if quick else (512, 0.5)
     t0 = time.perf_counter()
-    q, _ = sample(lp_over_L, c, members, t_end)
+    q, _ = sample(lp_over_L, c, members, t_end, seed=seeds.seed(0))
     wall = time.perf_counter() - t0
     L = 1.0
     checks, rows = [], []
@@ -95,12 +97,14 @@ def _case(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
         se = float(per_member.std(ddof=1) / np.sqrt(members))
         ess = float(vals.var() / se**2)
         tag = f"equilibrium.lp{lp_over_L:g}.c{c:g}.{name}"
-        common = dict(lp_over_L=lp_over_L, c=c, nodes=NODES, dt=DT, members=members,
-                      t_end=t_end, stderr=se, ess=ess, exact_discrete=exact, continuum=cont,
-                      sampler="plain dynamic step (exact Ito drift)")
-        checks.append(compare(tag + ".z", f"(<{name}> - exact discrete) / stderr",
-                              (mean - exact) / se, 0.0, SRC + "; discrete Gibbs value",
-                              Z_TOL, wall, mode="abs", value_mean=mean, **common))
+        common = {"lp_over_L": lp_over_L, "c": c, "nodes": NODES, "dt": DT, "members": members,
+                  "t_end": t_end, "stderr": se, "ess": ess, "exact_discrete": exact,
+                  "continuum": cont, "sampler": "plain dynamic step (exact Ito drift)"}
+        checks.append(stat_compare(
+            tag + ".z", f"<{name}> against the exact discrete Gibbs value", mean, exact,
+            SRC + "; discrete Gibbs value", se, wall, relative=True, bias_bound=0.0,
+            bias_source="not yet measured in dt (open: the statistical-checks issue)",
+            **{k: v for k, v in common.items() if k != "stderr"}))
         if name.startswith("a"):
             checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC,
                                   REL_TOL, wall, **common))
@@ -145,10 +149,10 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         color = az.lines[-1].get_color()
         ar.errorbar(xs, rel, yerr=ci, fmt="o", ms=4, color=color, capsize=2)
         ar.plot(xs, cont, "_", ms=10, mew=2, color=color, alpha=0.6)
-    az.axhspan(-Z_TOL, Z_TOL, color="0.9", zorder=0, label=f"|z| <= {Z_TOL:g} (passes)")
+    az.axhspan(-Z, Z, color="0.9", zorder=0, label=f"|z| <= {Z:.2f} (family-wise; passes)")
     az.axhline(0, color="k", lw=0.8)
     az.set_ylabel("(mean - exact discrete) / stderr")
-    az.set_ylim(-1.5 * Z_TOL, 1.5 * Z_TOL)
+    az.set_ylim(-1.5 * Z, 1.5 * Z)
     ar.axhline(0, color="k", lw=0.8, label="exact discrete Gibbs value")
     ar.plot([], [], "_", ms=10, mew=2, color="0.4", label="continuum value (its O(ds²) offset)")
     ar.set_ylabel("deviation from exact discrete [%]")
@@ -176,5 +180,5 @@ def run(quick: bool) -> Outcome:
     data: dict = {}
     checks = []
     for lp, c in CASES:
-        checks += _case(lp, c, quick, data)
+        checks += case_checks(lp, c, quick, data)
     return Outcome(checks, data)

@@ -186,8 +186,22 @@ def record(name: str, quick: bool, checks: list[dict[str, Any]], wall_s: float,
     return entry
 
 
+def split(name: str) -> tuple[str, str | None]:
+    """``"shapes[ellipse]"`` -> ``("shapes", "ellipse")``: a requirement on one named case of a
+    validation (the case its quick run leaves out); ``"transport"`` -> ``("transport", None)``."""
+    base, _, case = name.partition("[")
+    return base, (case.rstrip("]") or None) if case else None
+
+
 def entry_for(rec: dict[str, Any], name: str) -> Entry | None:
-    """The outcome the gate uses: the full run if there is one, else the quick one."""
+    """The outcome the gate uses: the full run if there is one, else the quick one. For one
+    case of a validation (``name[case]``) the whole validation's full run stands in for it,
+    else the case's own quick run."""
+    base, case = split(name)
+    if case is not None:
+        full = rec["validations"].get(base, {}).get("full")
+        raw = full or rec["validations"].get(name, {}).get("quick")
+        return Entry(**raw) if raw else None
     modes = rec["validations"].get(name, {})
     raw = modes.get("full") or modes.get("quick")
     return Entry(**raw) if raw else None
@@ -200,7 +214,10 @@ def required_for(scene, transport: bool = False) -> list[str]:
     ``transport`` outputs (sweeps, studies); the non-local operator's for a filament with
     ``hydrodynamics = "nonlocal"``; the shapes validation for a lattice flow among pillars
     other than circles (their FEM flow tables); the lattices validation for a rectangular cell
-    (``spacing_y`` set, filaments or tracers). Otherwise empty for a scene without pillars
+    (``spacing_y`` set, filaments or tracers). Where the quick validation does not run the
+    scene's code path, the requirement names the case that does: ``shapes[<case>]`` for a
+    pillar shape quick ``shapes`` leaves out (:func:`validation.shapes.case_for`),
+    ``nonlocal[pillars]`` for the non-local step among pillars. Otherwise empty for a scene without pillars
     (free filaments in shear or extension: the gate is for lattice and obstacle scenes)."""
     from fiber.tracer import TracerScene
 
@@ -212,12 +229,23 @@ def required_for(scene, transport: bool = False) -> list[str]:
     contact = scene.obstacles is not None and scene.obstacles.rule != "none"
     names = ([FLOW_TABLE] if lattice else []) + ([FILAMENT] if lattice or contact else [])
     names += [CONTACT] if contact else []
-    names += [SHAPES] if lattice and ob is not None and ob.shape != "circle" else []
+    if lattice and ob is not None and ob.shape != "circle":
+        names += [SHAPES] + _shape_case(ob.obstacle)
     names += rectangular
     names += [TRANSPORT] if transport and names else []
     if getattr(scene.filament, "hydrodynamics", "local") == "nonlocal":
         names.append(NONLOCAL)
+        names += [f"{NONLOCAL}[pillars]"] if contact else []
     return names
+
+
+def _shape_case(obstacle) -> list[str]:
+    """The shapes validation's case that runs this pillar's code path, where its quick run
+    does not (``[]`` where it does)."""
+    from .shapes import QUICK_CASES, case_for
+
+    case = case_for(obstacle)
+    return [] if case is None or case in QUICK_CASES else [f"{SHAPES}[{case}]"]
 
 
 @dataclass(frozen=True)
@@ -250,7 +278,8 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
     names = list(dict.fromkeys(names))
     known = validations()
     for name in names:
-        if name not in known:
+        base, case = split(name)
+        if base not in known or (case is not None and case not in known[base].cases):
             raise ValueError(f"unknown validation {name!r}; known: {', '.join(known)}")
     rec = load_record()
     if not unvalidated:
@@ -260,8 +289,9 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
             progress(f"[validation gate {i}/{len(names)}] {name} has not run for this code "
                      f"version ({rec['code']['code_version']}): running it in quick mode")
             t0 = time.perf_counter()
+            base, case = split(name)
             try:
-                out = run_validation(name, quick=True)
+                out = run_validation(base, quick=True, cases=[case] if case else None)
                 entry = record(name, True, [c.to_json() for c in out.checks], out.wall_s)
             except Exception as exc:  # noqa: BLE001 -- recorded as failed, then refused below
                 entry = record(name, True, [], time.perf_counter() - t0, error=repr(exc))
@@ -271,7 +301,7 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
         failed = [(n, e) for n in names if not (e := entry_for(rec, n)).passed]
         if failed:
             lines = "\n".join(f"  {n}: {e.reason}" for n, e in failed)
-            again = " ".join(f"postarray validate {n} --quick;" for n, _ in failed)
+            again = " ".join(f"postarray validate {_command(n)} --quick;" for n, _ in failed)
             raise GateError(f"validation failed for this code version, so this output would "
                             f"rest on unvalidated code:\n{lines}\n(after a fix, or if the "
                             f"failure was the machine's, record it again: {again} or pass "
@@ -282,6 +312,11 @@ def ensure(names: Iterable[str], unvalidated: bool = False,
                   bool(unvalidated) and passed != tuple(names), tuple(names))
     _write_json(record_dir() / "snapshots" / f"{stamp.record_hash}.json", rec)
     return stamp
+
+
+def _command(name: str) -> str:
+    base, case = split(name)
+    return base if case is None else f"{base} --case {case}"
 
 
 def required_for_scenes(scenes: Iterable, transport: bool = False) -> list[str]:
@@ -310,7 +345,27 @@ def snapshot(record_hash_: str) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-__all__ = ["CONTACT", "FILAMENT", "FLOW_TABLE", "LATTICES", "TRANSPORT", "Entry", "GateError",
-           "Stamp", "code_identity", "code_key", "ensure", "entry_for", "gate_scenes",
-           "load_record", "record", "record_hash", "required_for", "required_for_scenes",
-           "snapshot", "source_hash", "stamp_attrs"]
+__all__ = [
+    "CONTACT",
+    "FILAMENT",
+    "FLOW_TABLE",
+    "LATTICES",
+    "TRANSPORT",
+    "Entry",
+    "GateError",
+    "Stamp",
+    "code_identity",
+    "code_key",
+    "ensure",
+    "entry_for",
+    "gate_scenes",
+    "load_record",
+    "record",
+    "record_hash",
+    "required_for",
+    "required_for_scenes",
+    "snapshot",
+    "source_hash",
+    "split",
+    "stamp_attrs",
+]

@@ -1,5 +1,14 @@
-"""Validation ``lattices``: rectangular cells (``spacing_y``), each piece against something
-that does not share its code path.
+"""Validation ``lattices``: rectangular cells (``spacing_y``).
+
+Independent references: Brenner's cell problem (tracer diffusion), the exact ``Pe e/eps``
+(mean velocity) and the audit's NumPy distance (contact). The flow and table checks are not
+independent: they compare the FEM solve with itself (the cell turned by 90 degrees on a mesh
+of its own, the solve at half ``h``, the table against the solve it tabulates), because the
+one second solver, the BEM, sums square cells only. They are consistency and convergence
+checks of the rectangular code path (the y period in the mesh, the periodic map, the table's
+grid and wrap), which a square cell would not exercise; the flow itself has no second opinion
+here. ``segment_depth <= sagitta`` is a theorem once no node is inside (a chord of a disc
+cuts it by at most its sagitta): it checks the audit's bookkeeping, not the contact.
 
 - **Flow, the cell turned by 90 degrees.** The y-driven FEM solve of a circle in a 1.2 x 1.8
   cell (``h = 0.04``, that of the FEM flow tables) is the x-driven solve of the 1.8 x 1.2 cell
@@ -16,11 +25,12 @@ that does not share its code path.
 - **Tracers, pure diffusion.** Brownian tracers among reflecting pillars in a 1.2 x 2.0 cell:
   ``D_xx`` (along the open channels) and ``D_yy`` (through the 0.2 gaps) against Brenner's cell
   problem on the rectangular mesh (:mod:`transport.cell_problem`, no trajectory and no flow in
-  it), each within 3 standard errors; the cell problem converged in ``h`` (full mode: change at
+  it), each within the family-wise tolerance (:mod:`validation.error_model`); the cell problem converged in ``h`` (full mode: change at
   half ``h`` below 1e-5; measured 2.5e-8).
 - **Tracers, mean velocity** with the rectangular flow table at ``Pe = 10``, ``Theta = pi/6``:
   the uniform start is stationary, so ``U = Pe e_Theta / eps`` exactly (the table's superficial
-  velocity over the whole ``S_x S_y`` cell), along and across within 3 standard errors.
+  velocity over the whole ``S_x S_y`` cell), along and across within the family-wise
+  tolerance.
 
 A tilted array needs no validation of its own: it is the untilted one at ``theta - tilt``, bit
 for bit (tests/test_tilt.py).
@@ -42,11 +52,14 @@ from flow import table as T
 from flow.mesh import MeshSizes
 from flow.shapes import Circle
 from transport import cell_problem as cp
-from transport.observables import fit_dispersion, load_track, mean_velocity, member_velocities
+from transport.observables import fit_dispersion, load_track, mean_velocity, velocity_components
 
+from . import seeds
 from .check import compare
+from .error_model import Z, stat_compare
 from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
+from .transport import VELOCITY_BIAS, window_check
 
 TALL, WIDE = (1.2, 1.8), (1.8, 1.2)
 #: FEM mesh sizes of the flow checks: the solve (the h of every FEM flow table,
@@ -57,8 +70,13 @@ DRAG_TOL, TURNED_FACTOR = 1e-6, 2.0
 BULK_TOL, ADDED_FACTOR = 1e-5, 1.5
 #: The contact scene's cell and the tracers' cell.
 CONTACT_CELL, TRACER_CELL = (1.3, 1.9), (1.2, 2.0)
-#: Standard errors a tracer figure may lie from its reference.
-Z = 3.0
+#: Bias bounds of the tracer figures (relative): the reflection's O(dt) bias of D measured in
+#: the square cell at the nearest area fraction (validation.transport.BIAS_K: K = 4 at
+#: c = 0.2, 10 at 0.4; this cell's c = 0.327, K <= 10), and of the mean velocity the square
+#: cell's bound at the same dt, Pe and Theta (validation.transport.VELOCITY_BIAS).
+DIFFUSION_BIAS = (10.0 * 5e-4, ("reflection's O(dt) bias K dt, K <= 10 (square cell, "
+                  "c = 0.4, validation.transport.BIAS_K)"))
+VELOCITY_BIAS_CASE = (10.0, "pi6")
 #: (dt, members, t_end) of the tracer runs, quick and full.
 DIFFUSION_RUN = {True: (5e-4, 512, 100.0), False: (5e-4, 2048, 200.0)}
 VELOCITY_RUN = {True: (2.5e-4, 512, 16.0), False: (2.5e-4, 2048, 32.0)}
@@ -145,7 +163,8 @@ def _contact_checks(quick: bool, data: dict) -> list:
                     s["penetrating"], 0, "hard contact: none (physics.md 4a)", 0.0, wall,
                     mode="abs", **params),
             compare("lattices.contact.segment_depth", "deepest segment cut (a)",
-                    s["segment_depth"], s["sagitta_bound"], "the sagitta of a chord", 0.0,
+                    s["segment_depth"], s["sagitta_bound"], "the sagitta of a chord (a "
+                    "theorem once no node is inside: the audit's bookkeeping)", 0.0,
                     wall, mode="upper", **params)]
 
 
@@ -155,7 +174,7 @@ def _tracer_track(out: Path, peclet: float, run: tuple, **flow):
     scene = scene_from_dict({
         "tracer": {"peclet": peclet}, "flow": flow or {"kind": "none"},
         "obstacles": {"shape": "circle", "spacing": sx, "spacing_y": sy},
-        "integrator": {"dt": dt, "t_end": t_end, "save_every": 200, "seed": 7},
+        "integrator": {"dt": dt, "t_end": t_end, "save_every": 200, "seed": seeds.seed(7)},
         "ensemble": {"size": members}})
     return load_track(run_to_file(scene, out))
 
@@ -179,33 +198,34 @@ def _tracer_checks(quick: bool, data: dict) -> list:
         wall = time.perf_counter() - t0
         dt, members, t_end = DIFFUSION_RUN[quick]
         for (i, j), name in (((0, 0), "D_xx"), ((1, 1), "D_yy"), ((0, 1), "D_xy")):
-            checks.append(compare(
+            scale = max(ref[0, 0], ref[1, 1])
+            checks.append(stat_compare(
                 f"lattices.tracer.diffusion.{name}", f"{name} / D_0, Pe = 0", fit.D[i, j],
-                ref[i, j], SRC_CELL, Z * fit.stderr[i, j], wall, mode="abs",
-                stderr=fit.stderr[i, j], z=(fit.D[i, j] - ref[i, j]) / fit.stderr[i, j],
+                ref[i, j], SRC_CELL, fit.stderr[i, j], wall, scale=scale,
+                bias_bound=DIFFUSION_BIAS[0] * scale, bias_source=DIFFUSION_BIAS[1],
                 cell=[sx, sy], dt=dt, members=members, t_end=t_end, fit_window=fit.window))
+        checks.append(window_check("lattices.tracer.diffusion.window", fit, wall))
         data["diffusion"] = {"D": fit.D, "stderr": fit.stderr, "cell": ref}
         t0 = time.perf_counter()
         pe, theta = 10.0, math.pi / 6
         track = _tracer_track(Path(tmp) / "u.nc", pe, VELOCITY_RUN[quick], kind="lattice",
                               spacing=sx, spacing_y=sy, theta=theta, table_grid=64)
         U, se = mean_velocity(track)
-        u = member_velocities(track)
         wall = time.perf_counter() - t0
     e = np.array([math.cos(theta), math.sin(theta)])
     exact = pe / lat.porosity * e
-    # along and across the flow member by member, so the standard errors hold the covariance
-    par, perp = u @ e, u @ _turn(e)
-    along, across = float(par.mean()), float(perp.mean())
-    se_along, se_across = (float(v.std(ddof=1) / math.sqrt(len(v))) for v in (par, perp))
+    along, across, se_along, se_across = velocity_components(track, theta)
     common = {"peclet": pe, "theta": theta, "cell": [sx, sy], "porosity": lat.porosity}
+    u_ref = float(exact @ e)
+    b_along, b_across = VELOCITY_BIAS[True][VELOCITY_BIAS_CASE]
+    src = "the square cell's bound at the same dt, Pe, Theta (validation.transport)"
     checks += [
-        compare("lattices.tracer.velocity.along", "U . e_Theta (D_0 / a)", along,
-                float(exact @ e), "Pe / eps (uniform density, stationary)", Z * se_along,
-                wall, mode="abs", stderr=se_along, **common),
-        compare("lattices.tracer.velocity.across", "U . e_Theta^perp (D_0 / a)", across, 0.0,
-                "0 (uniform density, stationary)", Z * se_across, wall, mode="abs",
-                stderr=se_across, **common)]
+        stat_compare("lattices.tracer.velocity.along", "U . e_Theta (D_0 / a)", along, u_ref,
+                     "Pe / eps (uniform density, stationary)", se_along, wall,
+                     bias_bound=b_along * u_ref, bias_source=src, **common),
+        stat_compare("lattices.tracer.velocity.across", "U . e_Theta^perp (D_0 / a)", across,
+                     0.0, "0 (uniform density, stationary)", se_across, wall, scale=u_ref,
+                     bias_bound=b_across * u_ref, bias_source=src, **common)]
     data["velocity"] = {"U": U, "stderr": se, "exact": exact}
     return checks
 
@@ -239,21 +259,23 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     names = ["D_xx", "D_yy", "D_xy"]
     idx = [(0, 0), (1, 1), (0, 1)]
     sim = [d["D"][i, j] for i, j in idx]
-    err = [Z * d["stderr"][i, j] for i, j in idx]
+    err = [Z * d["stderr"][i, j] for i, j in idx]  # the statistical part of the tolerance
     ref = [d["cell"][i, j] for i, j in idx]
     pos = np.arange(3)
     bx.errorbar(pos - 0.08, sim, yerr=err, fmt="o", color="C0", capsize=4,
-                label=f"tracers ({Z:g} standard errors)")
+                label=f"tracers ({Z:.2f} standard errors, family-wise)")
     bx.plot(pos + 0.08, ref, "s", color="C3", label="cell problem")
     bx.axhline(0.0, color="0.7", lw=0.8)
     bx.set_xticks(pos, names)
     bx.set(ylabel="D / D_0", title=f"(b) Pe = 0 in a {TRACER_CELL[0]:g} x {TRACER_CELL[1]:g} "
            "cell")
     bx.legend(loc="upper right")
+    s = c["summary"]
     return [save_figure(fig, outdir / "lattices.png",
                         "(a) Filaments (one colour per member: centre-of-mass path, shapes every "
-                        "4e-4 tau) carried at Theta = 1.2 through a rectangular "
-                        "lattice; no audited state has a node inside a pillar. (b) The tracers' dispersion tensor against Brenner's cell "
+                        "4e-4 tau) carried at Theta = 1.2 through a rectangular lattice; "
+                        f"{s['penetrating']} of {s['states']} audited states have a node inside "
+                        "a pillar. (b) The tracers' dispersion tensor against Brenner's cell "
                         "problem on the same rectangular cell.")]
 
 

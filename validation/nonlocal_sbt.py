@@ -57,7 +57,9 @@ from numpy.polynomial import legendre as leg
 
 from fiber import nonlocal_sbt as nl
 
+from . import seeds
 from .check import compare
+from .error_model import Z, stat_compare
 from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
@@ -66,13 +68,17 @@ SRC_LEG = "physics.md s.7: L[P_n] = -2 H_n P_n (Goetz 2000; Tornberg & Shelley 2
 SRC_BEAM = "references.md s.4: free beam (1 + 2/c) beta_n^4"
 SRC_SBT = "slender-body theory, physics.md s.2 and s.7 (straight rod)"
 #: The spectral rate: measured 0.5027 with an algebraic power -1.50 (8..28 nodes).
-EIGEN_TOL, SERIES_RHO, RATE_TOL = 1e-6, 0.5, 0.02
-BEAM_TOL, DEGREE_TOL = 1e-6, 1e-8
+#: The collocation's eigenvalues and the free beam's rates hold to round-off (the unit tests
+#: assert 1e-12 and 1e-9): tolerances a hundred times those, not 1e-6.
+EIGEN_TOL, SERIES_RHO, RATE_TOL = 1e-10, 0.5, 0.01
+BEAM_TOL, DEGREE_TOL = 1e-7, 1e-8
 ORDER_TOL = 0.3
 #: Chain rates against the spectral solve at 65 nodes (measured: 0.12 %, 0.20 %, 0.25 %; at 33:
 #: 0.48 %, 0.81 %, 1.0 %), and rod mobilities at 33 nodes (rotation measured 0.15 %; the
 #: translations are exact, the non-local part of the chain annihilating constants).
-CHAIN_RATE_TOL, ROD_TOL = 5e-3, 5e-3
+CHAIN_RATE_TOL, ROD_TOL = 5e-3, 3e-3
+#: The translations hold by construction (a regression check, not a validation): round-off.
+ROD_EXACT_TOL = 1e-10
 #: The chain operator's eigenvalues: P1 Galerkin for an operator of order 0 (its symbol grows
 #: as 2 ln n): h^4 up to a logarithm (measured 3.63 over 9..33 nodes, 3.7 to 65).
 RITZ_ORDER, RITZ_ORDER_TOL = 4.0, 0.5
@@ -89,10 +95,9 @@ EQ_NODES, EQ_LP, EQ_DT, EQ_SEED = 8, 1.0, 1e-4, 2026
 #: The regularised collocation against adaptive quadrature (measured 3.6e-15 on a degree-5
 #: polynomial); the hairpins' tilts (their arms cross: least eigenvalue without the
 #: regularisation -6.6 .. -1.7, with it 7.6 .. 9.4).
-REG_COLLOCATION_TOL = 1e-10
+REG_COLLOCATION_TOL = 1e-12
 FOLD_TILTS = (0.25, 0.3, 0.35, 0.4)
 EQ_RUN = {True: (48, 0.2), False: (256, 0.4)}
-Z_TOL = 3.0
 #: Equilibrium among pillars (the hard contact's dense step, ``hold`` scheme, no flow; full mode
 #: only: in quick mode it cost 59 s of the report's 10 minutes, 45 s of them compiling the dense
 #: contact loop, which the tests compile and check against the NumPy reference): the
@@ -249,8 +254,12 @@ def _chain_checks(quick: bool, data: dict) -> list:
            "rotation": (spin @ K @ spin, ell ** 3 / 12 / ell ** 4)}
     data["rod"] = {k: list(v) for k, v in rod.items()}
     for k, (v, r) in rod.items():
+        exact = k != "rotation"
+        src = (SRC_SBT + ("; holds by construction (the non-local part annihilates "
+                          "constants): a regression check at round-off" if exact else ""))
         checks.append(compare(f"nonlocal.rod.{k}", f"straight rod drag, {k} (scene units)", v, r,
-                              SRC_SBT, ROD_TOL, time.perf_counter() - t0, nodes=n, c=C))
+                              src, ROD_EXACT_TOL if exact else ROD_TOL,
+                              time.perf_counter() - t0, nodes=n, c=C))
     return checks
 
 
@@ -396,8 +405,10 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
                                                         (True, "rfd")):
         t0 = time.perf_counter()
         fil = Filament(nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, hydrodynamics="nonlocal")
-        q0 = st.equilibrium_states(members, EQ_NODES, 1.0, EQ_LP, np.random.default_rng(EQ_SEED))
-        stepper = NonlocalStepper(fil, EQ_DT, seed=EQ_SEED + 1, ito_drift=drift, drift=how)
+        q0 = st.equilibrium_states(members, EQ_NODES, 1.0, EQ_LP,
+                                   np.random.default_rng(seeds.seed(EQ_SEED)))
+        stepper = NonlocalStepper(fil, EQ_DT, seed=seeds.seed(EQ_SEED + 1), ito_drift=drift,
+                                  drift=how)
         q = run_states(stepper, q0, np.arange(members), round(t_end / EQ_DT),
                        max(1, round(2e-4 / EQ_DT))).q[:, 1:]
         wall = time.perf_counter() - t0
@@ -418,14 +429,16 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
                 "value": mean, "exact": exact, "stderr": se, "z": z,
                 "ess": float(vals.var() / se ** 2)}
             if drift and how == "forward":
-                checks.append(compare(f"{tag}.{name}.z", f"(<{name}> - exact discrete) / "
-                                      "stderr, non-local step", z, 0.0, "discrete Gibbs value "
-                                      "(fiber.statistics; independent of the mobility)", Z_TOL,
-                                      wall, mode="abs", nodes=EQ_NODES, lp_over_L=EQ_LP, c=C,
-                                      members=members, t_end=t_end, dt=EQ_DT, stderr=se))
+                checks.append(stat_compare(
+                    f"{tag}.{name}.z", f"<{name}> against the exact discrete Gibbs value, "
+                    "non-local step", mean, exact, "discrete Gibbs value (fiber.statistics; "
+                    "independent of the mobility)", se, wall, relative=True, bias_bound=0.0,
+                    bias_source="not yet measured in dt (open: the statistical-checks issue)",
+                    nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, members=members, t_end=t_end,
+                    dt=EQ_DT))
         if not drift:  # the drift is needed: without it the statistics fail by far
             checks.append(compare(f"{tag}.worst_z", "largest |z| without the Ito drift (must "
-                                  "exceed the pass band)", worst, Z_TOL, "the drift keeps "
+                                  "exceed the pass band)", worst, Z, "the drift keeps "
                                   "Gibbs exact; without it the check must be able to fail",
                                   0.0, wall, mode="lower"))
     data["equilibrium"] = rows
@@ -486,7 +499,13 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
                         "logarithm) and "
                         "its relaxation rates (second order, the local model's) against the "
                         "spectral references. Right: the non-local term slows bending "
-                        "relaxation by 30-42 % (modes 1-3); look for it in the dynamics.")]
+                        f"relaxation by {100 * (1 - (ref / loc).max()):.0f}-"
+                        f"{100 * (1 - (ref / loc).min()):.0f} % (modes 1-3, this run); look "
+                        "for it in the dynamics.")]
+
+
+#: Named cases (``postarray validate nonlocal --case pillars``).
+CASES = ("free", "pillars")
 
 
 @register("nonlocal", "Non-local slender-body operator: spectral reference, chain, positivity",
@@ -494,11 +513,19 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
           "spectral collocation, the chain's Galerkin operator and its convergence, rod "
           "mobilities, bending relaxation against a spectral solve, a positive definite "
           "mobility, and equilibrium free and (full mode) among pillars.", plot=plot,
-          quick_s=80)
-def run(quick: bool) -> Outcome:
+          cases=CASES, quick_s=80)
+def run(quick: bool, cases: list[str] | None = None) -> Outcome:
+    """Case ``free``: the operator and the free filament (quick and full); ``pillars``: the
+    equilibrium among pillars, in full mode or when asked for (the gate asks, as
+    ``nonlocal[pillars]``, for a non-local scene among pillars, fig11's)."""
     data: dict = {}
-    checks = (_spectral_checks(quick, data) + _chain_checks(quick, data)
-              + _rate_checks(quick, data) + _positivity_checks(quick, data)
-              + _dynamics_checks(quick, data) + _equilibrium_checks(quick, data)
-              + ([] if quick else _pillar_checks(data)))
+    chosen = cases or (["free"] if quick else list(CASES))
+    checks = []
+    if "free" in chosen:
+        checks += (_spectral_checks(quick, data) + _chain_checks(quick, data)
+                   + _rate_checks(quick, data) + _positivity_checks(quick, data)
+                   + _dynamics_checks(quick, data) + _equilibrium_checks(quick, data))
+    if "pillars" in chosen:
+        checks += _pillar_checks(data)
     return Outcome(checks, data)
+

@@ -13,6 +13,7 @@ overview of a report written earlier can be rebuilt from its summary alone.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 #: Keys of an overview row, in order (``summary.json``'s ``overview``).
@@ -47,12 +48,27 @@ def _fmt(v: Any) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+_EXCEPTION_LINE = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b:?")
+
+
+def error_reason(error: str) -> str:
+    """What a traceback says went wrong, in one line: its exception's message, and for a
+    multi-line message (the gate's :class:`~validation.gate.GateError`) its indented lines,
+    which name the failing validations and checks, instead of its closing advice."""
+    lines = [x.rstrip() for x in error.strip().splitlines() if x.strip()]
+    heads = [i for i, x in enumerate(lines) if _EXCEPTION_LINE.match(x)]
+    if not heads:
+        return lines[-1].strip() if lines else "error"
+    head, rest = lines[heads[-1]], lines[heads[-1] + 1:]
+    detail = [x.strip() for x in rest if x.startswith((" ", "\t"))]
+    return "; ".join(detail) if detail else head.strip()
+
+
 def reason(section: dict[str, Any]) -> str:
     """One line saying why a section failed ("" when it passed): its error's last line, or its
     worst failing check with value, reference, error and tolerance."""
     if section.get("error"):
-        lines = [x.strip() for x in section["error"].strip().splitlines() if x.strip()]
-        return f"raised: {lines[-1] if lines else 'error'}"
+        return f"raised: {error_reason(section['error'])}"
     failed = [c for c in section.get("checks", []) if not c.get("passed")]
     if not failed:
         return ""

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import seeds
 from .check import Check
 
 #: Modules imported to populate the registry (each calls :func:`register` at import).
@@ -98,12 +99,20 @@ def validations() -> dict[str, Validation]:
     return dict(_REGISTRY)
 
 
-def run_validation(name: str, quick: bool, cases: list[str] | None = None) -> Outcome:
-    """Run one validation (only ``cases`` of it, when given) and time it."""
+def run_validation(name: str, quick: bool, cases: list[str] | None = None,
+                   seed_offset: int = 0) -> Outcome:
+    """Run one validation (only ``cases`` of it, when given) and time it; ``seed_offset``: on
+    random streams independent of every other offset's (:mod:`validation.seeds`)."""
     table = validations()
     if name not in table:
         raise KeyError(f"unknown validation {name!r}; known: {', '.join(sorted(table))}")
     val = table[name]
+    with seeds.seed_offset(seed_offset):
+        return _timed(val, quick, cases)
+
+
+def _timed(val: Validation, quick: bool, cases: list[str] | None) -> Outcome:
+    name = val.name
     t0 = time.perf_counter()
     if cases:
         bad = [c for c in cases if c not in val.cases]

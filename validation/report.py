@@ -23,7 +23,9 @@ from typing import Any
 
 from flow.version import code_version
 
+from . import calibration
 from .check import _jsonable
+from .error_model import MDE_TARGET, family, is_statistical
 from .overview import overview
 from .registry import Figure, Outcome, run_validation, validations
 
@@ -163,6 +165,7 @@ def run_study_section(name: str, quick: bool, outdir: Path) -> Section:
         summary = run_study(study, outdir / name, quick, workers=0, progress=False,
                             runs=outdir / STUDY_RUNS)
         sec.table = summary.get("table") or [_point_row(p) for p in summary.get("points", [])]
+        sec.checks = study_checks(name, summary)
         captions = summary.get("captions", {})
         sec.figures = [Figure(outdir / name / f, captions.get(f, "")) for f in summary["figures"]]
     except Exception:  # noqa: BLE001 -- a broken study is reported, not fatal
@@ -170,6 +173,28 @@ def run_study_section(name: str, quick: bool, outdir: Path) -> Section:
         log.error("study %s raised:\n%s", name, sec.error)
     sec.wall_s = time.perf_counter() - t0
     return sec
+
+
+def study_checks(name: str, summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """A study passes on its own numbers, not because it ran: every point's dispersion fit
+    found a window that passed its plateau and linearity tests (a fit that fell back to the
+    last candidate says so in its note, and fails here)."""
+    from .check import compare
+
+    out = []
+    points = summary.get("points", [])
+    for k, p in points.items() if isinstance(points, dict) else enumerate(points):
+        if not isinstance(p, dict) or "fit_linear" not in p:
+            continue
+        label = (f"Theta {p['theta']:.4g}, mu_bar {p['mu_bar']:g}, lambda/a {p['spacing']:g}, "
+                 f"L/a {p['L_over_a']:g}")
+        tag = k if isinstance(k, str) else f"point{k}"
+        out.append(compare(f"{name}.{tag}.fit_window", f"dispersion fit window passed "
+                           f"its plateau and linearity tests (1/0): {label}",
+                           float(bool(p["fit_linear"])), 1.0, "transport.observables: the "
+                           "automatic window", 0.0, 0.0, mode="lower",
+                           fit_window=p.get("fit_window"), note=p.get("fit_note", "")).to_json())
+    return out
 
 
 def _point_row(p: dict[str, Any]) -> dict[str, Any]:
@@ -327,6 +352,7 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
                 "kind": s.kind}
                for s in sections]
     rows = overview(_jsonable(records))
+    stat = statistical_family(_jsonable(records), quick)
     summary = {
         "passed": all(s.passed for s in sections),
         "quick": quick,
@@ -335,9 +361,11 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "sections": records,
         "overview": rows,
+        "statistical_family": {k: stat[k] for k in ("count", "z", "false_alarm")},
+        "statistical_power": stat,
     }
     (outdir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-    (outdir / "index.html").write_text(_html(sections, rows, outdir, wall, quick))
+    (outdir / "index.html").write_text(_html(sections, rows, outdir, wall, quick, stat))
     return sections
 
 
@@ -408,6 +436,61 @@ def _margin_cell(m: float | None) -> str:
             f"<div class='bar'><div style='width:{width:.0f}%'></div></div></td>")
 
 
+def statistical_family(records: list[dict[str, Any]], quick: bool) -> dict[str, Any]:
+    """The validations' statistical checks as one family (:func:`validation.error_model.family`:
+    count, z, false-alarm probability, budget) and each check's power: its minimum detectable
+    error against :data:`validation.error_model.MDE_TARGET`."""
+    checks = [c for r in records if r.get("kind", "validation") == "validation"
+              for c in r.get("checks", []) if is_statistical(c)]
+    target = MDE_TARGET[bool(quick)]
+    power = [{"name": c["name"], "stderr": c["params"].get("stderr"),
+              "bias_bound": c["params"].get("bias_bound"),
+              "bias_source": c["params"].get("bias_source"),
+              "z": c["params"].get("z"),
+              "min_detectable_error": c["params"].get("min_detectable_error"),
+              "target": target} for c in checks]
+    for p in power:
+        mde = p["min_detectable_error"]
+        p["meets_target"] = mde is not None and mde <= target
+    return {**family(checks), "mde_target": target, "checks": power,
+            "meeting_target": sum(p["meets_target"] for p in power),
+            "calibration": calibration.load()}
+
+
+def _family_html(stat: dict[str, Any]) -> list[str]:
+    """The statistical family's line and its power table (folded)."""
+    ok = stat["false_alarm"] <= stat["target"]
+    line = (f"<p id='statistical-family' class='{'pass' if ok else 'fail'}'>Statistical family: "
+            f"{stat['count']} checks at z = {stat['z']:.3f} (Sidak over a budget of "
+            f"{stat['budget']}); probability that a correct code fails one by chance "
+            f"{stat['false_alarm']:.2g} (target at most {stat['target']:.0e}). Power: "
+            f"{stat['meeting_target']} of {stat['count']} checks detect a "
+            f"{100 * stat['mde_target']:g} % error with 90 % probability.</p>")
+    cal = stat.get("calibration")
+    if cal is None:
+        line += ("<p class='note'>Calibration over independent seeds: not run for this code "
+                 "version (<code>postarray calibrate NAME ...</code>).</p>")
+    else:
+        ks = cal["ks"]
+        line += (f"<p class='{'pass' if cal['passed'] else 'fail'}'>Calibration over "
+                 f"{cal['offsets']} independent seed offsets ({', '.join(cal['validations'])}): "
+                 f"{cal['checks']} statistical checks, {cal['false_failures']} false failures; "
+                 f"pooled z against N(0, 1): KS p = {ks['p']:.3g} (n = {ks['n']}, must exceed "
+                 f"{ks['p_min']}).</p>")
+    cols = ("name", "stderr", "bias_bound", "z", "min_detectable_error", "meets_target",
+            "bias_source")
+    rows = ["<details><summary>minimum detectable error of every statistical check</summary>"
+            "<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>"]
+    for p in sorted(stat["checks"], key=lambda p: -(p["min_detectable_error"] or math.inf)):
+        rows.append("<tr>" + "".join(
+            f"<td class='{'pass' if p[c] else 'fail'}'>{'yes' if p[c] else 'no'}</td>"
+            if c == "meets_target" else f"<td>{_fmt(p[c])}</td>" for c in cols) + "</tr>")
+    rows.append("</table><p class='note'>minimum detectable error: the smallest relative "
+                "deviation a check flags with 90 % probability, ((z + 1.28) stderr + 2 bias "
+                "bound) / scale (validation.error_model).</p></details>")
+    return [line, *rows]
+
+
 def _overview_html(rows: list[dict[str, Any]], wall: float, quick: bool) -> list[str]:
     """The overview table (:func:`validation.overview.overview`) and a line above it."""
     n_checks = sum(r["checks"] for r in rows)
@@ -444,10 +527,10 @@ def _overview_html(rows: list[dict[str, Any]], wall: float, quick: bool) -> list
 
 
 def _html(sections: list[Section], rows: list[dict[str, Any]], outdir: Path, wall: float,
-          quick: bool) -> str:
+          quick: bool, stat: dict[str, Any]) -> str:
     parts = [("<!doctype html><html><head><meta charset='utf-8'><title>postarray report</title>"
               f"<style>{_CSS}</style></head><body><h1>postarray validation report</h1>"),
-             *_overview_html(rows, wall, quick)]
+             *_overview_html(rows, wall, quick), *_family_html(stat)]
     by_name = {r["name"]: r for r in rows}
     headings = {"benchmark": "Benchmarks", "study": f"Lattice studies ({'quick' if quick else 'full'})"}
     kind = "validation"

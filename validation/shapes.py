@@ -103,6 +103,25 @@ CASE_NAMES = ("circle", "ellipse", "ellipse_turned", "rounded_square", "rounded_
               "triangle", "triangle_rounded", "quadrilateral", "teardrop", "dshape")
 
 
+#: The case that runs a pillar kind's code path (turned and rounded variants by their flag).
+_CASE_OF_KIND = {"circle": "circle", "ellipse": "ellipse", "rounded_square": "rounded_square",
+                 "regular_polygon": "triangle", "polygon": "quadrilateral",
+                 "polyline": "teardrop", "geo": "dshape"}
+
+
+def case_for(obstacle) -> str | None:
+    """The case of this validation that runs ``obstacle``'s code path (its kind; a turned
+    ellipse or square and a rounded polygon their own case); None for a kind it has no case
+    of (a shape registered by a user: its FEM table is checked by the shapes study's own
+    tables only)."""
+    case = _CASE_OF_KIND.get(obstacle.kind)
+    if case in ("ellipse", "rounded_square") and getattr(obstacle, "angle", 0.0):
+        return f"{case}_turned"
+    if case == "triangle" and getattr(obstacle, "rounding", 0.0):
+        return "triangle_rounded"
+    return case
+
+
 def lattice_of(ob: dict) -> Lattice:
     p = {k: v for k, v in ob.items() if k not in ("shape", "spacing")}
     return Lattice(float(ob["spacing"]), make_shape(ob["shape"], **p))
@@ -306,4 +325,4 @@ register("shapes", "Pillars of any shape: FEM flow tables, contact, equilibrium"
          plot=plot, cases=CASE_NAMES, quick_s=25.0)(
     lambda quick, cases=None: run_shapes(quick, cases))
 
-__all__ = ["CASE_NAMES", "cases", "contact_checks", "lattice_of", "run_shapes", "table_checks"]
+__all__ = ["CASE_NAMES", "QUICK_CASES", "case_for", "cases", "contact_checks", "lattice_of", "run_shapes", "table_checks"]

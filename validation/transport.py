@@ -2,31 +2,36 @@
 answers exist (physics.md section 6, references.md section 2).
 
 - **Pure diffusion** among reflecting circular pillars: ``D_eff / D_0 = sigma* / eps`` (the
-  references.md table) at ``c = 0.1, 0.2, 0.4, 0.6`` (quick: 0.1 and 0.6) within 1 %, the 95 %
-  CI half-width (bootstrap over members) below 0.5 %. ``D_eff`` is the mean of ``D_xx`` and
-  ``D_yy`` from the time-averaged MSD on the automatic window. The step is chosen per ``c``
-  so that the measured bias of the reflection scheme is a fraction of the tolerance (the bias
-  grows with the wall area per fluid area: measured +2.1 % at ``c = 0.1, dt = 1e-2`` and +2.6 %
-  at ``c = 0.6, dt = 1e-3``).
+  references.md table) at ``c = 0.1, 0.2, 0.4, 0.6`` (quick: 0.1 and 0.6) within the
+  family-wise tolerance ``z se + b`` (:mod:`validation.error_model`; ``se`` bootstrap over
+  members, ``b = K dt`` the reflection's measured bias, :data:`BIAS_K`), the 95 % CI
+  half-width below 0.5 % (quick 1 %), and the fit window's plateau and linearity tests passed.
+  ``D_eff`` is the mean of ``D_xx`` and ``D_yy`` from the time-averaged MSD on the automatic
+  window. The step is chosen per ``c`` so that the measured bias of the reflection scheme is a
+  fraction of the tolerance (the bias grows with the wall area per fluid area: measured +2.1 %
+  at ``c = 0.1, dt = 1e-2`` and +2.6 % at ``c = 0.6, dt = 1e-3``).
 - **Observed order of the bias in** ``dt`` at ``c = 0.6`` (three steps a factor 2 apart,
   bias against the exact value): reflection of the overshoot has weak order 1 (Bossy, Gobet &
   Talay 2004), within 0.25; full mode also the projection onto the wall, order 1/2 (Asmussen,
   Glynn & Pitman 1995), within 0.15.
 - **Mean velocity with flow** (the tabulated BEM flow at ``lambda/a = 1.2``): the uniform
   density is stationary, so ``U = Pe e_Theta / eps`` exactly; along and across the flow within
-  3 standard errors at ``Pe = 10, 100`` and ``Theta = 0, pi/6``, with a standard error below 1 %
-  of ``|U|`` so the comparison has teeth.
+  ``z se + b`` at ``Pe = 10, 100`` and ``Theta = 0, pi/6``. The standard errors project each
+  member's velocity first (:func:`transport.observables.velocity_components`: the covariance of
+  its components is in them). ``b`` is the reflection's bias measured by
+  :mod:`validation.transport_bias` (:data:`VELOCITY_BIAS`; full mode measures it again). A
+  standard error below 1 % of ``|U|`` keeps the comparison's teeth.
 - **Dispersion with flow** against Brenner's cell problem (:mod:`transport.cell_problem`,
   finite elements on the suite's periodic mesh with the FEM Stokes flow: independent of every
   trajectory and of the BEM table): ``D_xx, D_yy, D_xy`` at ``Pe = 1, 10`` (full: also 100) and
-  ``Theta = 0, pi/6`` within a 95 % family-wise CI (Sidak over all compared components, so the
-  family, not each component, has 95 % coverage), with the relative CI half-width of ``D_max``
-  below 8 %; the cell problem's own convergence in ``h`` (observed order, fourth for P2) and
-  its ``Pe = 0`` limit against the references.md table.
+  ``Theta = 0, pi/6`` within ``z se + b`` (``b``: the reflection's bias of the dispersion,
+  :data:`DISPERSION_BIAS`), with the relative CI half-width of ``D_max`` below 8 % and the fit
+  window's tests passed; the cell problem's own convergence in ``h`` (observed order, fourth
+  for P2) and its ``Pe = 0`` limit against the references.md table.
 - **The filament pipeline on a known case**: a Brownian filament among the pillars without
   flow (hard contact, Gibbs start) has a short-time COM diffusivity equal to the free
   filament's, ``kT tr(C J R^-1 J^T C^T) / 2`` from the mobility of the discrete model, within
-  3 standard errors.
+  the family-wise tolerance.
 """
 from __future__ import annotations
 
@@ -41,16 +46,23 @@ from fiber.output import run_to_file
 from fiber.run import scene_from_dict
 from flow.lattice import Lattice
 from transport import cell_problem as cp
-from transport.observables import Track, fit_dispersion, load_track, mean_velocity
+from transport.observables import (
+    Track,
+    fit_dispersion,
+    load_track,
+    mean_velocity,
+    velocity_components,
+)
 
+from . import seeds
 from .check import compare
+from .error_model import Z, stat_compare
 from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
 
 #: references.md section 2: ``D_eff / D_0`` of point tracers among insulating cylinders.
 D_EFF_TABLE = {0.1: 0.9090852922, 0.2: 0.8331633472, 0.4: 0.7089187111, 0.6: 0.5757948642}
 SRC_DEFF = "references.md s2: sigma*/eps (Rayleigh with Perrins, McKenzie & McPhedran 1979)"
-DEFF_TOL = 0.01
 #: CI half-width bound of D_eff: the acceptance's 0.5 % in full mode; quick mode runs a third
 #: of the samples and asserts the resolution it has (1 %).
 DEFF_CI_TOL = {False: 0.005, True: 0.01}
@@ -86,8 +98,27 @@ VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
 DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                    False: {1.0: (2.5e-4, 256, 128.0), 10.0: (2.5e-4, 256, 128.0),
                            100.0: (2.5e-5, 512, 64.0)}}
-VELOCITY_Z, VELOCITY_PRECISION = 3.0, 0.01
-FAMILY_COVERAGE, DMAX_CI_TOL = 0.95, 0.08
+VELOCITY_PRECISION, DMAX_CI_TOL = 0.01, 0.08
+#: Bias bounds of the mean velocity (along, across), relative to |U|, per case (Pe, Theta
+#: tag): :mod:`validation.transport_bias` at dt, dt/2, dt/4, dt/8 over 8 seeds of the quick run
+#: each (``python -m validation.transport_bias``, 2026-12-24, 18 min on 2 cores), |k dt| +
+#: 2 se(k dt) with k the weighted slope through the origin. Measured bias at dt (% of U),
+#: along / across: Pe 10, 0: -0.165 +- 0.092 / -0.006 +- 0.025; Pe 10, pi/6: -0.071 +- 0.037
+#: / -0.029 +- 0.051; Pe 100, 0: +0.18 +- 0.19 / -0.004 +- 0.008; Pe 100, pi/6: -0.021 +- 0.031
+#: / -0.047 +- 0.023 (none resolved beyond 2 se; the along value at Pe 10, 0 agrees with the
+#: -0.22 % of 512 x 100 runs). Spread of the per-seed z at dt, bias removed: 1.01, 0.62, 0.56,
+#: 1.09, 0.64, 0.85, 0.95, 1.14 (each +- 0.27): the standard errors are right. Full mode steps
+#: at the same dt and measures the sequence again (:func:`velocity_bias_checks`).
+VELOCITY_BIAS = {True: {(10.0, "0"): (0.0035, 0.00056), (10.0, "pi6"): (0.0015, 0.0013),
+                        (100.0, "0"): (0.0056, 0.00019), (100.0, "pi6"): (0.00084, 0.00094)}}
+VELOCITY_BIAS[False] = VELOCITY_BIAS[True]
+VELOCITY_BIAS_SOURCE = ("reflection's O(dt) bias, measured at dt, dt/2, dt/4, dt/8 over 8 seeds "
+                        "(validation.transport_bias; |k dt| + 2 se)")
+#: Bias bound of the dispersion components relative to max D_ii, by dt: +2 % of D_yy at
+#: dt = 1e-3 (measured, Pe = 1 and 10, see the run constants above), first order in dt.
+DISPERSION_BIAS = {1e-3: 0.02, 2.5e-4: 0.005, 2.5e-5: 0.0005}
+DISPERSION_BIAS_SOURCE = ("reflection's O(dt) bias: +2 % of D_yy at dt = 1e-3 (measured), "
+                          "scaled linearly in dt")
 #: Cell problem: the h of the compared values and the convergence sequence.
 CELL_H = {True: 0.07, False: 0.05}
 #: Mesh sizes of the order fit, against h = 0.025 (quick) or 0.02 (full); measured 4.41.
@@ -100,7 +131,6 @@ SEED = 2026
 #: (:func:`fiber.reference.com_mobility_reference`) averaged over the same states.
 FILAMENT = {"L_over_a": 0.7, "lp_over_L": 20.0, "nodes": 16, "initial": "equilibrium"}
 FILAMENT_RUN = {True: (1e-6, 2048, 400), False: (1e-6, 4096, 400)}  # dt (tau), members, steps
-FILAMENT_Z = 3.0
 #: Lags (steps) of the fitted short-time slope. Not one step: grid-scale modes that relax
 #: within a step are redrawn by the implicit step each time (fiber.integrate) and add a
 #: constant to the MSD at every lag; their coupling to the COM made the one-step MSD / 2 dt
@@ -124,10 +154,14 @@ def _run(d: dict, tmp: Path, name: str) -> tuple[Track, float]:
     return load_track(path), time.perf_counter() - t0
 
 
-def _tracer(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto", save_dt=0.02):
+def tracer_scene(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto",
+                 save_dt=0.02, seed=SEED) -> dict:
+    """The scene dict of a tracer run among circular pillars (in the lattice flow when
+    ``peclet > 0``); ``seed`` is taken through :func:`validation.seeds.seed`."""
     every = max(1, round(save_dt / dt))
     d = {"tracer": {"peclet": peclet},
-         "integrator": {"dt": dt, "t_end": t_end, "save_every": every, "seed": SEED},
+         "integrator": {"dt": float(dt), "t_end": float(t_end), "save_every": every,
+                        "seed": seeds.seed(seed)},
          "ensemble": {"size": members}}
     if peclet > 0:
         d["flow"] = {"kind": "lattice", "spacing": spacing, "theta": theta}
@@ -142,12 +176,15 @@ def _isotropic(fit) -> tuple[float, float]:
     return 0.5 * (fit.D[0, 0] + fit.D[1, 1]), fit.half_trace_stderr
 
 
-def _diffusion_checks(quick: bool, tmp: Path, data: dict) -> list:
+def diffusion_checks(quick: bool, tmp: Path, areas: tuple[float, ...] | None = None
+                     ) -> tuple[list, list]:
+    """The pure-diffusion checks (D_eff and its CI) and their rows, at area fractions
+    ``areas`` (default: 0.1 and 0.6 quick, every tabulated one full)."""
     checks, rows = [], []
-    for c in ((0.1, 0.6) if quick else tuple(DIFFUSION_RUNS)):
+    for c in areas or ((0.1, 0.6) if quick else tuple(DIFFUSION_RUNS)):
         dt, m, t_end = DIFFUSION_RUNS[c]
         t_end = t_end / 3 if quick else t_end  # quick: a third of the samples
-        track, wall = _run(_tracer(_spacing(c), dt, m, t_end), tmp, f"diff{c}")
+        track, wall = _run(tracer_scene(_spacing(c), dt, m, t_end), tmp, f"diff{c}")
         start = DIFFUSION_RELAXATIONS * _spacing(c) ** 2 / (4 * math.pi**2)
         fit = fit_dispersion(track, min_start=start)
         d, se = _isotropic(fit)
@@ -155,17 +192,21 @@ def _diffusion_checks(quick: bool, tmp: Path, data: dict) -> list:
         common = {"c": c, "spacing": _spacing(c), "dt": dt, "members": m, "duration": t_end,
                       "stderr": se, "ci_half_width": 1.96 * se, "fit_window": fit.window,
                       "linearity_z": fit.linearity_z, "D": fit.D}
-        checks.append(compare(f"transport.diffusion.c{c:g}", "D_eff / D_0 of point tracers "
-                              "among reflecting pillars (no flow)", d, ref, SRC_DEFF, DEFF_TOL,
-                              wall, **common))
+        checks.append(main := stat_compare(
+            f"transport.diffusion.c{c:g}", "D_eff / D_0 of point tracers among reflecting "
+            "pillars (no flow)", d, ref, SRC_DEFF, se, wall, relative=True,
+            bias_bound=BIAS_K[c] * dt * ref, bias_source=f"reflection's O(dt) bias K dt, K = "
+            f"{BIAS_K[c]:g} (BIAS_K, measured over 256 members; the order check reruns it)",
+            **{k: v for k, v in common.items() if k != "stderr"}))
+        checks.append(window_check(f"transport.diffusion.c{c:g}.window", fit, wall))
         checks.append(compare(f"transport.diffusion.c{c:g}.ci", "95 % CI half-width of D_eff "
                               "over D_eff (bootstrap over members)", 1.96 * se / ref,
                               DEFF_CI_TOL[quick], "acceptance: CI half-width below 0.5 % "
                               "(quick: 1 %)", 0.0, 0.0, mode="upper",
                               **common))
-        rows.append({"c": c, "value": d, "stderr": se, "reference": ref})
-    data["diffusion"] = rows
-    return checks
+        rows.append({"c": c, "value": d, "stderr": se, "reference": ref,
+                     "tolerance": main.tolerance})
+    return checks, rows
 
 
 def _order_checks(quick: bool, tmp: Path, data: dict) -> list:
@@ -175,7 +216,7 @@ def _order_checks(quick: bool, tmp: Path, data: dict) -> list:
         t0 = time.perf_counter()
         bias, err = [], []
         for dt in ORDER_DTS:
-            track, _ = _run(_tracer(_spacing(ORDER_C), dt, *ORDER_RUN, scheme=scheme), tmp,
+            track, _ = _run(tracer_scene(_spacing(ORDER_C), dt, *ORDER_RUN, scheme=scheme), tmp,
                             f"order-{scheme}-{dt}")
             start = DIFFUSION_RELAXATIONS * _spacing(ORDER_C) ** 2 / (4 * math.pi**2)
             d, se = _isotropic(fit_dispersion(track, min_start=start))
@@ -200,15 +241,87 @@ def _order_checks(quick: bool, tmp: Path, data: dict) -> list:
     return checks
 
 
-def _sidak_z(n: int, coverage: float = FAMILY_COVERAGE) -> float:
-    from scipy.stats import norm
+def _flow_track(runs: dict, tmp: Path, pe: float, th: float, run: tuple) -> tuple:
+    """The tracer run ``(dt, members, t_end)`` at ``(Pe, Theta)``, once per validation run
+    (``runs``: the memo; the velocity and dispersion checks share a run where they coincide)."""
+    key = (pe, th, *run)
+    if key not in runs:
+        dt, m, t_end = run
+        track, wall = _run(tracer_scene(FLOW_SPACING, dt, m, t_end, pe, th, save_dt=0.01), tmp,
+                           f"flow-{pe}-{th:.3f}-{dt}-{t_end}")
+        runs[key] = (track, wall, dt, m, t_end)
+    return runs[key]
 
-    return float(norm.ppf(0.5 + 0.5 * coverage ** (1.0 / n)))
+
+def velocity_checks(quick: bool, tmp: Path, runs: dict | None = None,
+                    cases: list[tuple[float, float]] | None = None) -> tuple[list, list]:
+    """The mean-velocity checks (along, across, precision) and their rows, for ``cases``
+    ``(Pe, Theta)`` (default every one of :data:`VELOCITY_PE` x :data:`THETAS`)."""
+    eps = Lattice(FLOW_SPACING).porosity
+    runs = {} if runs is None else runs
+    checks, rows = [], []
+    for pe, th in cases or [(pe, th) for pe in VELOCITY_PE for th in THETAS]:
+        track, wall, dt, m, t_end = _flow_track(runs, tmp, pe, th, VELOCITY_RUNS[quick][pe])
+        U, se = mean_velocity(track)
+        e = np.array([math.cos(th), math.sin(th)])
+        ref = pe / eps
+        par, perp, se_par, se_perp = velocity_components(track, th)
+        tag = f"pe{pe:g}.theta{_theta_tag(th)}"
+        common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
+                  "mean_velocity": U, "porosity": eps}
+        src = "exact: the uniform density is stationary, U = Pe e_Theta / eps"
+        bias = VELOCITY_BIAS[quick][(pe, _theta_tag(th))]
+        checks.append(stat_compare(
+            f"transport.velocity.{tag}.along", "mean velocity along e_Theta (D0/a)", par,
+            ref, src, se_par, wall, relative=True, bias_bound=bias[0] * ref,
+            bias_source=VELOCITY_BIAS_SOURCE, **common))
+        checks.append(stat_compare(
+            f"transport.velocity.{tag}.across", "mean velocity across e_Theta (D0/a)", perp,
+            0.0, src, se_perp, 0.0, scale=ref, bias_bound=bias[1] * ref,
+            bias_source=VELOCITY_BIAS_SOURCE, **common))
+        checks.append(compare(f"transport.velocity.{tag}.precision", "standard error of "
+                              "the mean velocity over |U|", se_par / ref, VELOCITY_PRECISION,
+                              "acceptance: a comparison with teeth", 0.0, 0.0, mode="upper",
+                              **common))
+        rows.append({"peclet": pe, "theta": th, "U": U.tolist(), "stderr": se.tolist(),
+                     "reference": (ref * e).tolist()})
+    return checks, rows
+
+
+def velocity_bias_checks(data: dict) -> list:
+    """Full mode: the mean velocity's bias sequence (:mod:`validation.transport_bias`, the
+    quick runs at dt .. dt/8 over 8 seeds) measured again; the bias at the checks' ``dt``
+    must lie within the bound they use, to within the family-wise z of its own error."""
+    from .transport_bias import velocity_sequence
+
+    eps = Lattice(FLOW_SPACING).porosity
+    checks, rows = [], []
+    for pe in VELOCITY_PE:
+        for th in THETAS:
+            dt, m, t_end = VELOCITY_RUNS[True][pe]
+            t0 = time.perf_counter()
+            seq = velocity_sequence(
+                lambda h, s, pe=pe, th=th, m=m, t_end=t_end: tracer_scene(
+                    FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01, seed=s), pe, th, dt, eps)
+            rows.append(seq)
+            ref = pe / eps
+            for k, comp in enumerate(("along", "across")):
+                c = seq[comp]
+                bound = VELOCITY_BIAS[False][(pe, _theta_tag(th))][k] * ref
+                checks.append(compare(
+                    f"transport.velocity.pe{pe:g}.theta{_theta_tag(th)}.{comp}.bias",
+                    f"measured bias of the mean velocity {comp} e_Theta at dt, minus the "
+                    "bound the checks use (D0/a)", abs(c["bias_at_dt"]) - bound, 0.0,
+                    "the bias sequence at dt .. dt/8 (validation.transport_bias)",
+                    Z * c["slope_stderr"] * dt, time.perf_counter() - t0, mode="upper",
+                    bias_at_dt=c["bias_at_dt"], bound=bound, slope=c["slope"],
+                    slope_stderr=c["slope_stderr"], z_spread=c["z_spread"]))
+    data["velocity_bias"] = rows
+    return checks
 
 
 def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
     lattice = Lattice(FLOW_SPACING)
-    eps = lattice.porosity
     disp_pes = DISPERSION_PE_QUICK if quick else DISPERSION_PE_FULL
     t0 = time.perf_counter()
     h = CELL_H[quick]
@@ -216,59 +329,29 @@ def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
     cell = {(pe, th): cp.solve_cell_problem(lattice, pe, th, h, flow=flow)
             for pe in disp_pes for th in THETAS}
     cell_wall = time.perf_counter() - t0
-    runs = {}
-    plan = {(pe, th, VELOCITY_RUNS[quick][pe]) for pe in VELOCITY_PE for th in THETAS} | {
-        (pe, th, DISPERSION_RUNS[quick][pe]) for pe in disp_pes for th in THETAS}
-    for pe, th, (dt, m, t_end) in sorted(plan):
-        track, wall = _run(_tracer(FLOW_SPACING, dt, m, t_end, pe, th, save_dt=0.01), tmp,
-                           f"flow-{pe}-{th:.3f}-{dt}")
-        runs[(pe, th, dt, m, t_end)] = (track, wall, dt, m, t_end)
-    checks = []
-    rows = []
-    for pe in VELOCITY_PE:
-        for th in THETAS:
-            track, wall, dt, m, t_end = runs[(pe, th, *VELOCITY_RUNS[quick][pe])]
-            U, se = mean_velocity(track)
-            e = np.array([math.cos(th), math.sin(th)])
-            n = np.array([-e[1], e[0]])
-            ref = pe / eps
-            par, perp = float(U @ e), float(U @ n)
-            se_par, se_perp = float(math.sqrt(se**2 @ e**2)), float(math.sqrt(se**2 @ n**2))
-            tag = f"pe{pe:g}.theta{_theta_tag(th)}"
-            common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
-                          "mean_velocity": U, "stderr": se, "porosity": eps}
-            src = "exact: the uniform density is stationary, U = Pe e_Theta / eps"
-            checks.append(compare(f"transport.velocity.{tag}.along", "mean velocity along "
-                                  "e_Theta (D0/a)", par, ref, src, VELOCITY_Z * se_par / ref,
-                                  wall, stderr_along=se_par, z=(par - ref) / se_par, **common))
-            checks.append(compare(f"transport.velocity.{tag}.across", "mean velocity across "
-                                  "e_Theta (D0/a)", perp, 0.0, src, VELOCITY_Z * se_perp, 0.0,
-                                  mode="abs", stderr_across=se_perp, z=perp / se_perp, **common))
-            checks.append(compare(f"transport.velocity.{tag}.precision", "standard error of "
-                                  "the mean velocity over |U|", se_par / ref, VELOCITY_PRECISION,
-                                  "acceptance: a comparison with teeth", 0.0, 0.0, mode="upper",
-                                  **common))
-            rows.append({"peclet": pe, "theta": th, "U": U.tolist(), "stderr": se.tolist(),
-                         "reference": (ref * e).tolist()})
+    runs: dict = {}
+    checks, rows = velocity_checks(quick, tmp, runs)
     data["velocity"] = rows
-    n_comp = 3 * len(disp_pes) * len(THETAS)
-    z = _sidak_z(n_comp)
+    z = Z
     table = []
     for pe in disp_pes:
         for th in THETAS:
-            track, wall, dt, m, t_end = runs[(pe, th, *DISPERSION_RUNS[quick][pe])]
+            track, wall, dt, m, t_end = _flow_track(runs, tmp, pe, th,
+                                                    DISPERSION_RUNS[quick][pe])
             fit = fit_dispersion(track, min_start=MIN_START)
             ref = cell[(pe, th)]
             tag = f"pe{pe:g}.theta{_theta_tag(th)}"
             common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
-                          "fit_window": fit.window, "linearity_z": fit.linearity_z, "family_z": z, "min_start": MIN_START,
-                          "family_size": n_comp, "cell_h": h, "cell_dofs": ref.dofs}
+                      "fit_window": fit.window, "linearity_z": fit.linearity_z,
+                      "min_start": MIN_START, "cell_h": h, "cell_dofs": ref.dofs}
+            scale = max(abs(ref.dispersion[0, 0]), abs(ref.dispersion[1, 1]))
             for comp, (i, j) in (("xx", (0, 0)), ("yy", (1, 1)), ("xy", (0, 1))):
-                checks.append(compare(
+                checks.append(stat_compare(
                     f"transport.cell.{tag}.{comp}", f"tracer dispersion D_{comp} / D_0",
-                    fit.D[i, j], ref.dispersion[i, j], SRC_CELL, z * fit.stderr[i, j], wall,
-                    mode="abs", stderr=fit.stderr[i, j],
-                    z=(fit.D[i, j] - ref.dispersion[i, j]) / fit.stderr[i, j], **common))
+                    fit.D[i, j], ref.dispersion[i, j], SRC_CELL, fit.stderr[i, j], wall,
+                    scale=scale, bias_bound=DISPERSION_BIAS[dt] * scale,
+                    bias_source=DISPERSION_BIAS_SOURCE, **common))
+            checks.append(window_check(f"transport.cell.{tag}.window", fit, wall))
             dmax_ref, _ = cp.d_max(ref.dispersion)
             checks.append(compare(f"transport.cell.{tag}.precision", "95 % CI half-width of "
                                   "D_max over D_max", 1.96 * fit.d_max_stderr / fit.d_max,
@@ -285,6 +368,15 @@ def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
     data["family_z"] = z
     data["cell_wall_s"] = cell_wall
     return checks
+
+
+def window_check(name: str, fit, wall: float):
+    """The fit's window passed the plateau and linearity tests (1), or no candidate did and
+    the fit fell back to the last one (0: fails; :class:`transport.observables.DispersionFit`)."""
+    return compare(name, "a fit window passed the plateau and linearity tests (1/0)",
+                   float(fit.linear), 1.0, "transport.observables: the automatic window (a "
+                   "fit on the last candidate, when none passes, is not a measurement)", 0.0,
+                   wall, mode="lower", fit_window=fit.window, linearity_z=fit.linearity_z)
 
 
 def _theta_tag(th: float) -> str:
@@ -330,7 +422,7 @@ def _filament_check(quick: bool, tmp: Path, data: dict) -> list:
     dt, m, steps = FILAMENT_RUN[quick]
     d = {"filament": FILAMENT, "obstacles": {"spacing": FLOW_SPACING},
          "integrator": {"dt": dt, "t_end": steps * dt, "save_every": 1,
-                        "shape_every": steps, "seed": SEED},  # node shapes: first, last
+                        "shape_every": steps, "seed": seeds.seed(SEED)},  # node shapes: first, last
          "ensemble": {"size": m}}
     fil = Filament(**{k: v for k, v in FILAMENT.items()})
     track, wall = _run(d, tmp, "filament")
@@ -344,13 +436,14 @@ def _filament_check(quick: bool, tmp: Path, data: dict) -> list:
     ref = float(fil.kT * mob.mean())
     ref_se = float(fil.kT * mob.mean(axis=1).std(ddof=1) / math.sqrt(len(mob)))
     se_all = math.hypot(se, ref_se)
-    return [compare("transport.filament.short_time_com", "short-time COM diffusivity "
-                    "(a^2/tau) of a Brownian filament among pillars, no flow", value, ref,
-                    "kT x the free filament's COM mobility C J (J^T K J)^-1 J^T C^T "
-                    "(local slender-body drag, physics.md s.3), averaged over the states",
-                    FILAMENT_Z * se_all / ref, wall + time.perf_counter() - t0,
-                    stderr=se_all, value_stderr=se, reference_stderr=ref_se,
-                    z=(value - ref) / se_all, dt=dt, members=m, steps=steps,
+    return [stat_compare("transport.filament.short_time_com", "short-time COM diffusivity "
+                         "(a^2/tau) of a Brownian filament among pillars, no flow", value, ref,
+                         "kT x the free filament's COM mobility C J (J^T K J)^-1 J^T C^T "
+                         "(local slender-body drag, physics.md s.3), averaged over the states",
+                         se_all, wall + time.perf_counter() - t0, relative=True,
+                         bias_bound=0.0, bias_source="not yet measured in dt (open: the "
+                         "statistical-checks issue)", value_stderr=se, reference_stderr=ref_se,
+                         dt=dt, members=m, steps=steps,
                     reference_states=int(mob.size), **FILAMENT,
                     fit_window=fit.window, linearity_z=fit.linearity_z,
                     spacing=FLOW_SPACING)]
@@ -365,10 +458,10 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     rows = d.get("diffusion", [])
     cs = np.array([r["c"] for r in rows])
     rel = np.array([100 * (r["value"] / r["reference"] - 1) for r in rows])
-    ci = np.array([100 * 1.96 * r["stderr"] / r["reference"] for r in rows])
-    ax.axhspan(-100 * DEFF_TOL, 100 * DEFF_TOL, color="0.9", label="tolerance (1 %)")
+    tol = np.array([100 * r["tolerance"] for r in rows])
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.errorbar(cs, rel, yerr=ci, fmt="o", capsize=3, label="tracers (95 % CI)")
+    ax.errorbar(cs, rel, yerr=tol, fmt="o", capsize=3,
+                label="tracers; bars: tolerance z se + bias bound")
     ax.set_xlabel("area fraction c")
     ax.set_ylabel(r"$D_{eff}$ / references.md $-$ 1  [%]")
     ax.set_xlim(0.0, 0.7)
@@ -385,15 +478,16 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     ax.legend(fontsize=8)
     ax.set_title(f"bias in dt at c = {ORDER_C} (95 % CI)", fontsize=9)
     figs.append(save_figure(fig, outdir / "transport_diffusion.png",
-                            "Left: tracer D_eff/D_0 relative to the references.md table, with "
-                            "95 % CIs (bootstrap over members); every point should lie in the "
-                            "grey 1 % tolerance band. Right: the bias in dt at c = 0.6, slope 1 "
+                            "Left: tracer D_eff/D_0 relative to the references.md table; the "
+                            "bars are each check's tolerance (family-wise z times the bootstrap "
+                            "standard error, plus the bias bound): every bar should cross zero. "
+                            "Right: the bias in dt at c = 0.6, slope 1 "
                             "for reflection and 1/2 for projection."))
     table = d.get("dispersion", [])
     if table:
         fig, ax = plt.subplots(figsize=(11, 3.8))
         labels, x = [], 0
-        z_fw = d.get("family_z", 3.0)
+        z_fw = d.get("family_z", Z)
         for r in table:
             scale = max(abs(r["cell"][0][0]), abs(r["cell"][1][1]))
             for k, (comp, (i, j)) in enumerate((("xx", (0, 0)), ("yy", (1, 1)),
@@ -409,7 +503,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         ax.set_ylabel("(tracers − cell problem) / max D*_ii  [%]")
         ax.legend(fontsize=8, ncol=3)
         ax.set_title(f"tracer dispersion against Brenner's cell problem; bars: 95 % family-wise "
-                     f"CI (z = {z_fw:.2f})", fontsize=9)
+                     f"tolerance (z = {z_fw:.2f}, without the bias bound)", fontsize=9)
         figs.append(save_figure(fig, outdir / "transport_dispersion.png",
                                 "Tracer dispersion tensor components minus the cell problem's, "
                                 "relative to the largest diagonal entry, with the 95 % "
@@ -426,9 +520,11 @@ def run(quick: bool) -> Outcome:
     data: dict = {}
     with tempfile.TemporaryDirectory(prefix="postarray-transport-") as tmp:
         tmp = Path(tmp)
-        checks = _diffusion_checks(quick, tmp, data)
+        checks, data["diffusion"] = diffusion_checks(quick, tmp)
         checks += _order_checks(quick, tmp, data)
         checks += _flow_checks(quick, tmp, data)
+        if not quick:  # the bias sequence the bounds were taken from, measured again
+            checks += velocity_bias_checks(data)
         checks += _cell_checks(quick, data)
         checks += _filament_check(quick, tmp, data)
     return Outcome(checks, data)

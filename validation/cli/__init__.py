@@ -14,6 +14,7 @@ import sys
 COMMAND_MODULES = [
     "validation.cli.flow",
     "validation.cli.validate",
+    "validation.cli.calibrate",
     "validation.cli.report",
     "validation.cli.run",
     "validation.cli.transport",

@@ -15,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         v = vsub.add_parser(name, help=val.title, description=val.description)
         v.add_argument("--quick", action="store_true", help="fewer/cheaper cases")
         v.add_argument("--json", default=None, metavar="OUT", help="write the checks here")
+        v.add_argument("--seed-offset", type=int, default=0, metavar="K",
+                       help="run on random streams independent of every other offset's "
+                            "(0, the default, is the recorded run; K > 0 is not recorded)")
         if val.cases:
             v.add_argument("--case", action="append", choices=val.cases, metavar="CASE",
                            help=f"run only this case's checks (repeatable): "
@@ -26,12 +29,17 @@ def _validate(args: argparse.Namespace) -> int:
     from flow.version import code_version
     from validation.gate import record
     from validation.registry import run_validation
+    from validation.seeds import check_offset
 
     cases = getattr(args, "case", None)
-    out = run_validation(args.validation, quick=args.quick, cases=cases)
-    if not cases:  # a part of a validation is not the validation: only whole runs are recorded
+    offset = check_offset(args.seed_offset)  # a ValueError: exit 2 naming --seed-offset
+    out = run_validation(args.validation, quick=args.quick, cases=cases, seed_offset=offset)
+    # a part of a validation is not the validation, and the gate's record is the offset-0 run:
+    # only whole runs at offset 0 are recorded
+    if not cases and offset == 0:
         record(args.validation, args.quick, [c.to_json() for c in out.checks], out.wall_s)
-    write_json({**out.to_json(), "code_version": code_version()}, args.json)
+    write_json({**out.to_json(), "code_version": code_version(), "seed_offset": offset},
+               args.json)
     width = max(len(c.name) for c in out.checks) if out.checks else 10
     for c in out.checks:
         mark = "PASS" if c.passed else "FAIL"

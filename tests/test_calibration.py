@@ -1,0 +1,50 @@
+"""Calibration of the statistical checks over 20 independent seed offsets (slow: it reruns
+every statistical validation 20 times in quick mode; ``postarray calibrate`` is the command).
+
+A correct code fails none of them at any offset, and the pooled z (measured bias removed)
+is consistent with N(0, 1) (:mod:`validation.calibration`). A fast test checks the
+machinery on one cheap validation: offsets give independent streams, offset 0 is today's.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from validation import seeds
+from validation.calibration import calibrate, passed
+from validation.error_model import is_statistical
+
+#: The validations holding statistical checks (the gate's family).
+STATISTICAL = ("equilibrium", "transport", "contact", "lattices", "nonlocal")
+
+
+def test_seed_offsets_are_independent_and_offset_zero_is_the_base():
+    assert seeds.seed(2026) == 2026
+    with seeds.seed_offset(1):
+        a = [seeds.seed(b) for b in (2026, 2027)]
+    with seeds.seed_offset(2):
+        b = [seeds.seed(b) for b in (2026, 2027)]
+    assert len(set(a + b + [2026, 2027])) == 6 and all(0 <= s < 2**62 for s in a + b)
+    assert seeds.seed(2026) == 2026  # the offset is reset on exit
+    with pytest.raises(ValueError, match="--seed-offset"):
+        seeds.check_offset(-1)
+
+
+def test_a_validation_at_another_offset_draws_other_numbers():
+    from validation import equilibrium as ev
+
+    base = ev.case_checks(20.0, 4.0, True, {})
+    with seeds.seed_offset(3):
+        other = ev.case_checks(20.0, 4.0, True, {})
+    stat = [(a, b) for a, b in zip(base, other, strict=True) if is_statistical(a.to_json())]
+    assert stat and all(a.name == b.name and a.value != b.value for a, b in stat)
+
+
+@pytest.mark.slow
+def test_no_false_failure_in_twenty_offsets_and_z_is_standard_normal():
+    table = calibrate(STATISTICAL, 20)
+    bad = {r["name"]: r["failures"] for r in table["checks"] if r["failures"]}
+    assert not bad, bad
+    assert passed(table), table["ks"]
+    spreads = np.array([r["z_spread"] for r in table["checks"]])
+    assert np.all(spreads < 2.0), spreads

@@ -1,0 +1,130 @@
+"""Bias sequences of the transport validation's mean-velocity checks.
+
+The tracers' mean velocity in the lattice flow has the exact value ``U = Pe e_Theta / eps``
+(the uniform density is stationary). The reflection scheme biases it by ``O(dt)``. The
+sequence: the validation's run (``dt``, members, duration) at ``dt, dt/2, dt/4, dt/8``, each
+over ``seeds`` independent seeds (:mod:`validation.seeds` offsets of a base of its own), so
+that
+
+- the bias along and across ``e_Theta`` at each step is the pooled mean minus the exact value,
+  with its standard error; its slope ``k`` in ``dt`` (weighted least squares through the
+  origin: first order, Bossy, Gobet & Talay 2004) and the observed order, where resolved;
+- the **bias bound** at the validation's ``dt`` is ``|k dt| + 2 se(k dt)``;
+- the standard error is checked: the spread of the per-seed ``z`` at the validation's ``dt``,
+  bias removed, must be 1 within its sampling error ``1/sqrt(2 (n - 1))``.
+
+``python -m validation.transport_bias`` measures it for the quick runs and prints the table
+the constants of :mod:`validation.transport` were taken from.
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fiber.output import run_to_file
+from fiber.run import scene_from_dict
+from transport.observables import load_track, velocity_components
+
+#: The step factors of the sequence.
+DT_FACTORS = (1.0, 0.5, 0.25, 0.125)
+#: Seeds per step, and the base of their seeds (apart from the validation's own).
+SEEDS, BASE_SEED = 8, 7000
+
+
+def _velocity(scene: dict, tmp: Path, name: str, theta: float) -> tuple[float, ...]:
+    """(along, across, se_along, se_across) of one run (:func:`velocity_components`)."""
+    path = run_to_file(scene_from_dict(scene), tmp / f"{name}.nc")
+    out = velocity_components(load_track(path), theta)
+    path.unlink()
+    return out
+
+
+def slope_through_origin(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> tuple[float,
+                                                                                       float]:
+    """Weighted least-squares ``k`` of ``bias = k dt`` and its standard error."""
+    w = 1.0 / err**2
+    k = float(np.sum(w * dts * bias) / np.sum(w * dts**2))
+    return k, float(1.0 / math.sqrt(np.sum(w * dts**2)))
+
+
+def observed_order(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> float:
+    """Slope of ``log|bias|`` in ``log dt`` over the steps whose bias is resolved (> 3 errors,
+    one sign); nan where fewer than three are."""
+    ok = (np.abs(bias) > 3 * err) & (np.sign(bias) == np.sign(bias[0]))
+    if ok.sum() < 3:
+        return math.nan
+    return float(np.polyfit(np.log(dts[ok]), np.log(np.abs(bias[ok])), 1)[0])
+
+
+def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: float,
+                      seeds: int = SEEDS, factors=DT_FACTORS) -> dict:
+    """The bias sequence of one velocity case (module docstring). ``make_scene(dt, seed)``
+    gives the validation's scene at step ``dt`` and seed ``seed``."""
+    t0 = time.perf_counter()
+    ref = pe / porosity
+    dts = np.array([dt * f for f in factors])
+    rows = {"along": [], "across": []}
+    per_seed = {"along": [], "across": []}
+    with tempfile.TemporaryDirectory(prefix="postarray-bias-") as tmp:
+        for j, h in enumerate(dts):
+            vals = [_velocity(make_scene(h, BASE_SEED + s), Path(tmp), f"b{s}", theta)
+                    for s in range(seeds)]
+            v = np.array(vals)  # (seeds, 4)
+            for comp, col, exact in (("along", 0, ref), ("across", 1, 0.0)):
+                mean = float(v[:, col].mean())
+                err = float(math.sqrt(np.sum(v[:, col + 2] ** 2)) / seeds)
+                rows[comp].append((mean - exact, err))
+                if j == 0:
+                    per_seed[comp] = [((x - exact), s) for x, s in zip(v[:, col], v[:, col + 2],
+                                                                        strict=True)]
+    out = {"peclet": pe, "theta": theta, "dt": dts.tolist(), "seeds": seeds,
+           "reference": ref, "wall_s": time.perf_counter() - t0}
+    for comp in ("along", "across"):
+        bias = np.array([b for b, _ in rows[comp]])
+        err = np.array([e for _, e in rows[comp]])
+        k, k_se = slope_through_origin(dts, bias, err)
+        dev = np.array([d for d, _ in per_seed[comp]])
+        se = np.array([s for _, s in per_seed[comp]])
+        z = (dev - k * dt) / se
+        out[comp] = {"bias": bias.tolist(), "stderr": err.tolist(), "slope": k,
+                     "slope_stderr": k_se, "order": observed_order(dts, bias, err),
+                     "bias_at_dt": k * dt, "bias_bound": abs(k * dt) + 2 * k_se * dt,
+                     "z_spread": float(np.std(z, ddof=1)), "z_mean": float(np.mean(z)),
+                     "z_spread_error": 1.0 / math.sqrt(2 * (seeds - 1))}
+    return out
+
+
+def main() -> None:  # pragma: no cover -- a measurement, run by hand
+    from flow.lattice import Lattice
+
+    from . import transport as tv
+
+    eps = Lattice(tv.FLOW_SPACING).porosity
+    for pe in tv.VELOCITY_PE:
+        for th in tv.THETAS:
+            dt, m, t_end = tv.VELOCITY_RUNS[True][pe]
+
+            def scene(h, s, pe=pe, th=th, m=m, t_end=t_end):
+                return tv.tracer_scene(tv.FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01,
+                                       seed=s)
+
+            r = velocity_sequence(scene, pe, th, dt, eps)
+            print(f"Pe {pe:g} theta {th:.4f} ({r['wall_s']:.0f} s), U = {r['reference']:.5f}")
+            for comp in ("along", "across"):
+                c = r[comp]
+                seq = "  ".join(f"{b:+.5f}+-{e:.5f}" for b, e in zip(c["bias"], c["stderr"],
+                                                                    strict=True))
+                print(f"  {comp:6s} bias at dt/{{1,2,4,8}}: {seq}")
+                print(f"         slope {c['slope']:.4g} +- {c['slope_stderr']:.3g}, order "
+                      f"{c['order']:.3g}, bias at dt {c['bias_at_dt']:+.5f} "
+                      f"({100 * c['bias_at_dt'] / r['reference']:+.3f} % of U), bound "
+                      f"{c['bias_bound']:.5f}; z spread {c['z_spread']:.3f} +- "
+                      f"{c['z_spread_error']:.3f}, mean {c['z_mean']:+.3f}", flush=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
