@@ -98,9 +98,8 @@ from fiber.scene import Scene
 from flow.shapes import make_shape
 
 from . import seeds
-from .check import compare
 from .contact_cases import homogeneity_p
-from .error_model import ALPHA, Z, stat_compare
+from .error_model import p_compare, stat_compare
 
 #: Lattice spacing ``lambda/a`` and pillar diameter (units of ``a``).
 SPACING, DIAMETER = 1.2, 1.0
@@ -384,11 +383,10 @@ def _case_checks(name: str, cmp: dict, sim_info: dict, ref: dict, wall: float,
             bias_bound=bias * abs(c["ref"]), bias_source=source, sim_stderr=c["sim_stderr"],
             ref_stderr=c["ref_stderr"], **common))
     h = cmp["min_gap_hist"]
-    checks.append(compare(
+    checks.append(p_compare(
         f"{prefix}.{name}.min_gap_hist",
         "chi-square p-value, min node gap histogram vs reference (member covariance)",
-        h["p"], ALPHA, SRC, 0.0, wall, mode="lower", statistical=True, z_family=Z,
-        stderr=0.0, bias_bound=0.0, bias_source=NO_BIAS, t2=h["t2"], dof=h["dof"],
+        h["p"], SRC, wall, bias_source=NO_BIAS, t2=h["t2"], dof=h["dof"],
         frames=h["frames"], bins=HIST_BINS, overflow_bin=True,
         p_single_median=h["p_single_median"], n_eff_median=h["n_eff_median"],
         p_single_min=h["p_single_min"], n_eff_min=h["n_eff_min"],

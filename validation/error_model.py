@@ -110,6 +110,20 @@ def stat_compare(name: str, quantity: str, value: float, reference: float, sourc
                    min_detectable_error=min_detectable(stderr, bias_bound, scale, z), **params)
 
 
+def p_compare(name: str, quantity: str, p: float, source: str, wall_s: float, *,
+              bias_source: str = "", **params: Any) -> Check:
+    """A statistical test's p-value as a check of the family: passes when ``p > ALPHA``, the
+    family's per-check false-alarm probability; ``z`` is the p-value's two-sided normal
+    equivalent, and a histogram test has no single minimum detectable error (None)."""
+    p = float(p)
+    z = float(norm.isf(p / 2)) if 0 < p <= 1 else math.inf
+    return compare(name, quantity, p, ALPHA, source, 0.0, wall_s, mode="lower",
+                   statistical=True, stderr=0.0, bias_bound=0.0,
+                   bias_source=bias_source or "no discretisation bias (exact sampler)",
+                   z_family=Z, z=z, z_debiased=z, bias_estimate=0.0,
+                   min_detectable_error=None, **params)
+
+
 def is_statistical(check: dict[str, Any]) -> bool:
     """Whether a check's JSON record is a statistical check of the family."""
     return bool((check.get("params") or {}).get("statistical"))
@@ -124,6 +138,18 @@ def family(checks: Iterable[dict[str, Any]]) -> dict[str, Any]:
             "budget": FAMILY_BUDGET, "target": FALSE_ALARM}
 
 
-__all__ = ["ALPHA", "FALSE_ALARM", "FAMILY_BUDGET", "MDE_TARGET", "POWER", "Z", "family",
-           "family_false_alarm", "family_z", "is_statistical", "min_detectable",
-           "stat_compare"]
+__all__ = [
+    "ALPHA",
+    "FALSE_ALARM",
+    "FAMILY_BUDGET",
+    "MDE_TARGET",
+    "POWER",
+    "Z",
+    "family",
+    "family_false_alarm",
+    "family_z",
+    "is_statistical",
+    "min_detectable",
+    "p_compare",
+    "stat_compare",
+]

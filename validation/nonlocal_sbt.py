@@ -71,6 +71,8 @@ SRC_SBT = "slender-body theory, physics.md s.2 and s.7 (straight rod)"
 #: The collocation's eigenvalues and the free beam's rates hold to round-off (the unit tests
 #: assert 1e-12 and 1e-9): tolerances a hundred times those, not 1e-6.
 EIGEN_TOL, SERIES_RHO, RATE_TOL = 1e-10, 0.5, 0.01
+#: The series at 24 nodes is a truncation error, not round-off: measured 3.46e-9.
+SERIES_TOL = 1e-8
 BEAM_TOL, DEGREE_TOL = 1e-7, 1e-8
 ORDER_TOL = 0.3
 #: Chain rates against the spectral solve at 65 nodes (measured: 0.12 %, 0.20 %, 0.25 %; at 33:
@@ -169,7 +171,7 @@ def _spectral_checks(quick: bool, data: dict) -> list:
                           f"Bernstein ellipse 1/rho, rho = {SERIES_RHO}", RATE_TOL,
                           time.perf_counter() - t0, m=ms.tolist()))
     checks.append(compare("nonlocal.legendre.series_24", "max error of L on sum rho^n P_n at 24 "
-                          "nodes", errs[list(ms).index(24)], EIGEN_TOL, SRC_LEG, 0.0,
+                          "nodes", errs[list(ms).index(24)], SERIES_TOL, SRC_LEG, 0.0,
                           time.perf_counter() - t0, mode="upper"))
     t0 = time.perf_counter()
     loc = nl.spectral_relaxation_rates(C, 3, 32, nonlocal_=False)

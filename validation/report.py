@@ -449,11 +449,12 @@ def statistical_family(records: list[dict[str, Any]], quick: bool) -> dict[str, 
               "z": c["params"].get("z"),
               "min_detectable_error": c["params"].get("min_detectable_error"),
               "target": target} for c in checks]
-    for p in power:
+    for p in power:  # a test statistic (a histogram's p-value) has no single MDE: None
         mde = p["min_detectable_error"]
-        p["meets_target"] = mde is not None and mde <= target
+        p["meets_target"] = None if mde is None else bool(mde <= target)
     return {**family(checks), "mde_target": target, "checks": power,
-            "meeting_target": sum(p["meets_target"] for p in power),
+            "with_mde": sum(p["meets_target"] is not None for p in power),
+            "meeting_target": sum(bool(p["meets_target"]) for p in power),
             "calibration": calibration.load()}
 
 
@@ -464,7 +465,8 @@ def _family_html(stat: dict[str, Any]) -> list[str]:
             f"{stat['count']} checks at z = {stat['z']:.3f} (Sidak over a budget of "
             f"{stat['budget']}); probability that a correct code fails one by chance "
             f"{stat['false_alarm']:.2g} (target at most {stat['target']:.0e}). Power: "
-            f"{stat['meeting_target']} of {stat['count']} checks detect a "
+            f"{stat['meeting_target']} of the {stat['with_mde']} checks with a minimum "
+            "detectable error detect a "
             f"{100 * stat['mde_target']:g} % error with 90 % probability.</p>")
     cal = stat.get("calibration")
     if cal is None:
@@ -481,10 +483,14 @@ def _family_html(stat: dict[str, Any]) -> list[str]:
             "bias_source")
     rows = ["<details><summary>minimum detectable error of every statistical check</summary>"
             "<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>"]
-    for p in sorted(stat["checks"], key=lambda p: -(p["min_detectable_error"] or math.inf)):
-        rows.append("<tr>" + "".join(
-            f"<td class='{'pass' if p[c] else 'fail'}'>{'yes' if p[c] else 'no'}</td>"
-            if c == "meets_target" else f"<td>{_fmt(p[c])}</td>" for c in cols) + "</tr>")
+    def mark(v) -> str:
+        return "<td>n/a</td>" if v is None else (
+            f"<td class='{'pass' if v else 'fail'}'>{'yes' if v else 'no'}</td>")
+
+    order = sorted(stat["checks"], key=lambda p: -(p["min_detectable_error"] or 0.0))
+    for p in order:
+        rows.append("<tr>" + "".join(mark(p[c]) if c == "meets_target" else
+                                     f"<td>{_fmt(p[c])}</td>" for c in cols) + "</tr>")
     rows.append("</table><p class='note'>minimum detectable error: the smallest relative "
                 "deviation a check flags with 90 % probability, ((z + 1.28) stderr + 2 bias "
                 "bound) / scale (validation.error_model).</p></details>")

@@ -59,6 +59,15 @@ from .check import compare
 from .error_model import Z, stat_compare
 from .plotting import pyplot, save_figure
 from .registry import Figure, Outcome, register
+from .transport_bias import (
+    FLOW_SPACING,
+    SEED,
+    THETAS,
+    VELOCITY_PE,
+    VELOCITY_RUNS,
+    tracer_scene,
+    velocity_sequence,
+)
 
 #: references.md section 2: ``D_eff / D_0`` of point tracers among insulating cylinders.
 D_EFF_TABLE = {0.1: 0.9090852922, 0.2: 0.8331633472, 0.4: 0.7089187111, 0.6: 0.5757948642}
@@ -88,13 +97,8 @@ ORDER_TOL = {"reflection": (1.0, 0.25), "projection": (0.5, 0.15)}
 #: Pe = 1, Theta = 0, MSD/2t still rises between 0.1 and 6 a^2/D0, and 128 x 32 runs cannot
 #: see it, measured); quick mode steps at 1e-3 (bias of D_yy +2 %, under one standard error
 #: of its runs), full at 2.5e-4. (dt, members, duration) per Pe.
-FLOW_SPACING = 1.2
 MIN_START = FLOW_SPACING**2
-VELOCITY_PE = (10.0, 100.0)
-THETAS = (0.0, math.pi / 6)
 DISPERSION_PE_QUICK, DISPERSION_PE_FULL = (1.0, 10.0), (1.0, 10.0, 100.0)
-VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
-                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 512, 64.0)}}
 DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                    False: {1.0: (2.5e-4, 256, 128.0), 10.0: (2.5e-4, 256, 128.0),
                            100.0: (2.5e-5, 512, 64.0)}}
@@ -125,7 +129,6 @@ CELL_H = {True: 0.07, False: 0.05}
 CELL_ORDER_HS = (0.1, 0.07, 0.05)
 CELL_ORDER, CELL_ORDER_TOL = 4.0, 0.5
 SRC_CELL = "Brenner cell problem, periodic P2 FEM on the FEM Stokes flow (transport.cell_problem)"
-SEED = 2026
 #: Filament pipeline check: a Brownian filament among pillars without flow (hard contact),
 #: COM increments over one step against ``kT`` times the free filament's COM mobility
 #: (:func:`fiber.reference.com_mobility_reference`) averaged over the same states.
@@ -152,23 +155,6 @@ def _run(d: dict, tmp: Path, name: str) -> tuple[Track, float]:
     t0 = time.perf_counter()
     path = run_to_file(scene, tmp / f"{name}.nc")
     return load_track(path), time.perf_counter() - t0
-
-
-def tracer_scene(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto",
-                 save_dt=0.02, seed=SEED) -> dict:
-    """The scene dict of a tracer run among circular pillars (in the lattice flow when
-    ``peclet > 0``); ``seed`` is taken through :func:`validation.seeds.seed`."""
-    every = max(1, round(save_dt / dt))
-    d = {"tracer": {"peclet": peclet},
-         "integrator": {"dt": float(dt), "t_end": float(t_end), "save_every": every,
-                        "seed": seeds.seed(seed)},
-         "ensemble": {"size": members}}
-    if peclet > 0:
-        d["flow"] = {"kind": "lattice", "spacing": spacing, "theta": theta}
-        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
-    else:
-        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
-    return d
 
 
 def _isotropic(fit) -> tuple[float, float]:
@@ -292,8 +278,6 @@ def velocity_bias_checks(data: dict) -> list:
     """Full mode: the mean velocity's bias sequence (:mod:`validation.transport_bias`, the
     quick runs at dt .. dt/8 over 8 seeds) measured again; the bias at the checks' ``dt``
     must lie within the bound they use, to within the family-wise z of its own error."""
-    from .transport_bias import velocity_sequence
-
     eps = Lattice(FLOW_SPACING).porosity
     checks, rows = [], []
     for pe in VELOCITY_PE:

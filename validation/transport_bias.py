@@ -14,7 +14,8 @@ that
   bias removed, must be 1 within its sampling error ``1/sqrt(2 (n - 1))``.
 
 ``python -m validation.transport_bias`` measures it for the quick runs and prints the table
-the constants of :mod:`validation.transport` were taken from.
+the bias bounds of :mod:`validation.transport` were taken from. The tracer runs' settings
+live here, so that the measurement and the checks share them.
 """
 from __future__ import annotations
 
@@ -29,10 +30,38 @@ from fiber.output import run_to_file
 from fiber.run import scene_from_dict
 from transport.observables import load_track, velocity_components
 
+from . import seeds
+
+#: The tracer runs of :mod:`validation.transport`'s mean-velocity checks: the lattice spacing,
+#: the Peclet numbers and flow angles, and (dt, members, duration) per Pe, quick and full.
+FLOW_SPACING = 1.2
+VELOCITY_PE = (10.0, 100.0)
+THETAS = (0.0, math.pi / 6)
+VELOCITY_RUNS = {True: {10.0: (2.5e-4, 128, 32.0), 100.0: (2.5e-5, 128, 4.0)},
+                 False: {10.0: (2.5e-4, 256, 128.0), 100.0: (2.5e-5, 512, 64.0)}}
+#: The transport validation's seed.
+SEED = 2026
 #: The step factors of the sequence.
 DT_FACTORS = (1.0, 0.5, 0.25, 0.125)
 #: Seeds per step, and the base of their seeds (apart from the validation's own).
 SEEDS, BASE_SEED = 8, 7000
+
+
+def tracer_scene(spacing, dt, members, t_end, peclet=0.0, theta=0.0, scheme="auto",
+                 save_dt=0.02, seed=SEED) -> dict:
+    """The scene dict of a tracer run among circular pillars (in the lattice flow when
+    ``peclet > 0``); ``seed`` is taken through :func:`validation.seeds.seed`."""
+    every = max(1, round(save_dt / dt))
+    d = {"tracer": {"peclet": peclet},
+         "integrator": {"dt": float(dt), "t_end": float(t_end), "save_every": every,
+                        "seed": seeds.seed(seed)},
+         "ensemble": {"size": members}}
+    if peclet > 0:
+        d["flow"] = {"kind": "lattice", "spacing": spacing, "theta": theta}
+        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
+    else:
+        d["obstacles"] = {"spacing": spacing, "scheme": scheme}
+    return d
 
 
 def _velocity(scene: dict, tmp: Path, name: str, theta: float) -> tuple[float, ...]:
@@ -101,16 +130,13 @@ def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: 
 def main() -> None:  # pragma: no cover -- a measurement, run by hand
     from flow.lattice import Lattice
 
-    from . import transport as tv
-
-    eps = Lattice(tv.FLOW_SPACING).porosity
-    for pe in tv.VELOCITY_PE:
-        for th in tv.THETAS:
-            dt, m, t_end = tv.VELOCITY_RUNS[True][pe]
+    eps = Lattice(FLOW_SPACING).porosity
+    for pe in VELOCITY_PE:
+        for th in THETAS:
+            dt, m, t_end = VELOCITY_RUNS[True][pe]
 
             def scene(h, s, pe=pe, th=th, m=m, t_end=t_end):
-                return tv.tracer_scene(tv.FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01,
-                                       seed=s)
+                return tracer_scene(FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01, seed=s)
 
             r = velocity_sequence(scene, pe, th, dt, eps)
             print(f"Pe {pe:g} theta {th:.4f} ({r['wall_s']:.0f} s), U = {r['reference']:.5f}")
