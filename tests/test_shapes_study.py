@@ -50,6 +50,9 @@ def test_the_triangle_cannot_reach_the_studys_porosity():
     assert fill[0] < fill[7.5] < best
     exact = (math.sqrt(3) / 4) / (math.sqrt(3) / (2 * math.cos(math.radians(15)))) ** 2
     assert best == pytest.approx(exact, rel=1e-6) and best == pytest.approx(0.5387, abs=1e-4)
+    limits = sh.triangle_limits()  # what the study's summary writes, computed
+    assert limits["triangle_touching_area_fraction"] == pytest.approx(exact, rel=1e-9)
+    assert 1 - best < 1 - limits["triangle_in_cell_area_fraction"] <= sh.TRIANGLE_EPS
     assert 1 - best > sh.EPS  # so the study runs it at TRIANGLE_EPS, where it fits its cell
     tri = sh.shape_cases()["triangle"]
     lattice_of({**tri["obstacles"], "spacing": tri["spacing"]})

@@ -60,6 +60,20 @@ from .sorting import PAIR, T_PAPER, _at
 
 EPS = 0.45
 TRIANGLE_EPS = 0.66
+
+
+def triangle_limits() -> dict[str, float]:
+    """The largest area fractions of an equilateral triangle turned by 15 degrees (its best) in
+    a square lattice: touching its translates (:meth:`flow.lattice.Lattice.touching_spacing`),
+    and centred inside its cell (the suite's one pillar per cell), computed, not quoted."""
+    from flow.lattice import Lattice
+    from flow.shapes import RegularPolygon
+
+    tri = RegularPolygon(3, 1.0, math.radians(15.0))
+    touching = tri.area() / Lattice(3.0, tri).touching_spacing() ** 2
+    in_cell = tri.area() / (2 * max(tri.half_extent())) ** 2
+    return {"triangle_touching_area_fraction": float(touching),
+            "triangle_in_cell_area_fraction": float(in_cell)}
 #: Tip radius of the rounded triangle (units of ``a``).
 TIP_ROUNDING = 0.05
 ASPECT = 1.5
@@ -201,8 +215,7 @@ def run_shapes(out: Path, quick: bool, workers=None, attrs=None, progress=True, 
     return {"study": "shapes", "quick": quick, "data": "shapes.nc", "figures": ["shapes.png"],
             "captions": {"shapes.png": CAPTION},
             "settings": dict(lat.SETTINGS[quick]), "theta": THETA, "eps": EPS,
-            "triangle_eps": TRIANGLE_EPS, "triangle_touching_area_fraction": 0.5387,
-            "triangle_in_cell_area_fraction": 0.3481,
+            "triangle_eps": TRIANGLE_EPS, **triangle_limits(),
             "caveats": [("triangle (sharp tips): a filament the flow wraps around a tip kinks "
                          "at the node on it, and the tip's normal cone holds it there (a "
                          "friction of the discrete chain, not converged in the node count); "
