@@ -48,3 +48,32 @@ def test_no_false_failure_in_twenty_offsets_and_z_is_standard_normal():
     assert passed(table), table["ks"]
     spreads = np.array([r["z_spread"] for r in table["checks"]])
     assert np.all(spreads < 2.0), spreads
+
+
+def test_the_calibration_table_counts_failures_and_tests_the_pooled_z(monkeypatch, tmp_path):
+    """On a fake validation whose one statistical check draws z ~ N(0, 1) per offset (and, at
+    offset 7, a planted failure), the table counts that failure and the KS test sees a normal
+    sample; a shifted z (a bias the check ignores) fails the KS test."""
+    from validation import calibration
+    from validation.error_model import stat_compare
+    from validation.registry import Outcome
+
+    def fake(shift):
+        def run(name, quick, seed_offset=0):
+            z = np.random.default_rng(seed_offset).standard_normal(8) + shift
+            checks = [stat_compare(f"fake.c{i}", "x", float(v), 0.0, "exact", 1.0, 0.0)
+                      for i, v in enumerate(z)]
+            if seed_offset == 7 and shift == 0:
+                checks[0] = stat_compare("fake.c0", "x", 99.0, 0.0, "exact", 1.0, 0.0)
+            return Outcome(checks, {}, 0.1)
+        return run
+
+    monkeypatch.setattr(calibration, "run_validation", fake(0.0))
+    table = calibration.calibrate(["fake"], 20)
+    assert table["false_failures"] == 1 and table["checks"][0]["failures"] == [7]
+    assert not calibration.passed(table)
+    monkeypatch.setattr(calibration, "run_validation", fake(1.0))
+    shifted = calibration.calibrate(["fake"], 20)
+    assert shifted["false_failures"] == 0 and shifted["ks"]["p"] < 1e-6
+    assert abs(np.mean([r["z_mean"] for r in shifted["checks"]]) - 1.0) < 0.2
+    assert calibration.plot(shifted, tmp_path / "c.png").stat().st_size > 1000

@@ -24,6 +24,7 @@ with 20 offsets.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -82,19 +83,20 @@ def passed(table: dict[str, Any]) -> bool:
     return table["false_failures"] == 0 and table["ks"]["p"] > KS_P_MIN
 
 
-def _path() -> Path:
+def _folder() -> Path:
     from .gate import code_key, record_dir
 
-    return record_dir() / code_key() / "calibration.json"
+    return record_dir() / code_key() / "calibration"
 
 
 def save(table: dict[str, Any], names: list[str]) -> Path:
-    """Keep a quick calibration beside this code version's validation record."""
+    """Keep a quick calibration beside this code version's validation record, one file per
+    set of validations calibrated together (so calibrations run side by side all stay)."""
     import json
 
-    path = _path()
+    path = _folder() / f"{'+'.join(sorted(names))}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
     tmp.write_text(json.dumps(_summary(table, names), indent=1) + "\n")
     tmp.replace(path)
     return path
@@ -110,12 +112,13 @@ def _summary(table: dict[str, Any], names: list[str]) -> dict[str, Any]:
                             key=lambda r: -abs(r["z_mean"]))[:10]}
 
 
-def load() -> dict[str, Any] | None:
-    """This code version's quick calibration (:func:`save`), if one was run."""
+def load() -> list[dict[str, Any]]:
+    """This code version's quick calibrations (:func:`save`), in name order; [] if none."""
     import json
 
-    path = _path()
-    return json.loads(path.read_text()) if path.exists() else None
+    folder = _folder()
+    return [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))] \
+        if folder.is_dir() else []
 
 
 def plot(table: dict[str, Any], path: Path) -> Path:

@@ -468,11 +468,11 @@ def _family_html(stat: dict[str, Any]) -> list[str]:
             f"{stat['meeting_target']} of the {stat['with_mde']} checks with a minimum "
             "detectable error detect a "
             f"{100 * stat['mde_target']:g} % error with 90 % probability.</p>")
-    cal = stat.get("calibration")
-    if cal is None:
+    cals = stat.get("calibration") or []
+    if not cals:
         line += ("<p class='note'>Calibration over independent seeds: not run for this code "
                  "version (<code>postarray calibrate NAME ...</code>).</p>")
-    else:
+    for cal in cals:
         ks = cal["ks"]
         line += (f"<p class='{'pass' if cal['passed'] else 'fail'}'>Calibration over "
                  f"{cal['offsets']} independent seed offsets ({', '.join(cal['validations'])}): "
