@@ -77,3 +77,14 @@ def test_the_calibration_table_counts_failures_and_tests_the_pooled_z(monkeypatc
     assert shifted["false_failures"] == 0 and shifted["ks"]["p"] < 1e-6
     assert abs(np.mean([r["z_mean"] for r in shifted["checks"]]) - 1.0) < 0.2
     assert calibration.plot(shifted, tmp_path / "c.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["validate", "relaxation", "--quick", "--seed-offset", "-3"], "--seed-offset"),
+    (["calibrate", "relaxation", "--offsets", "1"], "--offsets"),
+    (["calibrate", "no-such-validation"], "no-such-validation")])
+def test_bad_calibration_arguments_are_refused_by_name(argv, named, capsys):
+    from validation.cli import main
+
+    assert main(argv) == 2
+    assert named in capsys.readouterr().err
