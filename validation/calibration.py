@@ -146,7 +146,7 @@ def plot(table: dict[str, Any], path: Path) -> Path:
     bx.set_title(f"KS p = {table['ks']['p']:.3g} (n = {table['ks']['n']})", fontsize=9)
     bx.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # the long check names on the left
     plt.close(fig)
     return path
 
