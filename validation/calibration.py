@@ -41,25 +41,30 @@ OFFSETS, KS_P_MIN = 20, 0.01
 
 
 def calibrate(names: Iterable[str], offsets: int = OFFSETS, quick: bool = True,
-              progress: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
-    """Run validations ``names`` at seed offsets ``1..offsets``; the table of the module
-    docstring (``{"checks": [...], "ks": {...}, "offsets", "wall_s"}``)."""
+              progress: Callable[[str], None] = lambda s: None,
+              first: int = 1) -> dict[str, Any]:
+    """Run validations ``names`` at seed offsets ``first .. first + offsets - 1`` (default
+    ``1..offsets``); the table of the module docstring (``{"checks": [...], "ks": {...},
+    "offsets", "wall_s"}``). Two calibrations over disjoint offsets can run side by side."""
     if not isinstance(offsets, int) or offsets < 2:
         raise ValueError(f"--offsets must be an integer >= 2, got {offsets!r}")
+    if not isinstance(first, int) or first < 1:
+        raise ValueError(f"--first must be an integer >= 1, got {first!r}")
     t0 = time.perf_counter()
     runs: dict[str, list[dict[str, Any]]] = {}
     for name in names:
-        for k in range(1, offsets + 1):
+        for k in range(first, first + offsets):
             out = run_validation(name, quick, seed_offset=k)
             for c in out.checks:
                 js = c.to_json()
                 if is_statistical(js):
                     runs.setdefault(js["name"], []).append({"offset": k, **js})
-            progress(f"calibration: {name} offset {k}/{offsets} in {out.wall_s:.0f} s")
+            progress(f"calibration: {name} offset {k} ({k - first + 1}/{offsets}) in "
+                     f"{out.wall_s:.0f} s")
     rows = [_row(name, rs, offsets) for name, rs in sorted(runs.items())]
     pooled = np.array([z for r in rows for z in r["z_debiased"] if math.isfinite(z)])
     ks = kstest(pooled, "norm") if pooled.size else None
-    return {"offsets": offsets, "quick": quick, "alpha": ALPHA, "checks": rows,
+    return {"offsets": offsets, "first": first, "quick": quick, "alpha": ALPHA, "checks": rows,
             "false_failures": sum(len(r["failures"]) for r in rows),
             "ks": {"n": int(pooled.size), "statistic": float(ks.statistic) if ks else math.nan,
                    "p": float(ks.pvalue) if ks else math.nan, "p_min": KS_P_MIN},

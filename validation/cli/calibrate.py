@@ -16,6 +16,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("names", nargs="+", metavar="NAME", help="validations to calibrate")
     p.add_argument("--offsets", type=int, default=OFFSETS, metavar="K",
                    help=f"seed offsets 1..K (default {OFFSETS})")
+    p.add_argument("--first", type=int, default=1, metavar="K0",
+                   help="first seed offset (default 1): offsets K0 .. K0 + K - 1")
     p.add_argument("--full", action="store_true", help="full mode (default: quick)")
     p.add_argument("--out", default="calibration", metavar="DIR",
                    help="write calibration.json and calibration.png here")
@@ -31,13 +33,14 @@ def _calibrate(args: argparse.Namespace) -> int:
     bad = [n for n in args.names if n not in known]
     if bad:
         raise ValueError(f"unknown validation {', '.join(bad)}; known: {', '.join(known)}")
-    table = calibrate(args.names, args.offsets, quick=not args.full, progress=print)
+    table = calibrate(args.names, args.offsets, quick=not args.full, progress=print,
+                      first=args.first)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json({**table, "validations": args.names, "code_version": code_version()},
                str(out / "calibration.json"))
     plot(table, out / "calibration.png")
-    if not args.full:  # the report shows the quick calibration of its code version
+    if not args.full and args.first == 1:  # the report shows the quick calibration
         save(table, args.names)
     width = max((len(r["name"]) for r in table["checks"]), default=10)
     for r in table["checks"]:
