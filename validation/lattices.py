@@ -70,12 +70,17 @@ DRAG_TOL, TURNED_FACTOR = 1e-6, 2.0
 BULK_TOL, ADDED_FACTOR = 1e-5, 1.5
 #: The contact scene's cell and the tracers' cell.
 CONTACT_CELL, TRACER_CELL = (1.3, 1.9), (1.2, 2.0)
-#: Bias bounds of the tracer figures (relative): the reflection's O(dt) bias of D measured in
-#: the square cell at the nearest area fraction (validation.transport.BIAS_K: K = 4 at
-#: c = 0.2, 10 at 0.4; this cell's c = 0.327, K <= 10), and of the mean velocity the square
-#: cell's bound at the same dt, Pe and Theta (validation.transport.VELOCITY_BIAS).
-DIFFUSION_BIAS = (10.0 * 5e-4, ("reflection's O(dt) bias K dt, K <= 10 (square cell, "
-                  "c = 0.4, validation.transport.BIAS_K)"))
+#: Bias of the tracers' D at the validation's dt (5e-4), per component: (bound relative to
+#: max D_ii, measured bias in D/D_0), from the calibration over seed offsets 1..20
+#: (``postarray calibrate lattices``, 2026-12-24: z mean +0.13 +- 0.25, +1.14 +- 0.23,
+#: +0.60 +- 0.21 for D_xx, D_yy, D_xy at standard errors 0.0090, 0.0060, 0.0046), bound |bias|
+#: + 2 se. D_yy runs +1.2 %: the reflection's O(dt) bias at the cell's 0.2 a gaps (a step's
+#: sqrt(2 dt) = 0.032 a is a sixth of them), which the square cell's K at c = 0.4 (0.5 %,
+#: borrowed before) did not bound (that calibration's pooled KS p was 7e-4). Not separated
+#: into dt and fit-window parts: a dt sequence would.
+DIFFUSION_BIAS = {"D_xx": (0.0065, 0.0012), "D_yy": (0.011, 0.0068), "D_xy": (0.0055, 0.0028)}
+DIFFUSION_BIAS_SOURCE = ("measured: mean z over 20 independent seed offsets at the "
+                         "validation's dt (postarray calibrate lattices), |bias| + 2 se")
 VELOCITY_BIAS_CASE = (10.0, "pi6")
 #: (dt, members, t_end) of the tracer runs, quick and full.
 DIFFUSION_RUN = {True: (5e-4, 512, 100.0), False: (5e-4, 2048, 200.0)}
@@ -202,7 +207,8 @@ def _tracer_checks(quick: bool, data: dict) -> list:
             checks.append(stat_compare(
                 f"lattices.tracer.diffusion.{name}", f"{name} / D_0, Pe = 0", fit.D[i, j],
                 ref[i, j], SRC_CELL, fit.stderr[i, j], wall, scale=scale,
-                bias_bound=DIFFUSION_BIAS[0] * scale, bias_source=DIFFUSION_BIAS[1],
+                bias_bound=DIFFUSION_BIAS[name][0] * scale,
+                bias_estimate=DIFFUSION_BIAS[name][1], bias_source=DIFFUSION_BIAS_SOURCE,
                 cell=[sx, sy], dt=dt, members=members, t_end=t_end, fit_window=fit.window))
         checks.append(window_check("lattices.tracer.diffusion.window", fit, wall))
         data["diffusion"] = {"D": fit.D, "stderr": fit.stderr, "cell": ref}
