@@ -181,7 +181,8 @@ def diffusion_checks(quick: bool, tmp: Path, areas: tuple[float, ...] | None = N
         checks.append(main := stat_compare(
             f"transport.diffusion.c{c:g}", "D_eff / D_0 of point tracers among reflecting "
             "pillars (no flow)", d, ref, SRC_DEFF, se, wall, relative=True,
-            bias_bound=BIAS_K[c] * dt * ref, bias_source=f"reflection's O(dt) bias K dt, K = "
+            bias_bound=BIAS_K[c] * dt * ref, bias_estimate=BIAS_K[c] * dt * ref,
+            bias_source=f"reflection's O(dt) bias K dt, K = "
             f"{BIAS_K[c]:g} (BIAS_K, measured over 256 members; the order check reruns it)",
             **{k: v for k, v in common.items() if k != "stderr"}))
         checks.append(window_check(f"transport.diffusion.c{c:g}.window", fit, wall))
