@@ -71,15 +71,17 @@ BULK_TOL, ADDED_FACTOR = 1e-5, 1.5
 #: The contact scene's cell and the tracers' cell.
 CONTACT_CELL, TRACER_CELL = (1.3, 1.9), (1.2, 2.0)
 #: Bias of the tracers' D at the validation's dt (5e-4), per component: (bound relative to
-#: max D_ii, measured bias in D/D_0), from the calibration over seed offsets 1..20
-#: (``postarray calibrate lattices``, 2026-12-24: z mean +0.13 +- 0.25, +1.14 +- 0.23,
-#: +0.60 +- 0.21 for D_xx, D_yy, D_xy at standard errors 0.0090, 0.0060, 0.0046), bound |bias|
-#: + 2 se. D_yy runs +1.2 %: the reflection's O(dt) bias at the cell's 0.2 a gaps (a step's
-#: sqrt(2 dt) = 0.032 a is a sixth of them), which the square cell's K at c = 0.4 (0.5 %,
-#: borrowed before) did not bound (that calibration's pooled KS p was 7e-4). Not separated
-#: into dt and fit-window parts: a dt sequence would.
-DIFFUSION_BIAS = {"D_xx": (0.0065, 0.0012), "D_yy": (0.011, 0.0068), "D_xy": (0.0055, 0.0028)}
-DIFFUSION_BIAS_SOURCE = ("measured: mean z over 20 independent seed offsets at the "
+#: max D_ii, the bias in D/D_0 taken out of z where resolved), from the calibration over seed
+#: offsets 1..40 (``postarray calibrate lattices``, 2026-12-24, two runs of 20): z mean
+#: -0.12, +0.87, +0.34 (each +- 0.16) for D_xx, D_yy, D_xy at standard errors 0.0090,
+#: 0.0060, 0.0046; bound |bias| + 2 se. D_yy runs +0.9 % (5 se): the reflection's O(dt) bias
+#: at the cell's 0.2 a gaps (a step's sqrt(2 dt) = 0.032 a is a sixth of them), which the
+#: square cell's K at c = 0.4 (0.5 %, borrowed before) did not bound: offsets 1..20 gave a
+#: pooled KS p of 7e-4 with it; offsets 21..40, debiased by the estimate of 1..20 alone
+#: (+1.14), 5.6e-4 (over-corrected), raw 0.76. Not separated into dt and fit-window parts: a
+#: dt sequence would, and offsets beyond 40 would check the estimate independently.
+DIFFUSION_BIAS = {"D_xx": (0.0045, 0.0), "D_yy": (0.0084, 0.0052), "D_xy": (0.0035, 0.0)}
+DIFFUSION_BIAS_SOURCE = ("measured: mean z over 40 independent seed offsets at the "
                          "validation's dt (postarray calibrate lattices), |bias| + 2 se")
 VELOCITY_BIAS_CASE = (10.0, "pi6")
 #: (dt, members, t_end) of the tracer runs, quick and full.
