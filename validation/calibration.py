@@ -7,7 +7,7 @@ validations in quick mode at seed offsets ``1..K`` (:mod:`validation.seeds`: str
 independent of each other and of offset 0) and reports, per statistical check:
 
 - ``failures``: the offsets at which it failed (a correct code: none of 20, since each fails
-  with probability at most ``ALPHA``, 2.3e-5);
+  with probability at most ``ALPHA``, 5.0e-6);
 - the mean and spread of its ``z`` over the offsets (a right standard error: spread 1 within
   ``1/sqrt(2 (K - 1))``; an unresolved bias: mean 0 within ``1/sqrt(K)``);
 
@@ -23,6 +23,7 @@ with 20 offsets.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -97,8 +98,6 @@ def _folder() -> Path:
 def save(table: dict[str, Any], names: list[str]) -> Path:
     """Keep a quick calibration beside this code version's validation record, one file per
     set of validations calibrated together (so calibrations run side by side all stay)."""
-    import json
-
     path = _folder() / f"{'+'.join(sorted(names))}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
@@ -119,8 +118,6 @@ def _summary(table: dict[str, Any], names: list[str]) -> dict[str, Any]:
 
 def load() -> list[dict[str, Any]]:
     """This code version's quick calibrations (:func:`save`), in name order; [] if none."""
-    import json
-
     folder = _folder()
     return [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))] \
         if folder.is_dir() else []

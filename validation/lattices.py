@@ -225,7 +225,7 @@ def _tracer_checks(quick: bool, data: dict) -> list:
     along, across, se_along, se_across = velocity_components(track, theta)
     common = {"peclet": pe, "theta": theta, "cell": [sx, sy], "porosity": lat.porosity}
     u_ref = float(exact @ e)
-    b_along, b_across = VELOCITY_BIAS[True][VELOCITY_BIAS_CASE]
+    b_along, b_across = VELOCITY_BIAS[VELOCITY_BIAS_CASE]
     src = "the square cell's bound at the same dt, Pe, Theta (validation.transport)"
     checks += [
         stat_compare("lattices.tracer.velocity.along", "U . e_Theta (D_0 / a)", along, u_ref,

@@ -24,7 +24,7 @@ from typing import Any
 from flow.version import code_version
 
 from . import calibration
-from .check import _jsonable
+from .check import _jsonable, compare
 from .error_model import MDE_TARGET, family, is_statistical
 from .overview import overview
 from .registry import Figure, Outcome, run_validation, validations
@@ -179,8 +179,6 @@ def study_checks(name: str, summary: dict[str, Any]) -> list[dict[str, Any]]:
     """A study passes on its own numbers, not because it ran: every point's dispersion fit
     found a window that passed its plateau and linearity tests (a fit that fell back to the
     last candidate says so in its note, and fails here)."""
-    from .check import compare
-
     out = []
     points = summary.get("points", [])
     for k, p in points.items() if isinstance(points, dict) else enumerate(points):

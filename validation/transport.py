@@ -65,8 +65,8 @@ from .transport_bias import (
     THETAS,
     VELOCITY_PE,
     VELOCITY_RUNS,
+    case_sequence,
     tracer_scene,
-    velocity_sequence,
 )
 
 #: references.md section 2: ``D_eff / D_0`` of point tracers among insulating cylinders.
@@ -104,7 +104,7 @@ DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                            100.0: (2.5e-5, 512, 64.0)}}
 VELOCITY_PRECISION, DMAX_CI_TOL = 0.01, 0.08
 #: Bias bounds of the mean velocity (along, across), relative to |U|, per case (Pe, Theta
-#: tag): :mod:`validation.transport_bias` at dt, dt/2, dt/4, dt/8 over 8 seeds of the quick run
+#: tag), quick and full mode alike: :mod:`validation.transport_bias` at dt, dt/2, dt/4, dt/8 over 8 seeds of the quick run
 #: each (``python -m validation.transport_bias``, 2026-12-24, 18 min on 2 cores), |k dt| +
 #: 2 se(k dt) with k the weighted slope through the origin. Measured bias at dt (% of U),
 #: along / across: Pe 10, 0: -0.165 +- 0.092 / -0.006 +- 0.025; Pe 10, pi/6: -0.071 +- 0.037
@@ -113,9 +113,8 @@ VELOCITY_PRECISION, DMAX_CI_TOL = 0.01, 0.08
 #: -0.22 % of 512 x 100 runs). Spread of the per-seed z at dt, bias removed: 1.01, 0.62, 0.56,
 #: 1.09, 0.64, 0.85, 0.95, 1.14 (each +- 0.27): the standard errors are right. Full mode steps
 #: at the same dt and measures the sequence again (:func:`velocity_bias_checks`).
-VELOCITY_BIAS = {True: {(10.0, "0"): (0.0035, 0.00056), (10.0, "pi6"): (0.0015, 0.0013),
-                        (100.0, "0"): (0.0056, 0.00019), (100.0, "pi6"): (0.00084, 0.00094)}}
-VELOCITY_BIAS[False] = VELOCITY_BIAS[True]
+VELOCITY_BIAS = {(10.0, "0"): (0.0035, 0.00056), (10.0, "pi6"): (0.0015, 0.0013),
+                 (100.0, "0"): (0.0056, 0.00019), (100.0, "pi6"): (0.00084, 0.00094)}
 VELOCITY_BIAS_SOURCE = ("reflection's O(dt) bias, measured at dt, dt/2, dt/4, dt/8 over 8 seeds "
                         "(validation.transport_bias; |k dt| + 2 se)")
 #: Bias bound of the dispersion components relative to max D_ii, by dt: +2 % of D_yy at
@@ -257,7 +256,7 @@ def velocity_checks(quick: bool, tmp: Path, runs: dict | None = None,
         common = {"peclet": pe, "theta": th, "dt": dt, "members": m, "duration": t_end,
                   "mean_velocity": U, "porosity": eps}
         src = "exact: the uniform density is stationary, U = Pe e_Theta / eps"
-        bias = VELOCITY_BIAS[quick][(pe, _theta_tag(th))]
+        bias = VELOCITY_BIAS[(pe, _theta_tag(th))]
         checks.append(stat_compare(
             f"transport.velocity.{tag}.along", "mean velocity along e_Theta (D0/a)", par,
             ref, src, se_par, wall, relative=True, bias_bound=bias[0] * ref,
@@ -279,20 +278,17 @@ def velocity_bias_checks(data: dict) -> list:
     """Full mode: the mean velocity's bias sequence (:mod:`validation.transport_bias`, the
     quick runs at dt .. dt/8 over 8 seeds) measured again; the bias at the checks' ``dt``
     must lie within the bound they use, to within the family-wise z of its own error."""
-    eps = Lattice(FLOW_SPACING).porosity
     checks, rows = [], []
     for pe in VELOCITY_PE:
         for th in THETAS:
-            dt, m, t_end = VELOCITY_RUNS[True][pe]
+            dt = VELOCITY_RUNS[True][pe][0]
             t0 = time.perf_counter()
-            seq = velocity_sequence(
-                lambda h, s, pe=pe, th=th, m=m, t_end=t_end: tracer_scene(
-                    FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01, seed=s), pe, th, dt, eps)
+            seq = case_sequence(pe, th)
             rows.append(seq)
-            ref = pe / eps
+            ref = seq["reference"]
             for k, comp in enumerate(("along", "across")):
                 c = seq[comp]
-                bound = VELOCITY_BIAS[False][(pe, _theta_tag(th))][k] * ref
+                bound = VELOCITY_BIAS[(pe, _theta_tag(th))][k] * ref
                 checks.append(compare(
                     f"transport.velocity.pe{pe:g}.theta{_theta_tag(th)}.{comp}.bias",
                     f"measured bias of the mean velocity {comp} e_Theta at dt, minus the "
@@ -317,7 +313,6 @@ def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
     runs: dict = {}
     checks, rows = velocity_checks(quick, tmp, runs)
     data["velocity"] = rows
-    z = Z
     table = []
     for pe in disp_pes:
         for th in THETAS:
@@ -350,7 +345,6 @@ def _flow_checks(quick: bool, tmp: Path, data: dict) -> list:
                           "msd_hi": fit.msd_hi.tolist(), "window": list(fit.window),
                           "intercept": fit.intercept.tolist()})
     data["dispersion"] = table
-    data["family_z"] = z
     data["cell_wall_s"] = cell_wall
     return checks
 
@@ -428,10 +422,9 @@ def _filament_check(quick: bool, tmp: Path, data: dict) -> list:
                          se_all, wall + time.perf_counter() - t0, relative=True,
                          bias_bound=0.0, bias_source="not yet measured in dt (open: the "
                          "statistical-checks issue)", value_stderr=se, reference_stderr=ref_se,
-                         dt=dt, members=m, steps=steps,
-                    reference_states=int(mob.size), **FILAMENT,
-                    fit_window=fit.window, linearity_z=fit.linearity_z,
-                    spacing=FLOW_SPACING)]
+                         dt=dt, members=m, steps=steps, reference_states=int(mob.size),
+                         **FILAMENT, fit_window=fit.window, linearity_z=fit.linearity_z,
+                         spacing=FLOW_SPACING)]
 
 
 def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
@@ -472,13 +465,12 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
     if table:
         fig, ax = plt.subplots(figsize=(11, 3.8))
         labels, x = [], 0
-        z_fw = d.get("family_z", Z)
         for r in table:
             scale = max(abs(r["cell"][0][0]), abs(r["cell"][1][1]))
             for k, (comp, (i, j)) in enumerate((("xx", (0, 0)), ("yy", (1, 1)),
                                                ("xy", (0, 1)))):
                 diff = 100 * (r["D"][i][j] - r["cell"][i][j]) / scale
-                err = 100 * z_fw * r["stderr"][i][j] / scale
+                err = 100 * Z * r["stderr"][i][j] / scale
                 ax.errorbar([x], [diff], yerr=[err], fmt="o", color=f"C{k}", capsize=3,
                             label=f"D_{comp}" if x < 3 else None)
                 labels.append(f"Pe {r['peclet']:g}\nθ {r['theta']:.2f}\n{comp}")
@@ -488,7 +480,7 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         ax.set_ylabel("(tracers − cell problem) / max D*_ii  [%]")
         ax.legend(fontsize=8, ncol=3)
         ax.set_title(f"tracer dispersion against Brenner's cell problem; bars: 95 % family-wise "
-                     f"tolerance (z = {z_fw:.2f}, without the bias bound)", fontsize=9)
+                     f"tolerance (z = {Z:.2f}, without the bias bound)", fontsize=9)
         figs.append(save_figure(fig, outdir / "transport_dispersion.png",
                                 "Tracer dispersion tensor components minus the cell problem's, "
                                 "relative to the largest diagonal entry, with the 95 % "

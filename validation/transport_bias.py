@@ -127,18 +127,22 @@ def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: 
     return out
 
 
-def main() -> None:  # pragma: no cover -- a measurement, run by hand
+def case_sequence(pe: float, theta: float) -> dict:
+    """:func:`velocity_sequence` of the quick velocity run at ``(Pe, Theta)``."""
     from flow.lattice import Lattice
 
-    eps = Lattice(FLOW_SPACING).porosity
+    dt, m, t_end = VELOCITY_RUNS[True][pe]
+
+    def scene(h, s):
+        return tracer_scene(FLOW_SPACING, h, m, t_end, pe, theta, save_dt=0.01, seed=s)
+
+    return velocity_sequence(scene, pe, theta, dt, Lattice(FLOW_SPACING).porosity)
+
+
+def main() -> None:  # pragma: no cover -- a measurement, run by hand
     for pe in VELOCITY_PE:
         for th in THETAS:
-            dt, m, t_end = VELOCITY_RUNS[True][pe]
-
-            def scene(h, s, pe=pe, th=th, m=m, t_end=t_end):
-                return tracer_scene(FLOW_SPACING, h, m, t_end, pe, th, save_dt=0.01, seed=s)
-
-            r = velocity_sequence(scene, pe, th, dt, eps)
+            r = case_sequence(pe, th)
             print(f"Pe {pe:g} theta {th:.4f} ({r['wall_s']:.0f} s), U = {r['reference']:.5f}")
             for comp in ("along", "across"):
                 c = r[comp]
