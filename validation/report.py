@@ -190,7 +190,7 @@ def study_checks(name: str, summary: dict[str, Any]) -> list[dict[str, Any]]:
         out.append(compare(f"{name}.{tag}.fit_window", f"dispersion fit window passed "
                            f"its plateau and linearity tests (1/0): {label}",
                            float(bool(p["fit_linear"])), 1.0, "transport.observables: the "
-                           "automatic window", 0.0, 0.0, mode="lower",
+                           "automatic window", 0.0, 0.0, mode="abs",
                            fit_window=p.get("fit_window"), note=p.get("fit_note", "")).to_json())
     return out
 
@@ -253,16 +253,20 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
     study_secs: list[Section] = []
     pending, waiting = list(order), list(studies)
     running: dict = {}
-    with ProcessPoolExecutor(max_workers=jobs,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        alone = manager.Event()      # set once the studies' worker has the machine to itself
         while pending or running or waiting:
             if waiting and need <= set(done):
-                running[pool.submit(run_studies, waiting, quick, outdir, None, 1)] = None
+                running[pool.submit(run_studies, waiting, quick, outdir, None, 1,
+                                    (alone, jobs))] = None
                 progress(f"studies {', '.join(waiting)} ... (one worker)")
                 waiting = []
             while pending and len(running) < jobs:
                 name = pending.pop(0)
                 running[pool.submit(run_section, name, quick, outdir)] = name
+            if not pending and not waiting and set(running.values()) == {None}:
+                alone.set()
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 name = running.pop(fut)
@@ -295,16 +299,21 @@ def _needed_by(studies: list[str], quick: bool) -> set[str]:
 
 
 def run_studies(names: list[str], quick: bool, outdir: Path, progress=print,
-                threads: int | None = None) -> list[Section]:
+                threads: int | None = None, grow=None) -> list[Section]:
     """The lattice studies ``names`` one after another (:func:`run_study_section`);
     ``threads``: numba's threads for their kernels (a worker beside another busy one takes
-    1: two threads on the one core left to it ran the studies 3 to 5 times slower, measured)."""
-    if threads is not None:
-        import numba
+    1: two threads on the one core left to it ran the studies 3 to 5 times slower, measured).
+    ``grow``: ``(event, n)``: once ``event`` is set (the other workers are done), the next
+    study runs on ``n`` threads (numba's thread count is per thread, so it is read between
+    studies, in the thread that runs them)."""
+    import numba
 
+    if threads is not None:
         numba.set_num_threads(threads)
     out = []
     for name in names:
+        if grow is not None and grow[0].is_set():
+            numba.set_num_threads(min(int(grow[1]), numba.config.NUMBA_NUM_THREADS))
         if progress:
             progress(f"study {name} ...")
         out.append(run_study_section(name, quick, outdir))

@@ -355,7 +355,7 @@ def window_check(name: str, fit, wall: float):
     return compare(name, "a fit window passed the plateau and linearity tests (1/0)",
                    float(fit.linear), 1.0, "transport.observables: the automatic window (a "
                    "fit on the last candidate, when none passes, is not a measurement)", 0.0,
-                   wall, mode="lower", fit_window=fit.window, linearity_z=fit.linearity_z)
+                   wall, mode="abs", fit_window=fit.window, linearity_z=fit.linearity_z)
 
 
 def _theta_tag(th: float) -> str:

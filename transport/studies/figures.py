@@ -6,7 +6,7 @@ velocity, ``D_max``, transport modes) and writes ``NAME.nc`` (its figure's data,
 validation stamp), ``NAME.png``, ``NAME_modes.png`` (mode fractions and hold-up times),
 ``NAME_encounters.nc`` (the encounter log) and returns the summary (``points``: per point
 ``theta``, ``mu_bar``, ``spacing``, ``d_max``, ``d_max_ci95``, ``mean_velocity``, the mode
-fractions and more). Quick: 16 filaments over 60 cells per point; full: the paper's 150 over
+fractions and more). Quick: 8 filaments over 240 cells per point; full: the paper's 150 over
 700, through the dask sweep.
 """
 from __future__ import annotations

@@ -49,8 +49,13 @@ FLOW_TERM = "heun"
 SAVE_EVERY, SHAPE_EVERY = 4, 20
 THETAS = (0.0, math.pi / 8, math.pi / 6, math.pi / 4)
 PAPER_THETA = math.pi / 6
+#: Quick: 8 filaments over 240 cells. A fit window needs the run to outlast the transient by a
+#: factor 16 (a window ``[t0, 4 t0]`` and the plateau test's candidates at ``2 t0`` and ``4 t0``);
+#: the transient is set by the encounters, not the ensemble's size, so at a given cost the quick
+#: run buys length before members (16 x 60: 15 of the 30 points of fig4-fig9b found no window;
+#: 8 x 240, twice the cost: all 30; 16 x 240: 29, the 30th at 16 x 480; measured 2026-12-25).
 SETTINGS = {
-    True: {"members": 16, "cells": 60, "members_per_task": 4, "min_start_cells": 1.0},
+    True: {"members": 8, "cells": 240, "members_per_task": 4, "min_start_cells": 1.0},
     False: {"members": 150, "cells": 700, "members_per_task": 10, "min_start_cells": 10.0},
 }
 SEED = 2026

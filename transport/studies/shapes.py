@@ -34,8 +34,8 @@ at 17, ``ds = 0.0625 > 0.05``, one member of two stays at ``1e3``). The study's 
 ``triangle`` (sharp: what the discrete model gives) and ``triangle_rounded`` (tips of radius ``TIP_ROUNDING``, the same area; fabricated posts are
 round at some radius, and this is the physically meaningful row).
 
-Per shape, at the flow angle ``Theta = pi/6`` and the studies' settings (quick: 16 filaments
-over 60 cells; full: 150 over 700):
+Per shape, at the flow angle ``Theta = pi/6`` and the studies' settings (quick: 8 filaments
+over 240 cells; full: 150 over 700):
 
 - the paper's filament (``L/a = 0.7``, ``mu_bar = 8e3``, ``l_p/L = 20``): mean velocity along
   and across the flow, ``D_max`` (95 % intervals), the mode fractions by count and by time and
