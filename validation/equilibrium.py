@@ -55,7 +55,7 @@ CASES = [(20.0, 4.0), (20.0, 8.2103), (1.0, 4.0), (1.0, 8.2103)]
 SRC = "references.md s.3 (Gittes et al. 1993; 2D worm-like chain)"
 
 
-def _quantities(q: np.ndarray, L: float, lp: float) -> dict[str, tuple[np.ndarray, float, float]]:
+def quantities(q: np.ndarray, L: float, lp: float) -> dict[str, tuple[np.ndarray, float, float]]:
     """name -> (per-sample values (M, T), discrete exact, continuum)."""
     a2 = st.mode_amplitudes(q, L) ** 2
     lag = (NODES - 1) // 2
@@ -84,14 +84,52 @@ def sample(lp_over_L: float, c: float, members: int, t_end: float, dt: float = D
     return traj.q[:, 1:], rate
 
 
+#: Relative bound on each ``.z`` check's step bias at :data:`DT`, per ``(l_p/L, c, quantity)``:
+#: ``|k dt| + 2 se(k) dt`` from ``python -m validation.equilibrium_bias`` (the quick case at
+#: ``dt, 2 dt, 4 dt, 8 dt`` over 8 seeds; measured 2026-12-25, 3 min on one core). No slope is
+#: resolved (all ``|k| < 2 se(k)``), so the bias estimate is 0; the per-seed ``z`` spread at
+#: ``dt`` was 0.39-1.16 (each +- 0.27). Largest bound 0.23 % (``a4^2``, ``l_p/L = 1``), against
+#: the checks' standard errors of 0.3-1.1 %.
+BIAS = {
+    (20, 4, 'a1^2'): 1.43e-03,
+    (20, 4, 'a2^2'): 1.42e-03,
+    (20, 4, 'a3^2'): 7.77e-04,
+    (20, 4, 'a4^2'): 1.46e-03,
+    (20, 4, 'R^2'): 9.00e-06,
+    (20, 4, 't.t(lag 0.484 L)'): 1.40e-05,
+    (20, 8.2103, 'a1^2'): 1.50e-03,
+    (20, 8.2103, 'a2^2'): 1.55e-03,
+    (20, 8.2103, 'a3^2'): 7.51e-04,
+    (20, 8.2103, 'a4^2'): 1.43e-03,
+    (20, 8.2103, 'R^2'): 9.00e-06,
+    (20, 8.2103, 't.t(lag 0.484 L)'): 1.50e-05,
+    (1, 4, 'a1^2'): 2.05e-03,
+    (1, 4, 'a2^2'): 1.72e-03,
+    (1, 4, 'a3^2'): 1.21e-03,
+    (1, 4, 'a4^2'): 2.26e-03,
+    (1, 4, 'R^2'): 1.89e-04,
+    (1, 4, 't.t(lag 0.484 L)'): 3.36e-04,
+    (1, 8.2103, 'a1^2'): 2.31e-03,
+    (1, 8.2103, 'a2^2'): 1.79e-03,
+    (1, 8.2103, 'a3^2'): 1.16e-03,
+    (1, 8.2103, 'a4^2'): 2.27e-03,
+    (1, 8.2103, 'R^2'): 2.21e-04,
+    (1, 8.2103, 't.t(lag 0.484 L)'): 3.79e-04,
+}
+BIAS_SOURCE = ("step bias of the plain dynamic step, bounded by a sequence at dt, 2 dt, 4 dt and "
+               "8 dt over 8 seeds (validation.equilibrium_bias; none resolved)")
+#: (members, t_end) of a case, quick and full.
+QUICK_RUN, FULL_RUN = (128, 0.2), (512, 0.5)
+
+
 def case_checks(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
-    members, t_end = (128, 0.2) if quick else (512, 0.5)
+    members, t_end = QUICK_RUN if quick else FULL_RUN
     t0 = time.perf_counter()
     q, _ = sample(lp_over_L, c, members, t_end, seed=seeds.seed(0))
     wall = time.perf_counter() - t0
     L = 1.0
     checks, rows = [], []
-    for name, (vals, exact, cont) in _quantities(q, L, lp_over_L * L).items():
+    for name, (vals, exact, cont) in quantities(q, L, lp_over_L * L).items():
         per_member = vals.mean(axis=1)
         mean = float(per_member.mean())
         se = float(per_member.std(ddof=1) / np.sqrt(members))
@@ -102,8 +140,8 @@ def case_checks(lp_over_L: float, c: float, quick: bool, data: dict) -> list:
                   "continuum": cont, "sampler": "plain dynamic step (exact Ito drift)"}
         checks.append(stat_compare(
             tag + ".z", f"<{name}> against the exact discrete Gibbs value", mean, exact,
-            SRC + "; discrete Gibbs value", se, wall, relative=True, bias_bound=0.0,
-            bias_source="not yet measured in dt (open: the statistical-checks issue)",
+            SRC + "; discrete Gibbs value", se, wall, relative=True,
+            bias_bound=BIAS[(lp_over_L, c, name)] * abs(exact), bias_source=BIAS_SOURCE,
             **{k: v for k, v in common.items() if k != "stderr"}))
         if name.startswith("a"):
             checks.append(compare(tag + ".rel", f"<{name}> vs continuum", mean, cont, SRC,
@@ -171,6 +209,28 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         "continuum check allows (3 %). Look for points inside the band and CIs that cover 0."))]
 
 
+def bias_checks() -> list:
+    """Full mode: the bias sequence measured again (:mod:`validation.equilibrium_bias`); each
+    quantity's step bias at :data:`DT` must lie within the bound its ``.z`` check uses, to
+    within the family's z times its own error."""
+    from .equilibrium_bias import case_sequence
+
+    out = []
+    for lp, c in CASES:
+        t0 = time.perf_counter()
+        r = case_sequence(lp, c)
+        wall = time.perf_counter() - t0
+        for name, q in r["quantities"].items():
+            bound = BIAS[(lp, c, name)]
+            out.append(compare(
+                f"equilibrium.lp{lp:g}.c{c:g}.{name}.bias", f"|step bias of <{name}>| at dt, "
+                "relative, measured again, within the .z check's bound", abs(q["bias_at_dt"]),
+                bound + Z * q["slope_stderr"] * DT, BIAS_SOURCE, 0.0, wall, mode="upper",
+                bias_at_dt=q["bias_at_dt"], slope=q["slope"], slope_stderr=q["slope_stderr"],
+                order=q["order"], bound=bound, dt=r["dt"], seeds=r["seeds"]))
+    return out
+
+
 @register("equilibrium", "Filament equilibrium statistics (no flow)",
           "Mode variances <a_n^2>, <R^2> and the tangent correlation of Brownian filaments "
           "against the 2D worm-like-chain closed forms, l_p/L in {20, 1}, c in {4, 8.2103}, "
@@ -181,4 +241,6 @@ def run(quick: bool) -> Outcome:
     checks = []
     for lp, c in CASES:
         checks += case_checks(lp, c, quick, data)
+    if not quick:
+        checks += bias_checks()
     return Outcome(checks, data)

@@ -36,6 +36,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
 from scipy.stats import norm
 
 from .check import Check, compare
@@ -138,6 +139,24 @@ def family(checks: Iterable[dict[str, Any]]) -> dict[str, Any]:
             "budget": FAMILY_BUDGET, "target": FALSE_ALARM}
 
 
+def slope_through_origin(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> tuple[float,
+                                                                                       float]:
+    """Weighted least-squares ``k`` of ``bias = k dt`` and its standard error."""
+    w = 1.0 / err**2
+    k = float(np.sum(w * dts * bias) / np.sum(w * dts**2))
+    return k, float(1.0 / math.sqrt(np.sum(w * dts**2)))
+
+
+def observed_order(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> float:
+    """Slope of ``log|bias|`` in ``log dt`` over the steps whose bias is resolved (> 3 errors,
+    one sign); nan where fewer than three are."""
+    ok = (np.abs(bias) > 3 * err) & (np.sign(bias) == np.sign(bias[0]))
+    if ok.sum() < 3:
+        return math.nan
+    return float(np.polyfit(np.log(dts[ok]), np.log(np.abs(bias[ok])), 1)[0])
+
+
+
 __all__ = [
     "ALPHA",
     "FALSE_ALARM",
@@ -150,6 +169,8 @@ __all__ = [
     "family_z",
     "is_statistical",
     "min_detectable",
+    "observed_order",
     "p_compare",
+    "slope_through_origin",
     "stat_compare",
 ]

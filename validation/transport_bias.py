@@ -31,6 +31,7 @@ from fiber.run import scene_from_dict
 from transport.observables import load_track, velocity_components
 
 from . import seeds
+from .error_model import observed_order, slope_through_origin
 
 #: The tracer runs of :mod:`validation.transport`'s mean-velocity checks: the lattice spacing,
 #: the Peclet numbers and flow angles, and (dt, members, duration) per Pe, quick and full.
@@ -70,23 +71,6 @@ def _velocity(scene: dict, tmp: Path, name: str, theta: float) -> tuple[float, .
     out = velocity_components(load_track(path), theta)
     path.unlink()
     return out
-
-
-def slope_through_origin(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> tuple[float,
-                                                                                       float]:
-    """Weighted least-squares ``k`` of ``bias = k dt`` and its standard error."""
-    w = 1.0 / err**2
-    k = float(np.sum(w * dts * bias) / np.sum(w * dts**2))
-    return k, float(1.0 / math.sqrt(np.sum(w * dts**2)))
-
-
-def observed_order(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> float:
-    """Slope of ``log|bias|`` in ``log dt`` over the steps whose bias is resolved (> 3 errors,
-    one sign); nan where fewer than three are."""
-    ok = (np.abs(bias) > 3 * err) & (np.sign(bias) == np.sign(bias[0]))
-    if ok.sum() < 3:
-        return math.nan
-    return float(np.polyfit(np.log(dts[ok]), np.log(np.abs(bias[ok])), 1)[0])
 
 
 def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: float,
