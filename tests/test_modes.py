@@ -239,3 +239,53 @@ def test_hand_picked_simulated_encounters(expected, offset, fr):
     k = int(np.flatnonzero(np.isclose(log["start"], fr.time[offset]))[0])
     assert not log["censored"][k]
     assert MODES[log["mode"][k]] == expected
+
+
+def _labelled():
+    """Encounters drawn at random (stratified by the independent rule's label) and labelled by
+    ``tests/independent_modes.py``, written from the paper's definitions without the classifier
+    (tests/data/make_labelled.py)."""
+    from pathlib import Path
+
+    data = np.load(Path(__file__).parent / "data" / "labelled_encounters.npz")
+    n = len([k for k in data.files if k.startswith("mode_")])
+    for i in range(n):
+        ell, mu, theta, sx, sy = data[f"params_{i}"]
+        fr = Frames(data[f"time_{i}"], *(data[f"{k}_{i}"][None] for k in (
+            "com", "end_to_end", "gap", "gap_other", "pillar")), np.array([0]), float(ell),
+            float(mu), float(theta), np.array([sx, sy]))
+        a, b = (int(v) for v in data[f"span_{i}"])
+        yield (str(data[f"source_{i}"]), str(data[f"mode_{i}"]),
+               bool(data[f"ambiguous_{i}"]), a, b, fr)
+
+
+def _overlapping(log, fr, a: int, b: int) -> int | None:
+    """The classifier's encounter overlapping frames ``[a, b)`` most (the two rules may draw
+    an encounter's edges a frame or a short lift-off apart)."""
+    dt = float(np.median(np.diff(fr.time)))
+    best, most = None, 0
+    for k in range(len(log["start"])):
+        s = round(float(log["start"][k] - fr.time[0]) / dt)
+        e = s + round(float(log["duration"][k]) / dt)
+        overlap = min(b, e) - max(a, s)
+        if overlap > most:
+            best, most = k, overlap
+    return best
+
+
+def test_the_classifier_agrees_with_an_independent_rule_on_random_encounters():
+    """Every encounter the independent rule labels unambiguously (its decision is not within a
+    stated margin of a threshold, ``tests/independent_modes.py``) gets the same mode from the
+    classifier; each mode is represented."""
+    cases = list(_labelled())
+    clear = [c for c in cases if not c[2]]
+    disagree = []
+    for source, mode, _, a, b, fr in clear:
+        log = classify(fr)
+        k = _overlapping(log, fr, a, b)
+        got = None if k is None else MODES[log["mode"][k]]
+        if got != mode:
+            disagree.append(f"{source}: independent {mode}, classifier {got}")
+    assert not disagree, "; ".join(disagree)
+    assert {c[1] for c in clear} == set(MODES)
+    assert len(clear) >= 0.75 * len(cases)
