@@ -30,8 +30,10 @@ triangle, the
 equilibrium among pillars against the exact restricted Gibbs sampler
 (:func:`validation.contact_equilibrium.restricted_gibbs`, ``triangle.equilibrium.*``).
 
-Quick mode: the triangle (the FEM table against the BEM one on a turned ellipse is a unit
-test, ``tests/test_table_fem.py``), at coarser meshes (ladder ``h = 0.1, 0.05,
+Quick mode: the triangle and the turned ellipse (the one case with an independent reference
+in quick mode: its FEM table and drag against the boundary-integral solve; the triangle's
+table is checked against the FEM at half the mesh size, which its order check bounds), at
+coarser meshes (ladder ``h = 0.1, 0.05,
 0.025``, table at ``h = 0.05``, grid 128); full mode: every case at the production settings
 (:func:`flow.table.fem_table_sizes`, ladder ``0.08, 0.04, 0.02``, grid 256).
 """
@@ -66,7 +68,11 @@ TOL_QUICK = {"bulk": 5e-3,    # 1.9e-3 (triangle)
              "corner": 0.2,   # 6.9e-2 (triangle)
              "flux": 3e-5,    # 5.4e-6
              "drag": 6e-6}    # 1.5e-6
-ORDER_MIN = 2.0
+#: Smallest observed RMS order of the FEM velocity: P2 Taylor-Hood gives 3 on a smooth
+#: boundary, and the grading toward corners keeps it near 3 at polygons (measured quick: the
+#: triangle 3.09); half an order below 3 leaves room for a ladder not yet asymptotic, while a
+#: first-order outline (a polyline sampled too coarsely, README: 96 points) fails.
+ORDER_MIN = 2.5
 POINTS = 4000
 
 
@@ -98,7 +104,7 @@ def cases() -> dict[str, dict]:
     }
 
 
-QUICK_CASES = ("triangle",)
+QUICK_CASES = ("triangle", "ellipse_turned")
 CASE_NAMES = ("circle", "ellipse", "ellipse_turned", "rounded_square", "rounded_square_turned",
               "triangle", "triangle_rounded", "quadrilateral", "teardrop", "dshape")
 
