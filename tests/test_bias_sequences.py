@@ -1,11 +1,10 @@
-"""The bias-sequence estimators (validation.error_model, validation.equilibrium_bias) recover
+"""The bias-sequence estimators (validation.error_model) recover
 a planted slope, and the paired estimator is not fooled by an offset common to the steps."""
 import math
 
 import numpy as np
 
-from validation.equilibrium_bias import paired_order, paired_slope
-from validation.error_model import observed_order, slope_through_origin
+from validation.error_model import observed_order, paired_order, paired_slope, slope_through_origin
 
 DTS = np.array([1.0, 2.0, 4.0, 8.0]) * 1e-4
 

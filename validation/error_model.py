@@ -157,6 +157,26 @@ def observed_order(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> float:
 
 
 
+def paired_slope(dts: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    """``k`` of ``x(h) - x(dt) = k (h - dt)`` fitted per seed (``x``: steps x seeds, row 0 at
+    ``dt``), the mean over seeds and its standard error."""
+    dh = dts[1:] - dts[0]
+    ks = (dh @ (x[1:] - x[0])) / (dh @ dh)
+    return float(ks.mean()), float(ks.std(ddof=1) / math.sqrt(ks.size))
+
+
+def paired_order(x: np.ndarray) -> float:
+    """``log2`` of ``(x(8 dt) - x(4 dt)) / (x(4 dt) - x(2 dt))`` over the seeds (rows at ``dt,
+    2 dt, 4 dt, 8 dt``), where both differences are resolved (> 3 errors, one sign); else nan."""
+    d1, d2 = x[2] - x[1], x[3] - x[2]
+    n = d1.size
+    m1, m2 = d1.mean(), d2.mean()
+    e1, e2 = d1.std(ddof=1) / math.sqrt(n), d2.std(ddof=1) / math.sqrt(n)
+    if abs(m1) > 3 * e1 and abs(m2) > 3 * e2 and m1 * m2 > 0:
+        return float(math.log2(m2 / m1))
+    return math.nan
+
+
 __all__ = [
     "ALPHA",
     "FALSE_ALARM",
@@ -171,6 +191,8 @@ __all__ = [
     "min_detectable",
     "observed_order",
     "p_compare",
+    "paired_order",
+    "paired_slope",
     "slope_through_origin",
     "stat_compare",
 ]

@@ -390,34 +390,42 @@ def _dynamics_checks(quick: bool, data: dict) -> list:
     return checks
 
 
-def _equilibrium_checks(quick: bool, data: dict) -> list:
-    """Free filaments with the non-local step from exact Gibbs samples: the mode variances and
-    ``<R^2>`` against the discrete chain's exact Gibbs values (the measure does not depend on
-    the mobility). Full mode also runs without the Ito drift, which must fail."""
+def equilibrium_sample(members: int, t_end: float, dt: float = EQ_DT, drift: bool = True,
+                       how: str = "forward") -> tuple[dict, float]:
+    """Free non-local filaments from exact Gibbs samples (seeds through
+    :func:`validation.seeds.seed`): ``{name: (per-frame values (M, T), exact discrete value)}``
+    of the mode variances and ``<R^2>``, and the wall time."""
     from fiber import statistics as st
     from fiber.integrate import run_states
     from fiber.nonlocal_step import NonlocalStepper
     from fiber.scene import Filament
 
+    t0 = time.perf_counter()
+    fil = Filament(nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, hydrodynamics="nonlocal")
+    q0 = st.equilibrium_states(members, EQ_NODES, 1.0, EQ_LP,
+                               np.random.default_rng(seeds.seed(EQ_SEED)))
+    stepper = NonlocalStepper(fil, dt, seed=seeds.seed(EQ_SEED + 1), ito_drift=drift, drift=how)
+    q = run_states(stepper, q0, np.arange(members), round(t_end / dt),
+                   max(1, round(2e-4 / dt))).q[:, 1:]
+    wall = time.perf_counter() - t0
+    a2 = st.mode_amplitudes(q, 1.0) ** 2
+    out = {f"a{n + 1}^2": (a2[..., n], st.modes_discrete(1.0, EQ_LP, EQ_NODES)[n])
+           for n in range(4)}
+    out["R^2"] = (st.end_to_end_sq(q, 1.0), st.r2_discrete(1.0, EQ_LP, EQ_NODES))
+    return out, wall
+
+
+def _equilibrium_checks(quick: bool, data: dict) -> list:
+    """Free filaments with the non-local step from exact Gibbs samples: the mode variances and
+    ``<R^2>`` against the discrete chain's exact Gibbs values (the measure does not depend on
+    the mobility). Full mode also runs without the Ito drift, which must fail."""
     members, t_end = EQ_RUN[quick]
     checks, rows = [], {}
     # the default drift; full mode adds the run without a drift (must fail) and the random
     # finite difference (its bias, as data: fiber.nonlocal_step)
     for drift, how in ((True, "forward"),) if quick else ((True, "forward"), (False, "forward"),
                                                         (True, "rfd")):
-        t0 = time.perf_counter()
-        fil = Filament(nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, hydrodynamics="nonlocal")
-        q0 = st.equilibrium_states(members, EQ_NODES, 1.0, EQ_LP,
-                                   np.random.default_rng(seeds.seed(EQ_SEED)))
-        stepper = NonlocalStepper(fil, EQ_DT, seed=seeds.seed(EQ_SEED + 1), ito_drift=drift,
-                                  drift=how)
-        q = run_states(stepper, q0, np.arange(members), round(t_end / EQ_DT),
-                       max(1, round(2e-4 / EQ_DT))).q[:, 1:]
-        wall = time.perf_counter() - t0
-        a2 = st.mode_amplitudes(q, 1.0) ** 2
-        quantities = {f"a{n + 1}^2": (a2[..., n], st.modes_discrete(1.0, EQ_LP, EQ_NODES)[n])
-                      for n in range(4)}
-        quantities["R^2"] = (st.end_to_end_sq(q, 1.0), st.r2_discrete(1.0, EQ_LP, EQ_NODES))
+        quantities, wall = equilibrium_sample(members, t_end, EQ_DT, drift, how)
         label = "" if (drift and how == "forward") else (" (no drift)" if not drift
                                                          else " (rfd drift)")
         tag = "nonlocal.equilibrium" + ("" if drift else ".no_drift")

@@ -69,9 +69,10 @@ TOL_QUICK = {"bulk": 5e-3,    # 1.9e-3 (triangle)
              "flux": 3e-5,    # 5.4e-6
              "drag": 6e-6}    # 1.5e-6
 #: Smallest observed RMS order of the FEM velocity: P2 Taylor-Hood gives 3 on a smooth
-#: boundary, and the grading toward corners keeps it near 3 at polygons (measured quick: the
-#: triangle 3.09); half an order below 3 leaves room for a ladder not yet asymptotic, while a
-#: first-order outline (a polyline sampled too coarsely, README: 96 points) fails.
+#: boundary, and the grading toward corners keeps it near 3 at polygons. Measured 2026-12-25
+#: over every case: quick ladder 2.86-3.20, full ladder 2.82-3.18 (rounded square lowest,
+#: sharp triangle highest). Half an order below 3 leaves room for a ladder not yet asymptotic,
+#: while a first-order outline (a polyline sampled too coarsely, README: 96 points) fails.
 ORDER_MIN = 2.5
 POINTS = 4000
 

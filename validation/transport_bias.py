@@ -7,8 +7,11 @@ over ``seeds`` independent seeds (:mod:`validation.seeds` offsets of a base of i
 that
 
 - the bias along and across ``e_Theta`` at each step is the pooled mean minus the exact value,
-  with its standard error; its slope ``k`` in ``dt`` (weighted least squares through the
-  origin: first order, Bossy, Gobet & Talay 2004) and the observed order, where resolved;
+  with its standard error; its slope ``k`` in ``dt`` (first order, Bossy, Gobet & Talay 2004)
+  from each seed's differences against the step at ``dt`` (the steps rerun the same seeds:
+  :func:`validation.error_model.paired_slope`; the fit through the origin of the pooled means,
+  which an offset common to the steps moves, is printed beside it), and the observed order
+  where resolved;
 - the **bias bound** at the validation's ``dt`` is ``|k dt| + 2 se(k dt)``;
 - the standard error is checked: the spread of the per-seed ``z`` at the validation's ``dt``,
   bias removed, must be 1 within its sampling error ``1/sqrt(2 (n - 1))``.
@@ -31,7 +34,7 @@ from fiber.run import scene_from_dict
 from transport.observables import load_track, velocity_components
 
 from . import seeds
-from .error_model import observed_order, slope_through_origin
+from .error_model import observed_order, paired_slope, slope_through_origin
 
 #: The tracer runs of :mod:`validation.transport`'s mean-velocity checks: the lattice spacing,
 #: the Peclet numbers and flow angles, and (dt, members, duration) per Pe, quick and full.
@@ -82,6 +85,7 @@ def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: 
     dts = np.array([dt * f for f in factors])
     rows = {"along": [], "across": []}
     per_seed = {"along": [], "across": []}
+    paired = {"along": [], "across": []}     # per step, every seed's deviation
     with tempfile.TemporaryDirectory(prefix="postarray-bias-") as tmp:
         for j, h in enumerate(dts):
             vals = [_velocity(make_scene(h, BASE_SEED + s), Path(tmp), f"b{s}", theta)
@@ -91,6 +95,7 @@ def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: 
                 mean = float(v[:, col].mean())
                 err = float(math.sqrt(np.sum(v[:, col + 2] ** 2)) / seeds)
                 rows[comp].append((mean - exact, err))
+                paired[comp].append(v[:, col] - exact)
                 if j == 0:
                     per_seed[comp] = [((x - exact), s) for x, s in zip(v[:, col], v[:, col + 2],
                                                                         strict=True)]
@@ -99,12 +104,17 @@ def velocity_sequence(make_scene, pe: float, theta: float, dt: float, porosity: 
     for comp in ("along", "across"):
         bias = np.array([b for b, _ in rows[comp]])
         err = np.array([e for _, e in rows[comp]])
-        k, k_se = slope_through_origin(dts, bias, err)
+        k_pooled, k_pooled_se = slope_through_origin(dts, bias, err)
+        # the steps rerun the same seeds: the paired per-seed slope, which an offset common
+        # to the steps does not move (validation.error_model.paired_slope)
+        k, k_se = paired_slope(dts, np.array(paired[comp]))
         dev = np.array([d for d, _ in per_seed[comp]])
         se = np.array([s for _, s in per_seed[comp]])
         z = (dev - k * dt) / se
         out[comp] = {"bias": bias.tolist(), "stderr": err.tolist(), "slope": k,
-                     "slope_stderr": k_se, "order": observed_order(dts, bias, err),
+                     "slope_stderr": k_se, "slope_pooled": k_pooled,
+                     "slope_pooled_stderr": k_pooled_se,
+                     "order": observed_order(dts, bias, err),
                      "bias_at_dt": k * dt, "bias_bound": abs(k * dt) + 2 * k_se * dt,
                      "z_spread": float(np.std(z, ddof=1)), "z_mean": float(np.mean(z)),
                      "z_spread_error": 1.0 / math.sqrt(2 * (seeds - 1))}
@@ -133,7 +143,8 @@ def main() -> None:  # pragma: no cover -- a measurement, run by hand
                 seq = "  ".join(f"{b:+.5f}+-{e:.5f}" for b, e in zip(c["bias"], c["stderr"],
                                                                     strict=True))
                 print(f"  {comp:6s} bias at dt/{{1,2,4,8}}: {seq}")
-                print(f"         slope {c['slope']:.4g} +- {c['slope_stderr']:.3g}, order "
+                print(f"         slope {c['slope']:.4g} +- {c['slope_stderr']:.3g} (pooled "
+                      f"{c['slope_pooled']:.4g} +- {c['slope_pooled_stderr']:.3g}), order "
                       f"{c['order']:.3g}, bias at dt {c['bias_at_dt']:+.5f} "
                       f"({100 * c['bias_at_dt'] / r['reference']:+.3f} % of U), bound "
                       f"{c['bias_bound']:.5f}; z spread {c['z_spread']:.3f} +- "
