@@ -39,3 +39,14 @@ def test_paired_order_reads_the_order_of_a_power_law():
         x = 50.0 * DTS[:, None] ** p * 1e4 ** (p - 1) + 1e-7 * rng.standard_normal((4, seeds))
         assert abs(paired_order(x) - p) < 0.05
     assert math.isnan(paired_order(1e-7 * rng.standard_normal((4, seeds))))
+
+
+def test_a_p_value_check_has_a_standard_normal_z_for_a_correct_code():
+    from scipy.stats import kstest
+
+    from validation.error_model import p_compare
+
+    rng = np.random.default_rng(4)
+    z = [p_compare("x", "q", p, "s", 0.0).params["z"] for p in rng.random(2000)]
+    assert kstest(z, "norm").pvalue > 0.01
+    assert p_compare("x", "q", 1e-7, "s", 0.0).passed is False

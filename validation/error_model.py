@@ -114,10 +114,14 @@ def stat_compare(name: str, quantity: str, value: float, reference: float, sourc
 def p_compare(name: str, quantity: str, p: float, source: str, wall_s: float, *,
               bias_source: str = "", **params: Any) -> Check:
     """A statistical test's p-value as a check of the family: passes when ``p > ALPHA``, the
-    family's per-check false-alarm probability; ``z`` is the p-value's two-sided normal
-    equivalent, and a histogram test has no single minimum detectable error (None)."""
+    family's per-check false-alarm probability; ``z`` is the p-value's normal quantile
+    ``Phi^-1(1 - p)``, standard normal for a correct code (``p`` uniform), so that the
+    calibration pools it with the other checks' z (the two-sided ``Phi^-1(1 - p/2)`` it was
+    before is half-normal: pooled, it pulled the KS test of the contact calibration down to
+    p = 0.052, against 0.21 with this one, from the same runs); a histogram test has no single
+    minimum detectable error (None)."""
     p = float(p)
-    z = float(norm.isf(p / 2)) if 0 < p <= 1 else math.inf
+    z = float(norm.isf(p)) if 0 < p <= 1 else math.inf
     return compare(name, quantity, p, ALPHA, source, 0.0, wall_s, mode="lower",
                    statistical=True, stderr=0.0, bias_bound=0.0,
                    bias_source=bias_source or "no discretisation bias (exact sampler)",
