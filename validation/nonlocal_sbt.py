@@ -100,6 +100,14 @@ EQ_NODES, EQ_LP, EQ_DT, EQ_SEED = 8, 1.0, 1e-4, 2026
 REG_COLLOCATION_TOL = 1e-12
 FOLD_TILTS = (0.25, 0.3, 0.35, 0.4)
 EQ_RUN = {True: (48, 0.2), False: (256, 0.4)}
+#: Relative bound on each ``nonlocal.equilibrium.*.z`` check's step bias at ``EQ_DT``:
+#: ``|k dt| + 2 se(k) dt`` from ``python -m validation.nonlocal_bias`` (the quick ensemble at
+#: ``dt, 2 dt, 4 dt, 8 dt`` over 8 seeds, paired slopes; measured 2026-12-25, 6.5 min on one
+#: core). No slope is resolved (all ``|k| < 2 se(k)``), so the estimate is 0; the per-seed z
+#: spread at ``dt`` was 1.10-1.16 (``a3^2``: 1.59), each +- 0.27.
+EQ_BIAS = {"a1^2": 3.85e-3, "a2^2": 1.90e-3, "a3^2": 1.23e-3, "a4^2": 1.88e-3, "R^2": 3.5e-4}
+EQ_BIAS_SOURCE = ("step bias of the non-local step, bounded by a sequence at dt, 2 dt, 4 dt and "
+                  "8 dt over 8 seeds (validation.nonlocal_bias; none resolved)")
 #: Equilibrium among pillars (the hard contact's dense step, ``hold`` scheme, no flow; full mode
 #: only: in quick mode it cost 59 s of the report's 10 minutes, 45 s of them compiling the dense
 #: contact loop, which the tests compile and check against the NumPy reference): the
@@ -442,8 +450,8 @@ def _equilibrium_checks(quick: bool, data: dict) -> list:
                 checks.append(stat_compare(
                     f"{tag}.{name}.z", f"<{name}> against the exact discrete Gibbs value, "
                     "non-local step", mean, exact, "discrete Gibbs value (fiber.statistics; "
-                    "independent of the mobility)", se, wall, relative=True, bias_bound=0.0,
-                    bias_source="not yet measured in dt (open: the statistical-checks issue)",
+                    "independent of the mobility)", se, wall, relative=True,
+                    bias_bound=EQ_BIAS[name] * abs(exact), bias_source=EQ_BIAS_SOURCE,
                     nodes=EQ_NODES, lp_over_L=EQ_LP, c=C, members=members, t_end=t_end,
                     dt=EQ_DT))
         if not drift:  # the drift is needed: without it the statistics fail by far
