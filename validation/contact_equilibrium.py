@@ -127,15 +127,25 @@ REF_BATCH = 100_000
 #: Gap thresholds of the probabilities (units of ``a``) and the histogram's bins.
 THRESHOLDS = {"p_gap_001": 0.01, "p_gap_005": 0.05}
 HIST_BINS = 12
-#: Bias bounds of the scalar quantities at ``DT`` (relative to the reference), from the
-#: measurements above: ``<R^2>/L^2`` of the short case at ``2.5e-6`` pooled over four
-#: ensembles of 256, -0.45 % +- 0.145 %, first order in ``dt``, so at ``DT = 2.5e-6 / 4``
-#: -0.11 % +- 0.036 % and the bound |k DT| + 2 se = 0.19 % (the long case, unbiased at
-#: ``1e-5``, takes the same bound). The gap quantities show no resolved bias at ``DT``
-#: (``p_gap_001`` z = +0.49, 64 members): no bound measured yet (0, said in the check).
-BIAS = {"ree2": (0.0019, ("hold step's O(dt) bias of <R^2>: -0.45 % +- 0.145 % at 2.5e-6 "
-                          "(4 x 256 members), first order, bound at DT |k DT| + 2 se"))}
-NO_BIAS = "no bias resolved at DT (p_gap_001 z = +0.49, 64 members); no bound measured yet"
+#: Bias bounds of the scalar quantities at ``DT`` (relative to the reference), per case:
+#: ``|k DT| + 2 se(k) DT`` from the sequence at ``DT, 2 DT, 4 DT, 8 DT`` over 8 seeds
+#: (:func:`case_sequence`, ``python -m validation.contact_bias``, measured 2026-12-25, 15 min
+#: on one core; paired slopes: the seeds' and the reference's common offsets cancel). No slope
+#: is resolved (all ``|k| < 2 se(k)``). For the short case's ``<R^2>/L^2`` the larger bound of an
+#: earlier measurement stands: -0.45 % +- 0.145 % at ``2.5e-6`` pooled over four ensembles of
+#: 256, read as first order, 0.19 % at ``DT``. (The new sequence finds that case's ``<R^2>`` at
+#: -0.58 % +- 0.25 % at every step, a common offset of the 8 seeds, 1.9 standard errors with
+#: the reference's: not resolved, and not a step bias; the calibration over 20 offsets puts its
+#: mean z at -0.34.)
+BIAS = {("long", "ree2"): 2.4e-4, ("long", "p_gap_001"): 8.5e-3, ("long", "p_gap_005"): 2.9e-3,
+        ("long", "mean_min_gap"): 4.6e-3, ("short", "ree2"): 1.9e-3,
+        ("short", "p_gap_001"): 9.2e-3, ("short", "p_gap_005"): 4.0e-3,
+        ("short", "mean_min_gap"): 4.1e-3}
+BIAS_SOURCE = ("hold step's bias in dt, bounded by a sequence at DT..8 DT over 8 seeds "
+               "(validation.contact_bias; none resolved)")
+NO_BIAS = "no bias bound measured for this case (the sequence ran the long and short cases)"
+HIST_BIAS = ("the gap quantities' sequences resolve no step bias (validation.contact_bias); a "
+             "histogram test has no bias term")
 SRC = ("exact rejection sampler of the restricted Gibbs measure (physics.md s.4a; "
        "validation.contact_equilibrium, independent of fiber.initial)")
 QUANTITIES = {
@@ -377,7 +387,8 @@ def _case_checks(name: str, cmp: dict, sim_info: dict, ref: dict, wall: float,
     checks = []
     for k, label in QUANTITIES.items():
         c = cmp[k]
-        bias, source = BIAS.get(k, (0.0, NO_BIAS))
+        bias = BIAS.get((name, k), 0.0)
+        source = BIAS_SOURCE if (name, k) in BIAS else NO_BIAS
         checks.append(stat_compare(
             f"{prefix}.{name}.{k}", label, c["sim"], c["ref"], SRC, c["stderr"], wall,
             bias_bound=bias * abs(c["ref"]), bias_source=source, sim_stderr=c["sim_stderr"],
@@ -386,7 +397,7 @@ def _case_checks(name: str, cmp: dict, sim_info: dict, ref: dict, wall: float,
     checks.append(p_compare(
         f"{prefix}.{name}.min_gap_hist",
         "chi-square p-value, min node gap histogram vs reference (member covariance)",
-        h["p"], SRC, wall, bias_source=NO_BIAS, t2=h["t2"], dof=h["dof"],
+        h["p"], SRC, wall, bias_source=HIST_BIAS, t2=h["t2"], dof=h["dof"],
         frames=h["frames"], bins=HIST_BINS, overflow_bin=True,
         p_single_median=h["p_single_median"], n_eff_median=h["n_eff_median"],
         p_single_min=h["p_single_min"], n_eff_min=h["n_eff_min"],
