@@ -91,8 +91,9 @@ def test_required_validations_follow_the_scene():
 
 
 def test_the_gate_asks_for_the_case_that_runs_the_scenes_code_path():
-    """Quick ``shapes`` runs the triangle only, and quick ``nonlocal`` no pillars: a scene
-    among ellipses, or a non-local filament among pillars, needs that case's own record."""
+    """Quick ``shapes`` runs the triangle and the turned ellipse only, and quick ``nonlocal`` no
+    pillars: a scene among other shapes, or a non-local filament among pillars, needs that
+    case's own record; one among turned ellipses is covered by quick ``shapes``."""
     from fiber.scene import Scene
 
     lattice = {"filament": {"L_over_a": 0.7}, "flow": {"kind": "lattice", "mu_bar": 100.0,
@@ -104,7 +105,10 @@ def test_the_gate_asks_for_the_case_that_runs_the_scenes_code_path():
                       "rounded_square")):
         names = gate.required_for(Scene.from_dict({**lattice, "obstacles": {**ob,
                                                                            "spacing": 1.6}}))
-        assert names[-2:] == ["shapes", f"shapes[{case}]"], names
+        if case == "ellipse_turned":        # quick shapes runs it
+            assert names[-1] == "shapes" and not any("[" in n for n in names), names
+        else:
+            assert names[-2:] == ["shapes", f"shapes[{case}]"], names
     nonlocal_ = Scene.from_dict({"filament": {"hydrodynamics": "nonlocal", "L_over_a": 0.7},
                                  "flow": {"kind": "lattice", "mu_bar": 100.0, "spacing": 1.2}})
     assert gate.required_for(nonlocal_)[-2:] == ["nonlocal", "nonlocal[pillars]"]
