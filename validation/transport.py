@@ -104,19 +104,25 @@ DISPERSION_RUNS = {True: {1.0: (1e-3, 128, 128.0), 10.0: (1e-3, 128, 128.0)},
                            100.0: (2.5e-5, 512, 64.0)}}
 VELOCITY_PRECISION, DMAX_CI_TOL = 0.01, 0.08
 #: Bias bounds of the mean velocity (along, across), relative to |U|, per case (Pe, Theta
-#: tag), quick and full mode alike: :mod:`validation.transport_bias` at dt, dt/2, dt/4, dt/8 over 8 seeds of the quick run
-#: each (``python -m validation.transport_bias``, 2026-12-24, 18 min on 2 cores), |k dt| +
-#: 2 se(k dt) with k the weighted slope through the origin. Measured bias at dt (% of U),
-#: along / across: Pe 10, 0: -0.165 +- 0.092 / -0.006 +- 0.025; Pe 10, pi/6: -0.071 +- 0.037
-#: / -0.029 +- 0.051; Pe 100, 0: +0.18 +- 0.19 / -0.004 +- 0.008; Pe 100, pi/6: -0.021 +- 0.031
-#: / -0.047 +- 0.023 (none resolved beyond 2 se; the along value at Pe 10, 0 agrees with the
-#: -0.22 % of 512 x 100 runs). Spread of the per-seed z at dt, bias removed: 1.01, 0.62, 0.56,
-#: 1.09, 0.64, 0.85, 0.95, 1.14 (each +- 0.27): the standard errors are right. Full mode steps
-#: at the same dt and measures the sequence again (:func:`velocity_bias_checks`).
-VELOCITY_BIAS = {(10.0, "0"): (0.0035, 0.00056), (10.0, "pi6"): (0.0015, 0.0013),
-                 (100.0, "0"): (0.0056, 0.00019), (100.0, "pi6"): (0.00084, 0.00094)}
+#: tag), quick and full mode alike: :mod:`validation.transport_bias` at dt, dt/2, dt/4, dt/8
+#: over 8 seeds of the quick run each (``python -m validation.transport_bias``, 2026-12-25, 60
+#: min on one core), ``|k dt| + 2 se(k) dt`` with ``k`` the paired slope (each seed's
+#: differences against the step at dt: the steps rerun the same seeds, so their common offset
+#: cancels; the fit through the origin of the pooled means of 2026-12-24 took it for part of
+#: the slope). Measured bias at dt (% of U), along / across: Pe 10, 0: -0.315 +- 0.12 / +0.015
+#: +- 0.024; Pe 10, pi/6: -0.065 +- 0.064 / +0.040 +- 0.067; Pe 100, 0: -0.015 +- 0.14 / +0.009
+#: +- 0.006; Pe 100, pi/6: -0.052 +- 0.043 / -0.042 +- 0.045. Resolved beyond 2 se: Pe 10, 0
+#: along only (2.6 se; the earlier 512 x 100 runs gave -0.22 %), which is also its bias
+#: estimate (:data:`VELOCITY_BIAS_ESTIMATE`). Spread of the per-seed z at dt, bias removed:
+#: 1.01, 0.62, 0.56, 1.09, 0.65, 0.85, 0.93, 1.14 (each +- 0.27): the standard errors are
+#: right. Full mode steps at the same dt and measures the sequence again
+#: (:func:`velocity_bias_checks`).
+VELOCITY_BIAS = {(10.0, "0"): (0.0055, 0.00063), (10.0, "pi6"): (0.0019, 0.0017),
+                 (100.0, "0"): (0.0029, 0.00021), (100.0, "pi6"): (0.0014, 0.0013)}
+#: The measured bias where resolved (relative to |U|, signed; 0 elsewhere).
+VELOCITY_BIAS_ESTIMATE = {(10.0, "0"): (-0.00315, 0.0)}
 VELOCITY_BIAS_SOURCE = ("reflection's O(dt) bias, measured at dt, dt/2, dt/4, dt/8 over 8 seeds "
-                        "(validation.transport_bias; |k dt| + 2 se)")
+                        "(validation.transport_bias; paired slope, |k dt| + 2 se)")
 #: Bias bound of the dispersion components relative to max D_ii, by dt: +2 % of D_yy at
 #: dt = 1e-3 (measured, Pe = 1 and 10, see the run constants above), first order in dt.
 DISPERSION_BIAS = {1e-3: 0.02, 2.5e-4: 0.005, 2.5e-5: 0.0005}
@@ -257,14 +263,15 @@ def velocity_checks(quick: bool, tmp: Path, runs: dict | None = None,
                   "mean_velocity": U, "porosity": eps}
         src = "exact: the uniform density is stationary, U = Pe e_Theta / eps"
         bias = VELOCITY_BIAS[(pe, _theta_tag(th))]
+        est = VELOCITY_BIAS_ESTIMATE.get((pe, _theta_tag(th)), (0.0, 0.0))
         checks.append(stat_compare(
             f"transport.velocity.{tag}.along", "mean velocity along e_Theta (D0/a)", par,
             ref, src, se_par, wall, relative=True, bias_bound=bias[0] * ref,
-            bias_source=VELOCITY_BIAS_SOURCE, **common))
+            bias_estimate=est[0] * ref, bias_source=VELOCITY_BIAS_SOURCE, **common))
         checks.append(stat_compare(
             f"transport.velocity.{tag}.across", "mean velocity across e_Theta (D0/a)", perp,
             0.0, src, se_perp, 0.0, scale=ref, bias_bound=bias[1] * ref,
-            bias_source=VELOCITY_BIAS_SOURCE, **common))
+            bias_estimate=est[1] * ref, bias_source=VELOCITY_BIAS_SOURCE, **common))
         checks.append(compare(f"transport.velocity.{tag}.precision", "standard error of "
                               "the mean velocity over |U|", se_par / ref, VELOCITY_PRECISION,
                               "acceptance: a comparison with teeth", 0.0, 0.0, mode="upper",
