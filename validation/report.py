@@ -226,20 +226,35 @@ def run_validations(names: list[str], quick: bool, outdir: Path, jobs: int = 1,
     return run_side_by_side(names, [], quick, outdir, jobs, progress)[0]
 
 
+def run_benchmarks(names: list[str], quick: bool, outdir: Path) -> list[Section]:
+    """The benchmarks ``names`` one after another (:func:`run_benchmark`), in one worker."""
+    return [run_benchmark(name, quick, outdir) for name in names]
+
+
 def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: Path,
-                     jobs: int, progress=print) -> tuple[list[Section], list[Section]]:
+                     jobs: int, progress=print, benches: list[str] | None = None
+                     ) -> tuple[list[Section], list[Section], list[Section]]:
     """:func:`run_validations`, and the lattice ``studies`` after them: with ``jobs > 1`` the
     studies run one after another in one worker (they share runs, so never beside each
     other), started as soon as the validations they rest on (:func:`_needed_by`) are
-    recorded, which go first, while the other workers run the rest of the validations.
-    Returns the validation and the study sections, each in the order asked."""
+    recorded, which go first, while the other workers run the rest of the validations; the
+    ``benches`` then run in a worker the validations have left (beside the studies' one
+    thread, each on a core of its own), and the studies take every core once they are done.
+    Returns the validation, the study and the benchmark sections, each in the order asked."""
+    benches = list(benches or [])
+    bench_names = list(benches)
     if jobs <= 1 or len(names) + bool(studies) <= 1:
         out = []
         for i, name in enumerate(names, 1):
             progress(f"[{i}/{len(names)}] validation {name} ...")
             out.append(run_section(name, quick, outdir))
             progress(f"    {'passed' if out[-1].passed else 'FAILED'} in {out[-1].wall_s:.1f}s")
-        return out, run_studies(studies, quick, outdir, progress)
+        studied = run_studies(studies, quick, outdir, progress)
+        bench_secs = []
+        for name in benches:  # alone, so their timings see an idle machine
+            progress(f"benchmark {name} ...")
+            bench_secs.append(run_benchmark(name, quick, outdir))
+        return out, studied, bench_secs
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -251,6 +266,8 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
                 if studies and need else ""))
     done: dict[str, Section] = {}
     study_secs: list[Section] = []
+    bench_secs: list[Section] = []
+    bench_key = object()            # the benchmarks' future (no validation's name)
     pending, waiting = list(order), list(studies)
     running: dict = {}
     ctx = multiprocessing.get_context("spawn")
@@ -265,11 +282,22 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
             while pending and len(running) < jobs:
                 name = pending.pop(0)
                 running[pool.submit(run_section, name, quick, outdir)] = name
-            if not pending and not waiting and set(running.values()) == {None}:
+            if benches and not pending and not waiting and len(running) < jobs:
+                running[pool.submit(run_benchmarks, benches, quick, outdir)] = bench_key
+                progress(f"benchmarks {', '.join(benches)} ... (one worker)")
+                benches = []
+            if (not pending and not waiting and not benches
+                    and set(running.values()) == {None}):
                 alone.set()
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 name = running.pop(fut)
+                if name is bench_key:
+                    bench_secs = _bench_results(fut, bench_names)
+                    for sec in bench_secs:
+                        progress(f"    benchmark {sec.name} {'done' if sec.passed else 'FAILED'}"
+                                 f" in {sec.wall_s:.1f}s")
+                    continue
                 if name is None:
                     study_secs = _study_results(fut, studies)
                     for sec in study_secs:
@@ -285,7 +313,17 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
                 sec = done[name]
                 progress(f"[{len(done)}/{len(names)}] validation {name} "
                          f"{'passed' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
-    return [done[n] for n in names], study_secs
+    return [done[n] for n in names], study_secs, bench_secs
+
+
+def _bench_results(fut, names: list[str]) -> list[Section]:
+    """The benchmark sections of a worker's :func:`run_benchmarks`, or each one's error if the
+    worker died."""
+    try:
+        return fut.result()
+    except Exception:  # noqa: BLE001 -- a worker that died: each benchmark's error
+        err = f"worker process failed:\n{traceback.format_exc()}"
+        return [Section(n, n, "", error=err, kind="benchmark") for n in names]
 
 
 def _needed_by(studies: list[str], quick: bool) -> set[str]:
@@ -342,16 +380,16 @@ def build_report(outdir: Path, quick: bool = True, only: list[str] | None = None
     ``index.html`` and ``summary.json``. With ``jobs > 1`` the validations run that many at
     a time in worker processes, and the studies in one of them once the validations they
     rest on are recorded (:func:`run_side_by_side`; each study with ``workers = 0``, loading
-    the kernels the validations compiled from the on-disk cache); the benchmarks then run
-    alone in this process, so their timings see an idle machine."""
+    the kernels the validations compiled from the on-disk cache); the benchmarks in a worker
+    once the validations are done, beside the studies' single thread (a benchmark's figures
+    are ratios within one run, measured under one load; at ``jobs = 1`` they run last,
+    alone)."""
     names, bench, chosen = select(only, benchmarks, studies, quick)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    sections, studied = run_side_by_side(names, chosen, quick, outdir, jobs, progress)
-    for name in bench:  # alone, so their timings see an idle machine
-        progress(f"benchmark {name} ...")
-        sections.append(run_benchmark(name, quick, outdir))
-    sections += studied
+    sections, studied, benched = run_side_by_side(names, chosen, quick, outdir, jobs, progress,
+                                                  bench)
+    sections += benched + studied
     wall = time.perf_counter() - t0
     records = [{"name": s.name, "title": s.title, "passed": s.passed, "wall_s": s.wall_s,
                 "error": s.error, "checks": s.checks, "table": s.table,
