@@ -6,19 +6,12 @@
 from __future__ import annotations
 
 from .contact_equilibrium import CASES, case_sequence
+from .equilibrium_bias import print_sequence
 
 
 def main() -> None:  # pragma: no cover -- a measurement, run by hand
     for name in CASES:
-        r = case_sequence(name)
-        print(f"case {name} ({r['wall_s']:.0f} s; relative biases in %)")
-        for k, q in r["quantities"].items():
-            seq = "  ".join(f"{100 * b:+.3f}+-{100 * e:.3f}" for b, e in zip(
-                q["bias"], q["stderr"], strict=True))
-            print(f"  {k:13s} at DT x {{1,2,4,8}}: {seq}")
-            print(f"  {'':13s} slope {q['slope']:.4g} +- {q['slope_stderr']:.3g}, bias at DT "
-                  f"{100 * q['bias_at_dt']:+.4f} %, bound {100 * q['bias_bound']:.4f} %",
-                  flush=True)
+        print_sequence(f"case {name}", case_sequence(name))
 
 
 if __name__ == "__main__":  # pragma: no cover

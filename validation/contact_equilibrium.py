@@ -454,39 +454,25 @@ SEQ_FACTORS, SEQ_SEEDS = (1.0, 2.0, 4.0, 8.0), 8
 
 def case_sequence(name: str, n_seeds: int = SEQ_SEEDS, factors=SEQ_FACTORS) -> dict:
     """The step bias of each scalar quantity of case ``name`` at the quick settings: the case
-    at ``DT * factors`` over ``n_seeds`` seeds, the same seeds at every step (common random
-    numbers: :func:`validation.error_model.paired_slope` fits each seed's differences against
-    the step at ``DT``, in which the seeds' common offset and the reference's own error cancel);
-    relative to the reference's mean. ``python -m validation.contact_bias`` prints it."""
-    from .error_model import paired_slope
+    at ``DT * factors`` over ``n_seeds`` seeds, the same seeds at every step
+    (:func:`validation.equilibrium_bias.stationary_sequence`: the paired slope, in which the
+    seeds' common offset and the reference's own error cancel), relative to the reference's
+    mean. ``python -m validation.contact_bias`` prints it."""
+    from .equilibrium_bias import stationary_sequence
 
     case, members = CASES[name], MEMBERS[True]
-    t0 = time.perf_counter()
     ref = _reference(case, REF_ACCEPTED[True], seeds.seed(case["ref_seed"]))
     r = _series(ref["ree2"], ref["min_gap"])
     ref_mean = {k: float(r[k].mean()) for k in QUANTITIES}
-    dts = np.array([DT * f for f in factors])
-    rel = {k: np.zeros((len(dts), n_seeds)) for k in QUANTITIES}
-    err = {k: np.zeros((len(dts), n_seeds)) for k in QUANTITIES}
-    for j, h in enumerate(dts):
-        for s in range(n_seeds):
-            with seeds.seed_offset(s + 1):
-                sim = _simulate(case, members, "hard", dt=float(h))
-            v = _series(sim["ree2"][:, sim["time"] >= TAU1], sim["min_gap"][:, sim["time"] >= TAU1])
-            for k in QUANTITIES:
-                m, e = _member_mean(v[k])
-                rel[k][j, s], err[k][j, s] = m / ref_mean[k] - 1.0, e / abs(ref_mean[k])
-    out = {"case": name, "dt": dts.tolist(), "seeds": n_seeds, "members": members,
-           "reference": ref_mean, "quantities": {}}
-    for k in QUANTITIES:
-        slope, slope_se = paired_slope(dts, rel[k])
-        out["quantities"][k] = {
-            "bias": rel[k].mean(axis=1).tolist(),
-            "stderr": (np.sqrt(np.sum(err[k] ** 2, axis=1)) / n_seeds).tolist(),
-            "slope": slope, "slope_stderr": slope_se, "bias_at_dt": slope * DT,
-            "bias_bound": abs(slope * DT) + 2 * slope_se * DT}
-    out["wall_s"] = time.perf_counter() - t0
-    return out
+
+    def run(h):
+        sim = _simulate(case, members, "hard", dt=h)
+        use = sim["time"] >= TAU1
+        v = _series(sim["ree2"][:, use], sim["min_gap"][:, use])
+        return {k: (v[k], ref_mean[k]) for k in QUANTITIES}
+
+    return {"case": name, "reference": ref_mean,
+            **stationary_sequence(run, DT, n_seeds, factors)}
 
 
 def run_equilibrium(quick: bool) -> tuple[list, dict]:

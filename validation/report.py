@@ -273,7 +273,7 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
     ctx = multiprocessing.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         alone = manager.Event()      # set once the studies' worker has the machine to itself
-        while pending or running or waiting:
+        while pending or running or waiting or benches:
             if waiting and need <= set(done):
                 running[pool.submit(run_studies, waiting, quick, outdir, None, 1,
                                     (alone, jobs))] = None
@@ -292,17 +292,16 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 name = running.pop(fut)
-                if name is bench_key:
-                    bench_secs = _bench_results(fut, bench_names)
-                    for sec in bench_secs:
-                        progress(f"    benchmark {sec.name} {'done' if sec.passed else 'FAILED'}"
-                                 f" in {sec.wall_s:.1f}s")
-                    continue
-                if name is None:
-                    study_secs = _study_results(fut, studies)
-                    for sec in study_secs:
-                        progress(f"    study {sec.name} {'done' if sec.passed else 'FAILED'} "
-                                 f"in {sec.wall_s:.1f}s")
+                if name is bench_key or name is None:
+                    secs = (_bench_results(fut, bench_names) if name is bench_key
+                            else _study_results(fut, studies))
+                    for sec in secs:
+                        progress(f"    {sec.kind} {sec.name} "
+                                 f"{'done' if sec.passed else 'FAILED'} in {sec.wall_s:.1f}s")
+                    if name is None:
+                        study_secs = secs
+                    else:
+                        bench_secs = secs
                     continue
                 try:
                     done[name] = fut.result()
