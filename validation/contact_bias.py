@@ -5,8 +5,8 @@
 :data:`validation.contact_equilibrium.BIAS` was written from."""
 from __future__ import annotations
 
+from .bias_sequence import print_sequence
 from .contact_equilibrium import CASES, case_sequence
-from .equilibrium_bias import print_sequence
 
 
 def main() -> None:  # pragma: no cover -- a measurement, run by hand

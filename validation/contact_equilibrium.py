@@ -455,10 +455,10 @@ SEQ_FACTORS, SEQ_SEEDS = (1.0, 2.0, 4.0, 8.0), 8
 def case_sequence(name: str, n_seeds: int = SEQ_SEEDS, factors=SEQ_FACTORS) -> dict:
     """The step bias of each scalar quantity of case ``name`` at the quick settings: the case
     at ``DT * factors`` over ``n_seeds`` seeds, the same seeds at every step
-    (:func:`validation.equilibrium_bias.stationary_sequence`: the paired slope, in which the
+    (:func:`validation.bias_sequence.stationary_sequence`: the paired slope, in which the
     seeds' common offset and the reference's own error cancel), relative to the reference's
     mean. ``python -m validation.contact_bias`` prints it."""
-    from .equilibrium_bias import stationary_sequence
+    from .bias_sequence import stationary_sequence
 
     case, members = CASES[name], MEMBERS[True]
     ref = _reference(case, REF_ACCEPTED[True], seeds.seed(case["ref_seed"]))

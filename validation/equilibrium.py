@@ -209,12 +209,30 @@ def plot(outcome: Outcome, outdir: Path) -> list[Figure]:
         "continuum check allows (3 %). Look for points inside the band and CIs that cover 0."))]
 
 
+#: The bias sequence's own seed base (offsets 1..8 of it; :func:`case_sequence`).
+SEQ_BASE_SEED = 7100
+
+
+def case_sequence(lp_over_L: float, c: float, n_seeds: int | None = None,
+                  factors=None) -> dict:
+    """The bias sequence of one case at the quick settings (:mod:`validation.equilibrium_bias`,
+    the method: :func:`validation.bias_sequence.stationary_sequence`)."""
+    from . import bias_sequence as bs
+
+    members, t_end = QUICK_RUN
+
+    def run(h):
+        q, _ = sample(lp_over_L, c, members, t_end, dt=h, seed=seeds.seed(SEQ_BASE_SEED))
+        return {k: (v, ex) for k, (v, ex, _) in quantities(q, 1.0, lp_over_L).items()}
+
+    return {"lp_over_L": lp_over_L, "c": c, "t_end": t_end,
+            **bs.stationary_sequence(run, DT, n_seeds or bs.SEEDS, factors or bs.DT_FACTORS)}
+
+
 def bias_checks() -> list:
-    """Full mode: the bias sequence measured again (:mod:`validation.equilibrium_bias`); each
+    """Full mode: the bias sequence measured again (:func:`case_sequence`); each
     quantity's step bias at :data:`DT` must lie within the bound its ``.z`` check uses, to
     within the family's z times its own error."""
-    from .equilibrium_bias import case_sequence
-
     out = []
     for lp, c in CASES:
         t0 = time.perf_counter()

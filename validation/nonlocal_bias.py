@@ -1,11 +1,11 @@
 """Bias sequence of the non-local equilibrium checks (``nonlocal.equilibrium.*.z``): the quick
 free ensemble of :func:`validation.nonlocal_sbt.equilibrium_sample` at ``dt, 2 dt, 4 dt, 8 dt``
-over 8 seeds (:func:`validation.equilibrium_bias.stationary_sequence`: the same seeds at every
+over 8 seeds (:func:`validation.bias_sequence.stationary_sequence`: the same seeds at every
 step, the paired slope). ``python -m validation.nonlocal_bias`` prints the table
 :data:`validation.nonlocal_sbt.EQ_BIAS` was written from."""
 from __future__ import annotations
 
-from .equilibrium_bias import print_sequence, stationary_sequence
+from .bias_sequence import print_sequence, stationary_sequence
 from .nonlocal_sbt import EQ_DT, EQ_RUN, equilibrium_sample
 
 
