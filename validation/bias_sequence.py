@@ -41,6 +41,8 @@ def stationary_sequence(sample, dt: float, n_seeds: int = SEEDS, factors=DT_FACT
     (M, T), exact value)}``."""
     t0 = time.perf_counter()
     dts = np.array([dt * f for f in factors])
+    # paired_order reads steps dt, 2 dt, 4 dt, 8 dt
+    doubling = len(dts) == 4 and bool(np.allclose(dts[1:] / dts[:-1], 2.0))
     per = {}        # name -> (steps, seeds, 2): relative deviation and its stderr
     exact = {}
     members = 0
@@ -65,7 +67,7 @@ def stationary_sequence(sample, dt: float, n_seeds: int = SEEDS, factors=DT_FACT
         out["quantities"][name] = {
             "exact": exact[name], "bias": bias.tolist(), "stderr": err.tolist(), "slope": k,
             "slope_stderr": k_se, "slope_pooled": k_pooled, "slope_pooled_stderr": k_pooled_se,
-            "order": paired_order(a[:, :, 0]) if len(dts) == 4 else math.nan,
+            "order": paired_order(a[:, :, 0]) if doubling else math.nan,
             "bias_at_dt": k * dts[0], "bias_bound": abs(k * dts[0]) + 2 * k_se * dts[0],
             "z_spread": float(np.std(z, ddof=1)), "z_mean": float(np.mean(z)),
             "z_spread_error": 1.0 / math.sqrt(2 * (n_seeds - 1))}

@@ -446,19 +446,16 @@ def restricted_gibbs(name: str, case: dict, members: int, ref_accepted: int, dt:
         **cmp, "start": {k: start[k] for k in QUANTITIES}}, ref
 
 
-#: The bias sequence (:func:`case_sequence`): step factors, seeds (offsets 1..SEEDS of each
-#: case's own seeds, the offsets a calibration uses too, so a sequence is not independent of
-#: a calibration: it measures the bias, the calibration the spread).
-SEQ_FACTORS, SEQ_SEEDS = (1.0, 2.0, 4.0, 8.0), 8
-
-
-def case_sequence(name: str, n_seeds: int = SEQ_SEEDS, factors=SEQ_FACTORS) -> dict:
+def case_sequence(name: str, n_seeds: int | None = None, factors=None) -> dict:
     """The step bias of each scalar quantity of case ``name`` at the quick settings: the case
-    at ``DT * factors`` over ``n_seeds`` seeds, the same seeds at every step
+    at ``DT * factors`` over ``n_seeds`` seeds (default those of
+    :mod:`validation.bias_sequence`), the same seeds at every step
     (:func:`validation.bias_sequence.stationary_sequence`: the paired slope, in which the
     seeds' common offset and the reference's own error cancel), relative to the reference's
-    mean. ``python -m validation.contact_bias`` prints it."""
-    from .bias_sequence import stationary_sequence
+    mean. The seeds are offsets ``1..n_seeds`` of the case's own, the offsets a calibration
+    uses too: a sequence measures the bias, a calibration the spread, on shared streams.
+    ``python -m validation.contact_bias`` prints it."""
+    from . import bias_sequence as bs
 
     case, members = CASES[name], MEMBERS[True]
     ref = _reference(case, REF_ACCEPTED[True], seeds.seed(case["ref_seed"]))
@@ -472,7 +469,7 @@ def case_sequence(name: str, n_seeds: int = SEQ_SEEDS, factors=SEQ_FACTORS) -> d
         return {k: (v[k], ref_mean[k]) for k in QUANTITIES}
 
     return {"case": name, "reference": ref_mean,
-            **stationary_sequence(run, DT, n_seeds, factors)}
+            **bs.stationary_sequence(run, DT, n_seeds or bs.SEEDS, factors or bs.DT_FACTORS)}
 
 
 def run_equilibrium(quick: bool) -> tuple[list, dict]:

@@ -160,7 +160,6 @@ def observed_order(dts: np.ndarray, bias: np.ndarray, err: np.ndarray) -> float:
     return float(np.polyfit(np.log(dts[ok]), np.log(np.abs(bias[ok])), 1)[0])
 
 
-
 def paired_slope(dts: np.ndarray, x: np.ndarray) -> tuple[float, float]:
     """``k`` of ``x(h) - x(dt) = k (h - dt)`` fitted per seed (``x``: steps x seeds, row 0 at
     ``dt``), the mean over seeds and its standard error."""

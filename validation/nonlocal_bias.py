@@ -5,11 +5,11 @@ step, the paired slope). ``python -m validation.nonlocal_bias`` prints the table
 :data:`validation.nonlocal_sbt.EQ_BIAS` was written from."""
 from __future__ import annotations
 
-from .bias_sequence import print_sequence, stationary_sequence
+from .bias_sequence import SEEDS, print_sequence, stationary_sequence
 from .nonlocal_sbt import EQ_DT, EQ_RUN, equilibrium_sample
 
 
-def sequence(n_seeds: int = 8) -> dict:
+def sequence(n_seeds: int = SEEDS) -> dict:
     members, t_end = EQ_RUN[True]
     return stationary_sequence(lambda h: equilibrium_sample(members, t_end, h)[0], EQ_DT,
                                n_seeds)

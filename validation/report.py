@@ -226,9 +226,14 @@ def run_validations(names: list[str], quick: bool, outdir: Path, jobs: int = 1,
     return run_side_by_side(names, [], quick, outdir, jobs, progress)[0]
 
 
-def run_benchmarks(names: list[str], quick: bool, outdir: Path) -> list[Section]:
-    """The benchmarks ``names`` one after another (:func:`run_benchmark`), in one worker."""
-    return [run_benchmark(name, quick, outdir) for name in names]
+def run_benchmarks(names: list[str], quick: bool, outdir: Path, progress=None) -> list[Section]:
+    """The benchmarks ``names`` one after another (:func:`run_benchmark`)."""
+    out = []
+    for name in names:
+        if progress:
+            progress(f"benchmark {name} ...")
+        out.append(run_benchmark(name, quick, outdir))
+    return out
 
 
 def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: Path,
@@ -250,11 +255,8 @@ def run_side_by_side(names: list[str], studies: list[str], quick: bool, outdir: 
             out.append(run_section(name, quick, outdir))
             progress(f"    {'passed' if out[-1].passed else 'FAILED'} in {out[-1].wall_s:.1f}s")
         studied = run_studies(studies, quick, outdir, progress)
-        bench_secs = []
-        for name in benches:  # alone, so their timings see an idle machine
-            progress(f"benchmark {name} ...")
-            bench_secs.append(run_benchmark(name, quick, outdir))
-        return out, studied, bench_secs
+        # last and alone, so their timings see an idle machine
+        return out, studied, run_benchmarks(benches, quick, outdir, progress)
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
