@@ -217,6 +217,15 @@ def test_ccdf():
     assert p.tolist() == pytest.approx([1.0, 2 / 3, 1 / 3])
 
 
+def _excerpt(data, i: int) -> Frames:
+    """Excerpt ``i`` of a ``tests/data`` file as one member's frames; ``params_i`` is ``(L/a,
+    mu_bar, theta, spacing...)``, the spacing one number (square cell) or its two sides."""
+    ell, mu, theta, *spacing = data[f"params_{i}"]
+    return Frames(data[f"time_{i}"], *(data[f"{k}_{i}"][None] for k in (
+        "com", "end_to_end", "gap", "gap_other", "pillar")), np.array([0]), float(ell),
+        float(mu), float(theta), float(spacing[0]) if len(spacing) == 1 else np.array(spacing))
+
+
 def _picked():
     """Hand-picked simulated encounters (tests/data/make_encounters.py): the mode read off each
     one's conformation sequence by eye."""
@@ -225,11 +234,7 @@ def _picked():
     data = np.load(Path(__file__).parent / "data" / "encounters.npz")
     n = len([k for k in data.files if k.startswith("mode_")])
     for i in range(n):
-        ell, mu, theta, spacing = data[f"params_{i}"]
-        fr = Frames(data[f"time_{i}"], *(data[f"{k}_{i}"][None] for k in (
-            "com", "end_to_end", "gap", "gap_other", "pillar")), np.array([0]), float(ell),
-            float(mu), float(theta), float(spacing))
-        yield str(data[f"mode_{i}"]), int(data[f"offset_{i}"]), fr
+        yield str(data[f"mode_{i}"]), int(data[f"offset_{i}"]), _excerpt(data, i)
 
 
 @pytest.mark.parametrize("expected,offset,fr", list(_picked()),
@@ -250,13 +255,9 @@ def _labelled():
     data = np.load(Path(__file__).parent / "data" / "labelled_encounters.npz")
     n = len([k for k in data.files if k.startswith("mode_")])
     for i in range(n):
-        ell, mu, theta, sx, sy = data[f"params_{i}"]
-        fr = Frames(data[f"time_{i}"], *(data[f"{k}_{i}"][None] for k in (
-            "com", "end_to_end", "gap", "gap_other", "pillar")), np.array([0]), float(ell),
-            float(mu), float(theta), np.array([sx, sy]))
         a, b = (int(v) for v in data[f"span_{i}"])
         yield (str(data[f"source_{i}"]), str(data[f"mode_{i}"]),
-               bool(data[f"ambiguous_{i}"]), a, b, fr)
+               bool(data[f"ambiguous_{i}"]), a, b, _excerpt(data, i))
 
 
 def _overlapping(log, fr, a: int, b: int) -> int | None:
