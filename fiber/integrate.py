@@ -10,11 +10,12 @@ import logging
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from flow.field import NoFlow, VelocityField
 
-from . import kernels
+from . import batched, kernels
 from . import metropolis as mh
 from .geometry import positions, state_from_positions
 from .scene import Filament
@@ -135,6 +136,11 @@ class Stepper:
                           self.flags, self.fkind, self.data, status, acc)
             self.accepted += int(acc.sum())
             self.proposed += int(np.where(status >= 0, status + 1, n_steps).sum())
+        elif batched.supports(self.flags) and batched.worth_batching(
+                len(q), numba.get_num_threads()):  # the same numbers as kernels.advance
+            lanes = batched.lanes_for(len(q), numba.get_num_threads())
+            batched.advance_b(q, members, self.seed, int(step0), int(n_steps), self.par,
+                              self.flags, self.fkind, self.data, status, lanes)
         else:
             kernels.advance(q, members, self.seed, int(step0), int(n_steps), self.par,
                             self.flags, self.fkind, self.data, status)
