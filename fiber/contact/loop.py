@@ -19,6 +19,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from flow.obstacle_kernels import SHAPE_POLYGON
+
+from .. import batched as fb
 from .. import kernels as fk
 from ..nonlocal_step import RFD_OFFSET
 from ..rng import fill_normals, stream_key
@@ -376,3 +379,149 @@ def advance_contact_nonlocal(q, members, seed, t_span, par, flags, fkind, data, 
             if dts[mm] < dt_min:
                 status[mm] = 1
                 break
+
+
+@njit(cache=True)
+def _has_candidate(g, radius):
+    """Whether a node of gaps ``g`` lies within the search radius (a contact candidate)."""
+    for i in range(g.shape[0]):
+        if g[i] < radius:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _free_result(q, ds, okind, oparams, periods, reach, radius, xn, gn, pn, sw):
+    """:func:`fiber.contact.hard.resolve` of a step from a state without a contact candidate
+    (no row to add): ``(gmin, finite)``, the smallest gap of the result (``nan`` if it is not
+    finite). A finite result closer than ``delta / 2`` to a pillar (or with a gap that is not
+    a number) needs the repair passes of the full resolve."""
+    for j in range(q.shape[0]):
+        if not math.isfinite(q[j]):
+            return np.nan, False
+    node_positions(q, ds, xn)
+    gmin = hard.filament_gap(okind, oparams, periods, reach, radius, xn, gn, pn, sw)
+    return gmin, True
+
+
+@njit(cache=True, parallel=True)
+def advance_contact_b(q, members, seed, t_span, par, flags, fkind, data, okind, oparams,
+                      periods, reach, ctl, n_normals, dts, counters, stats, gap_hist, att_hist,
+                      rej_hist, ep_hist, status, trace, trace_n, lanes):
+    """:func:`advance_contact` (hard rule, no ``hold``) with the unconstrained step of a batch
+    of ``lanes`` members at once (:func:`fiber.batched.step_b`, each member at its own ``dt``),
+    and the contact (:func:`fiber.contact.hard.resolve`) only for the members with a candidate
+    node within the search radius or a result that needs repair: the others take the
+    gap check alone. Each round, every member of a batch still short of ``t_span`` makes one
+    attempt. Member by member, the same arithmetic as :func:`advance_contact`: the same states,
+    statistics and trace, bit for bit, whatever ``lanes``."""
+    m_count, nq = q.shape
+    ns = nq - 2
+    n = ns + 1
+    nr = 3 * n - 1
+    ds = par[1]
+    eps_c, dt_max, shrink, grow, dt_min = ctl[0], ctl[2], ctl[3], ctl[4], ctl[5]
+    delta, radius = ctl[C_DELTA], ctl[C_RADIUS]
+    reflect = ctl[C_REFLECT] != 0.0
+    tol = ctl[C_FLOW_TOL]
+    corners = okind == SHAPE_POLYGON
+    lanes = max(lanes, 1)
+    n_batch = (m_count + lanes - 1) // lanes
+    for bi in prange(n_batch):
+        lo = bi * lanes
+        nb = min(m_count, lo + lanes) - lo
+        w, ab, rhs, gw, rate, z, err = fb.batch_work(nq, nb, n_normals)
+        qb = np.ascontiguousarray(q[lo:lo + nb].T)
+        keepb = qb.copy()
+        zt = np.zeros(n_normals)
+        X, G, Pn = np.empty((nb, n, 2)), np.empty((nb, n)), np.empty((nb, n, 2))
+        t, dtl = np.zeros(nb), np.full(nb, dt_max)
+        ends, clipped = np.zeros(nb, np.bool_), np.zeros(nb, np.bool_)
+        trying, alive = np.zeros(nb, np.bool_), np.ones(nb, np.bool_)
+        bins = np.zeros(nb, np.int64)
+        keys = np.empty(nb, np.uint64)
+        # one member's contact work (the members' contacts are resolved one after another)
+        q_s, keep_s, rate_s = np.empty(nq), np.empty(nq), np.empty(nq)
+        cs_s, sn_s = np.empty(ns + 2), np.empty(ns + 2)
+        ab_s, rhs_s = np.zeros((nr, 2 * fk.BAND + 1)), np.zeros(nr)
+        _, _, F, Fc, xn, pn, _, gn = _node_work(n)
+        ri, rp, rh, rt, V, W, M, bb, lam = _row_work(hard.ROWS_PER_NODE * n, n)
+        sw = np.empty((1, 8))
+        parm = par.copy()
+        for l in range(nb):
+            mm = lo + l
+            keys[l] = stream_key(seed, members[mm])
+            status[mm] = -1
+            if _starts_inside(q[mm], ds, okind, oparams, periods, reach, X[l], G[l], Pn[l]):
+                status[mm] = 2
+                alive[l] = False
+        while True:
+            some = False
+            for l in range(nb):
+                mm = lo + l
+                for k in range(nq):
+                    keepb[k, l] = qb[k, l]
+                trying[l] = alive[l] and t[l] < t_span
+                if not trying[l]:
+                    continue
+                some = True
+                dtl[l], ends[l], clipped[l] = _clip(dts[mm], t[l], t_span)
+                if flags[1] != 0:
+                    fill_normals(keys[l], counters[mm], zt)
+                    for k in range(n_normals):
+                        z[k, l] = zt[k]
+                counters[mm] += 1
+                bins[l] = _attempt_bin(att_hist[mm], dtl[l], dt_max)
+            if not some:
+                break
+            fb.step_b(qb, z, par, dtl, flags, fkind, data, w, ab, rhs, gw, rate, err)
+            for l in range(nb):
+                if not trying[l]:
+                    for k in range(nq):  # a member done with its span keeps its state
+                        qb[k, l] = keepb[k, l]
+                    continue
+                mm = lo + l
+                st = stats[mm]
+                dt = dtl[l]
+                for k in range(nq):
+                    q_s[k] = qb[k, l]
+                rows, active, repairs, lcp = 0, 0, 0, hard.LCP_OK
+                full = corners or _has_candidate(G[l], radius)
+                if not full:
+                    gmin, finite = _free_result(q_s, ds, okind, oparams, periods, reach,
+                                                radius, xn, gn, pn, sw[:, 4:])
+                    full = finite and not gmin >= 0.5 * delta
+                if full:
+                    for k in range(nq):
+                        keep_s[k], rate_s[k] = keepb[k, l], rate[k, l]
+                    for k in range(ns + 2):
+                        cs_s[k], sn_s[k] = w[fk._CS, k, l], w[fk._SN, k, l]
+                    for i in range(nr):
+                        for c in range(fk.BAND + 1):
+                            ab_s[i, c] = ab[i, c, l]
+                    parm[4] = dt
+                    gmin, rows, active, repairs, lcp = hard.resolve(
+                        q_s, keep_s, rate_s, cs_s, sn_s, parm, okind, oparams, periods, reach,
+                        delta, radius, ab_s, rhs_s, False, X[l], G[l], Pn[l], xn, gn, pn, ri,
+                        rp, rh, rt, V, W, M, bb, lam, F, Fc, reflect)
+                accept, flow_reject = _hard_verdict(st, gmin, rows, active, repairs, False,
+                                                    err[l], tol)
+                if accept:
+                    for k in range(nq):
+                        qb[k, l] = q_s[k]
+                    t[l] = _accept(st, gap_hist[mm], ep_hist[mm], gmin, dt, eps_c, clipped[l],
+                                   ends[l], t[l], t_span, X[l], G[l], Pn[l], xn, gn, pn, trace,
+                                   trace_n, mm, q_s, dts, err[l], tol, grow, dt_max)
+                    continue
+                for k in range(nq):
+                    qb[k, l] = keepb[k, l]
+                rej_hist[mm, bins[l]] += 1
+                st[S_REJECTED] += 1
+                _hard_reject_cause(st, flow_reject, lcp, gmin)
+                dts[mm] = dt * (_flow_factor(err[l], tol, grow) if flow_reject else shrink)
+                if dts[mm] < dt_min:
+                    status[mm] = 1
+                    alive[l] = False
+        for l in range(nb):
+            for k in range(nq):
+                q[lo + l, k] = qb[k, l]

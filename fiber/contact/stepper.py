@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import logging
 
+import numba
 import numpy as np
 
 from flow.field import VelocityField
 
+from .. import batched as fb
 from .. import kernels as fk
 from ..integrate import Stepper
 from ..nonlocal_step import GAUSS, NonlocalStepper
@@ -84,6 +86,14 @@ class ContactStepper:
                              float(obstacles.reflects()),
                              float(obstacles.holds(filament.kT > 0, bool(self.flags[0]))),
                              float(flow_tolerance) if self.flags[0] else 0.0])
+        #: Whether the member-batched loop (:func:`fiber.contact.loop.advance_contact_b`)
+        #: applies: the hard rule without ``hold``, the local step, an Euler or Heun flow term.
+        self.batchable = (not self.dense and rule == cs.RULE_HARD
+                          and self.ctl[cs.C_HOLD] == 0.0 and fb.supports(self.flags))
+        #: When to take it where it applies: ``"auto"`` where the batches are long enough
+        #: (:func:`fiber.batched.worth_batching`), ``"always"``, ``"never"`` (the numbers are
+        #: the same either way).
+        self.batched = "auto"
         self._state: dict[str, np.ndarray] | None = None
         self._next_step = 0
         #: Independent re-check of every accepted state (:mod:`fiber.contact.audit`); ``None``
@@ -135,6 +145,10 @@ class ContactStepper:
                 s["ep_hist"], status, trace, trace_n)
         if self.dense:
             cs.advance_contact_nonlocal(*args, GAUSS)
+        elif self.batchable and self.batched != "never" and (
+                self.batched == "always" or fb.worth_batching(len(q), numba.get_num_threads())):
+            # the same numbers as advance_contact
+            cs.advance_contact_b(*args, fb.lanes_for(len(q), numba.get_num_threads()))
         else:
             cs.advance_contact(*args)
         self._next_step += n_steps
