@@ -54,9 +54,13 @@ PAPER_THETA = math.pi / 6
 #: the transient is set by the encounters, not the ensemble's size, so at a given cost the quick
 #: run buys length before members (16 x 60: 15 of the 30 points of fig4-fig9b found no window;
 #: 8 x 240, twice the cost: all 30; 16 x 240: 29, the 30th at 16 x 480; measured 2026-12-25).
+#: Full: 150 filaments over 700 cells (the paper's), 25 per task: six tasks share two workers
+#: evenly, and a task's 25 members on one thread take the member-batched contact loop
+#: (:func:`fiber.batched.worth_batching`: at least 16 per batch; 1.29x at 32, measured in
+#: ``benchmarks/filament_speed.py``).
 SETTINGS = {
     True: {"members": 8, "cells": 240, "members_per_task": 4, "min_start_cells": 1.0},
-    False: {"members": 150, "cells": 700, "members_per_task": 10, "min_start_cells": 10.0},
+    False: {"members": 150, "cells": 700, "members_per_task": 25, "min_start_cells": 10.0},
 }
 SEED = 2026
 
