@@ -8,13 +8,14 @@ and the ratio reference/kernel (1 thread, ensemble 1) reported. Then the member-
 kernels (:mod:`fiber.batched`) against the member-by-member ones at ``N = 32`` on one thread,
 timed alternately in the same run and checked bit for bit (:func:`time_batched`): the free
 Brownian step, the lattice flow with the Euler and Heun terms, and the hard-contact loop at the
-paper's point. Writes ``OUT/result.json``.
+paper's point (full mode). Writes ``OUT/result.json``.
 Usage: ``python benchmarks/filament_speed.py --out DIR [--quick]``.
 """
 from __future__ import annotations
 
 import functools
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -25,6 +26,7 @@ from fiber.reference import advance_reference
 from fiber.scene import Filament
 from flow.field import Shear
 from validation.benchmarks import parse_args, write_result
+from validation.registry import Figure
 
 MU_BAR, DT = 1e3, 1e-5
 
@@ -120,7 +122,7 @@ def _advance_into(out: dict, kind: str, q0, ids, n_steps: int, scene_args) -> No
 
 
 def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
-                 contact_steps: int = 400) -> list[dict]:
+                 contact_steps: int = 400, contact: bool = True) -> list[dict]:
     """Microseconds per member-step, one thread, ``N = 32``, the member-by-member kernels
     against the batched ones (:mod:`fiber.batched`, :data:`~fiber.batched.LANES` members per
     batch), timed alternately in this run, each checked to give the same numbers bit for bit:
@@ -129,7 +131,8 @@ def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
       :func:`fiber.batched.advance_b`), ``members`` Gibbs states of the paper's point in the
       fluid, ``n_steps`` steps from them: the free Brownian filament, and the lattice flow with
       the Euler and the Heun flow term (the pillars left out: a short run stays in the fluid);
-    - the hard-contact loop at the paper's point (Heun, the studies' scene), 32 members after
+    - with ``contact`` (full mode: its compile would cost the quick report a minute), the
+      hard-contact loop at the paper's point (Heun, the studies' scene), 32 members after
       ``12 contact_steps`` steps into the flow, ``contact_steps`` nominal steps
       (:func:`fiber.contact.loop.advance_contact` against
       :func:`~fiber.contact.loop.advance_contact_b`)."""
@@ -161,6 +164,8 @@ def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
         same = bool(np.array_equal(out["member"], out["batched"]))
         rows.append(_row(case, _alternate({"member": member, "batched": batch}, repeat),
                          n_steps * members, members, same))
+    if not contact:
+        return rows
     # the contact loop, from a flowing state
     m = 32
     st = stepper_for(scene_from_dict(scene_tables(True, members=m)))
@@ -180,6 +185,36 @@ def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
     rows.append(_row("paper's point, hard contact (loop)", t, contact_steps * m, m,
                      bool(np.array_equal(out["never"], out["always"]))))
     return rows
+
+
+def plot_batched(rows: list[dict], out: Path) -> Figure:
+    """Bars of the member and batched costs per case, the speed-up above each pair."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.5, 3.6))
+    x = np.arange(len(rows))
+    for k, (key, label) in enumerate((("us_member", "member by member (fiber.kernels)"),
+                                      ("us_batched", "batched (fiber.batched)"))):
+        ax.bar(x + (k - 0.5) * 0.38, [r[key] for r in rows], 0.38, label=label)
+    for i, r in enumerate(rows):
+        ax.annotate(f"x{r['speedup']:.2f} [{r['speedup_min']:.2f}-{r['speedup_max']:.2f}]",
+                    (i, r["us_member"]), textcoords="offset points", xytext=(0, 4),
+                    ha="center", fontsize=8)
+    ax.set_xticks(x, [r["case"] for r in rows], fontsize=8)
+    ax.set_ylabel("us per member-step (N = 32, 1 thread)")
+    ax.set_ylim(0, 1.18 * max(r["us_member"] for r in rows))
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    path = Path(out) / "filament_speed_batched.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Figure(path, "The member-batched step against the member-by-member kernel, timed "
+                        "alternately in this run (median of the repeats; the speed-up's range "
+                        "over the repeats above each pair). Both give the same numbers bit for "
+                        "bit.")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -203,7 +238,8 @@ def main(argv: list[str] | None = None) -> None:
                           f"{row['us_per_filament_step']:8.2f} us [{row['us_min']:.2f}, "
                           f"{row['us_max']:.2f}]  numpy ref {ref_us:9.1f} us "
                           f"(x{row['reference_over_kernel']:.0f})")
-    rows += time_batched(repeat)
+    brows = time_batched(repeat, contact=not args.quick)
+    rows += brows
     numba.set_num_threads(threads_max)
     write_result(args.out, "Benchmark: filament integrator speed",
                            "Microseconds per filament-step in shear (mu_bar = 1e3, dt = 1e-5)"
@@ -214,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
                            "member-batched one (fiber.batched) at N = 32, one thread, timed "
                            "alternately in this run (speedup = member / batched per repeat), "
                            "and whether they agree bit for bit. Shared 2-core machine: other "
-                           "load possible.", rows)
+                           "load possible.", rows, [plot_batched(brows, args.out)])
 
 
 if __name__ == "__main__":
