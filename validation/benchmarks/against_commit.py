@@ -10,7 +10,8 @@ Heun at the studies' step), advanced by the stepper over ``--cells`` cell-crossi
 mean flow from the Gibbs start, the kernels' load or compile excluded by a first call of 10
 steps. The stepping alone is timed (no frames written). Reports cells per core-second (filaments
 x cells / wall seconds) of both, the ratio per repeat, its median and spread, and the first
-call's time (the cache load) in each. Not run by the report (it needs git and a second
+call's time (the cache load) in each; the worktree's kernels compile once first (numba's
+cache is keyed by the source path too). Not run by the report (it needs git and a second
 checkout). Usage: ``python benchmarks/against_commit.py --out DIR --base REV [--members 32]
 [--cells 30] [--repeat 3]``.
 """
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
                         ("--repeat", args.repeat)):
         if not value > 0:
             ap.error(f"{name} must be > 0, got {value}")
+    args.out.mkdir(parents=True, exist_ok=True)
     rev = subprocess.run(["git", "rev-parse", "--short", args.base], cwd=_ROOT,
                          capture_output=True, text=True, check=True).stdout.strip()
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=_ROOT,
