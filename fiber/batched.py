@@ -497,20 +497,9 @@ def step_b(q, z, par, dt, flags, fkind, data, w, ab, rhs, gw, rate, err):
         for k in range(ns + 2):
             for m in range(nb):
                 gb[k, m] -= kT * sc * gw[2, k, m]
-    # _solve_rate with the factors in ab
+    # fiber.kernels._solve_rate with the factors in ab
     to_nodal_b(gb, w[_CS], w[_SN], ds, w[_FX], w[_FY])
-    for i in range(ns + 1):
-        for m in range(nb):
-            rhs[3 * i, m], rhs[3 * i + 1, m] = w[_FX, i, m], w[_FY, i, m]
-            if i < ns:
-                rhs[3 * i + 2, m] = 0.0
-    band_back_b(ab, rhs)
-    for m in range(nb):
-        rate[0, m], rate[1, m] = rhs[0, m], rhs[1, m]
-    for j in range(ns):
-        for m in range(nb):
-            dvx, dvy = rhs[3 * j + 3, m] - rhs[3 * j, m], rhs[3 * j + 4, m] - rhs[3 * j + 1, m]
-            rate[2 + j, m] = (-w[_SN, j, m] * dvx + w[_CS, j, m] * dvy) / ds
+    nodal_rate_b(w, ab, rhs, ns, ds, rate)
     for m in range(nb):
         err[m] = 0.0
     term = flags[3] if has_flow and flags.shape[0] > 3 else fk.FLOW_EULER
