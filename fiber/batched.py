@@ -40,7 +40,7 @@ from . import kernels as fk
 from .rng import fill_normals, stream_key
 
 BAND = fk.BAND
-_TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY = range(8)
+_TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY = fk.WORK_ROWS
 #: Rows of the batch's generalised work array ``gw (N_GW, N + 1, B)``.
 N_GW = 4
 #: Members per batch of :func:`advance_b` (the loops run over a batch's members; longer
@@ -250,9 +250,9 @@ def assemble_b(par, dt, w, ab, ns):
             u[2, m], u[3, m] = -(u[0, m] + u[4, m]), -(u[1, m] + u[5, m])
         base = 3 * j
         for p in range(6):
-            row = base + fk._OFF[p]
+            row = base + fk.NODE_OFFSETS[p]
             for r in range(p + 1):
-                col = b + base + fk._OFF[r] - row
+                col = b + base + fk.NODE_OFFSETS[r] - row
                 for m in range(nb):
                     ab[row, col, m] += h[m] * u[p, m] * u[r, m]
 
@@ -522,13 +522,20 @@ def batch_work(nq, nb, n_normals):
 
 
 @njit(cache=True, error_model="numpy")
+def fill_lane_normals(key, counter, z, m, zt):
+    """Normals of counter ``counter`` of stream ``key`` into lane ``m`` of ``z`` (``zt``: work
+    of length ``z.shape[0]``)."""
+    fill_normals(key, counter, zt)
+    for k in range(z.shape[0]):
+        z[k, m] = zt[k]
+
+
+@njit(cache=True, error_model="numpy")
 def fill_batch_normals(keys, counters, z, zt):
-    """Normals of counter ``counters[m]`` of stream ``keys[m]`` into ``z[:, m]`` (``zt``:
-    work of length ``z.shape[0]``)."""
+    """:func:`fill_lane_normals` of every member: counter ``counters[m]`` of stream
+    ``keys[m]``."""
     for m in range(z.shape[1]):
-        fill_normals(keys[m], counters[m], zt)
-        for k in range(z.shape[0]):
-            z[k, m] = zt[k]
+        fill_lane_normals(keys[m], counters[m], z, m, zt)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -63,10 +63,12 @@ SQRT_HALF = 0.7071067811865476
 #: Half-bandwidth of the interleaved saddle-point matrix.
 BAND = 7
 #: Offsets of the unknowns (vx, vy) of nodes j, j + 1, j + 2 from 3 j (lambda rows skipped).
-_OFF = (0, 1, 3, 4, 6, 7)
+NODE_OFFSETS = (0, 1, 3, 4, 6, 7)
 #: Rows of the per-filament work array (``_UX``, ``_UY``: the flow at the nodes, kept by
 #: :func:`_load` for the trapezoidal flow term).
 _TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY = range(8)
+#: The row indices above, for the member-batched step (:mod:`fiber.batched`).
+WORK_ROWS = (_TX, _TY, _CS, _SN, _FX, _FY, _UX, _UY)
 N_WORK_ROWS = 8
 #: ``flags[3]``: the flow term (:func:`step`); absent means Euler.
 FLOW_EULER, FLOW_TRAPEZOID, FLOW_HEUN = 0, 1, 2
@@ -341,10 +343,10 @@ def _assemble(par, w, ab, ns):
         u[2], u[3] = -(u[0] + u[4]), -(u[1] + u[5])
         base = 3 * j
         for p in range(6):
-            row = base + _OFF[p]
+            row = base + NODE_OFFSETS[p]
             hp = h * u[p]
             for r in range(p + 1):  # col <= row: the lower band
-                ab[row, b + base + _OFF[r] - row] += hp * u[r]
+                ab[row, b + base + NODE_OFFSETS[r] - row] += hp * u[r]
 
 
 @njit(cache=True)

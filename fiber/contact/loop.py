@@ -467,9 +467,7 @@ def advance_contact_b(q, members, seed, t_span, par, flags, fkind, data, okind, 
                 some = True
                 dtl[l], ends[l], clipped[l] = _clip(dts[mm], t[l], t_span)
                 if flags[1] != 0:
-                    fill_normals(keys[l], counters[mm], zt)
-                    for k in range(n_normals):
-                        z[k, l] = zt[k]
+                    fb.fill_lane_normals(keys[l], counters[mm], z, l, zt)
                 counters[mm] += 1
                 bins[l] = _attempt_bin(att_hist[mm], dtl[l], dt_max)
             if not some:
