@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+import fiber.batched as fb
 from fiber.contact.stepper import contact_stepper_for
 from fiber.initial import initial_states
 from fiber.scene import Scene
@@ -20,28 +21,21 @@ SQUARE = {"shape": "polygon", "vertices": [[0.45, -0.45], [0.45, 0.45], [-0.45, 
                                            [-0.45, -0.45]]}
 
 
-def _run(d, batched, lanes=None):
+def _run(d, batched):
     scene = Scene.from_dict(d)
     st = contact_stepper_for(scene)
     assert st.batchable
     st.batched = "always" if batched else "never"
     audit = st.attach_audit()
     q = initial_states(scene)
-    if lanes is not None:  # the batch size the loop takes (it does not change the numbers)
-        import fiber.batched as fb
-        old, fb.LANES = fb.LANES, lanes
-    try:
-        n = scene.integrator.n_steps
-        st.advance(q, np.arange(len(q)), 0, n // 2)
-        st.advance(q, np.arange(len(q)), n // 2, n - n // 2)
-    finally:
-        if lanes is not None:
-            fb.LANES = old
+    n = scene.integrator.n_steps
+    st.advance(q, np.arange(len(q)), 0, n // 2)
+    st.advance(q, np.arange(len(q)), n // 2, n - n // 2)
     return q, copy.deepcopy(st._state), audit
 
 
 @pytest.mark.parametrize("case", ["circle-heun", "square-euler", "circle-reflect"])
-def test_batched_contact_loop_is_the_member_loop_bit_for_bit(case):
+def test_batched_contact_loop_is_the_member_loop_bit_for_bit(case, monkeypatch):
     """A filament pressed onto a pillar (mu_bar = 1e5: contact rows, repairs and rejections in
     most steps; dt = 4e-7 makes some rejections), on a circle with the Heun flow term, on a square (segment rows at corners),
     and with the reflection scheme: every state, statistic, histogram and audited state of the
@@ -58,8 +52,9 @@ def test_batched_contact_loop_is_the_member_loop_bit_for_bit(case):
     from fiber.contact import loop as cs
     assert stats[:, cs.S_ACTIVE_STEPS].sum() > 0 and stats[:, cs.S_REPAIRS].sum() > 0
     assert stats[:, cs.S_REJECTED].sum() > 0
-    for lanes in (1, 2, 8):
-        q, s, a = _run(d, True, lanes)
+    for lanes in (1, 2, 8):  # the batch size the loop takes (it does not change the numbers)
+        monkeypatch.setattr(fb, "LANES", lanes)
+        q, s, a = _run(d, True)
         assert np.array_equal(q, q_ref), lanes
         for k in s_ref:
             assert np.array_equal(s[k], s_ref[k]), (lanes, k)

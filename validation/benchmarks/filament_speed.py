@@ -145,7 +145,7 @@ def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
     numba.set_num_threads(1)
     scene = scene_from_dict(scene_tables(True))
     gibbs = initial_states(scene)
-    q0 = np.concatenate([gibbs] * (members // len(gibbs) + 1))[:members]
+    q0 = np.resize(gibbs, (members, gibbs.shape[1]))  # the Gibbs states, repeated
     ids = np.arange(members)
     rows = []
     for case, term in {"free Brownian (l_p/L = 20)": None, "lattice flow, Euler": "euler",
@@ -168,14 +168,16 @@ def time_batched(repeat: int, members: int = 64, n_steps: int = 20,
         return rows
     # the contact loop, from a flowing state
     m = 32
-    st = stepper_for(scene_from_dict(scene_tables(True, members=m)))
-    qf = np.concatenate([gibbs] * (m // len(gibbs) + 1))[:m]
+    contact_scene = scene_from_dict(scene_tables(True, members=m))
+    st = stepper_for(contact_scene)
+    qf = np.resize(gibbs, (m, gibbs.shape[1]))
     st.advance(qf, np.arange(m), 0, 12 * contact_steps)
     state, step = copy.deepcopy(st._state), st._next_step
+    steppers = {mode: stepper_for(contact_scene) for mode in ("never", "always")}
     out = {}
 
-    def loop(mode):
-        s = stepper_for(scene_from_dict(scene_tables(True, members=m)))
+    def loop(mode):  # from the same state each time (the steppers built outside the timing)
+        s = steppers[mode]
         s._state, s._next_step, s.batched = copy.deepcopy(state), step, mode
         out[mode] = q = qf.copy()
         s.advance(q, np.arange(m), step, contact_steps)
